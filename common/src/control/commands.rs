@@ -1,0 +1,97 @@
+use serde::{Deserialize, Serialize};
+
+/// The global command and its derivative at one instant (Assumption 2: known to every UAV).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Commands {
+    /// `V_r` (m/s) and `V̇_r` (m/s²).
+    pub v_ref_mps: f64,
+    pub v_ref_rate_mps2: f64,
+    /// `φ_r = [φ, θ, ψ]_r` (deg) and `φ̇_r` (deg/s).
+    pub att_ref_deg: [f64; 3],
+    pub att_ref_rate_dps: [f64; 3],
+}
+
+/// The command profile of a scenario.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum CommandProfile {
+    /// The paper's piecewise commands of §10 (continuous; derivative jumps at 6, 7, 15, 17 s;
+    /// one-sided derivatives take the left branch at the break points).
+    Paper,
+    /// Constant speed (m/s) and attitude (deg).
+    Constant {
+        v_ref_mps: f64,
+        att_ref_deg: [f64; 3],
+    },
+}
+
+impl Default for CommandProfile {
+    fn default() -> Self {
+        Self::Paper
+    }
+}
+
+impl CommandProfile {
+    #[inline]
+    pub fn at(&self, t: f64) -> Commands {
+        match *self {
+            Self::Constant {
+                v_ref_mps,
+                att_ref_deg,
+            } => Commands {
+                v_ref_mps,
+                v_ref_rate_mps2: 0.0,
+                att_ref_deg,
+                att_ref_rate_dps: [0.0; 3],
+            },
+            Self::Paper => {
+                let (v, v_dot) = if t <= 7.0 {
+                    (45.0, 0.0)
+                } else if t <= 17.0 {
+                    let x = (-2.0 * (t - 7.0)).exp();
+                    (50.0 - 5.0 * x, 10.0 * x)
+                } else {
+                    let x = (-2.0 * (t - 17.0)).exp();
+                    (55.0 - 5.0 * x, 10.0 * x)
+                };
+                let (roll, roll_dot) = if t <= 6.0 {
+                    (4.0, 0.0)
+                } else {
+                    let x = 4.0 * (-(t - 6.0)).exp();
+                    (x, -x)
+                };
+                let (pitch, pitch_dot) = if t <= 15.0 {
+                    (5.0, 0.0)
+                } else {
+                    let x = 5.0 * (-(t - 15.0)).exp();
+                    (x, -x)
+                };
+                Commands {
+                    v_ref_mps: v,
+                    v_ref_rate_mps2: v_dot,
+                    att_ref_deg: [roll, pitch, 5.0],
+                    att_ref_rate_dps: [roll_dot, pitch_dot, 0.0],
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_commands_are_continuous() {
+        let c = CommandProfile::Paper;
+        for tb in [6.0, 7.0, 15.0, 17.0] {
+            let (a, b) = (c.at(tb), c.at(tb + 1e-9));
+            assert!((a.v_ref_mps - b.v_ref_mps).abs() < 1e-7);
+            for l in 0..3 {
+                assert!((a.att_ref_deg[l] - b.att_ref_deg[l]).abs() < 1e-7);
+            }
+        }
+        assert_eq!(c.at(0.0).att_ref_deg, [4.0, 5.0, 5.0]);
+        assert_eq!(c.at(7.0).v_ref_rate_mps2, 0.0);
+    }
+}

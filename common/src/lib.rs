@@ -1,0 +1,41 @@
+//! # dstc-common — the functional core of dstc-swarm
+//!
+//! Everything that computes lives here as plain types and functions; the processes
+//! (`swarm-agent`, `swarm-plant`, `swarm-coordinator`) and the in-process reference run only
+//! move data between these pieces, in the step order of spec §13. Section numbers (§) refer to
+//! `shared/spec/CONTROL.md`; paper equations are written (P15).
+//!
+//! Units: the plant is SI with radians (§1.1); the velocity layer is m/s (§1.2); the attitude
+//! layer — errors, performance functions, boundaries, gains `F`, rate errors — is in degrees and
+//! deg/s (§1.3).
+
+pub mod control;
+pub mod fuzzy;
+pub mod metrics;
+pub mod model;
+pub mod output;
+pub mod perf;
+pub mod scenario;
+pub mod sim;
+pub mod transport;
+pub mod trigger;
+
+/// Degrees per radian.
+pub const R2D: f64 = 180.0 / std::f64::consts::PI;
+/// Radians per degree.
+pub const D2R: f64 = std::f64::consts::PI / 180.0;
+
+/// The four triggered channels of one UAV, in the order used everywhere (arrays, CSV, JSON).
+pub const CHANNELS: [&str; 4] = ["velocity", "roll", "pitch", "yaw"];
+
+/// `sgn` with `sgn(0) = 0` (spec notation).
+#[inline]
+pub fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}

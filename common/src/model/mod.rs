@@ -1,0 +1,16 @@
+//! The 6-DOF fixed-wing plant (spec §2): state, Table-1 parameters, aerodynamics, the
+//! equations of motion (P1–P12), RK4 with zero-order-hold inputs, and disturbances.
+
+mod aero;
+mod disturbance;
+mod dynamics;
+mod params;
+mod state;
+
+pub use aero::{Aerodynamics, AirData};
+pub use disturbance::{Disturbance, DisturbanceLayer};
+pub use dynamics::{
+    derivative, r1_body_to_ned, r2_euler_to_rates, r2_inv_rates_to_euler, rk4_step,
+};
+pub use params::FixedWingParams;
+pub use state::{Controls, StateDerivative, UavState};

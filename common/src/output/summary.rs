@@ -1,0 +1,102 @@
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::ChannelMetrics;
+
+/// `summary.json` of a run. Later features add fields, never rename them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// "in-process" or "multi-process".
+    pub mode: String,
+    /// "completed", "diverged", "failed" or "interrupted".
+    pub status: String,
+    pub scenario: String,
+    pub mechanism: String,
+    pub agents: usize,
+    pub topology: String,
+    pub seed: u64,
+    pub dt: f64,
+    pub t_end: f64,
+    pub steps: u64,
+    pub comm_delay_steps: u64,
+    /// True when `L < E < U` held at every recorded step for every UAV and channel.
+    pub constraints_held: bool,
+    pub constraint_violations: u64,
+    /// Smallest `min(Π, 1−Π)` over all UAVs, channels and steps.
+    pub min_margin: f64,
+    pub trajectory_sha256: String,
+    pub trajectory_rows: u64,
+    pub wall_s: f64,
+    pub timing: Timing,
+    pub messages: Messages,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub divergence: Option<Divergence>,
+    pub uavs: Vec<UavSummary>,
+}
+
+/// Where the wall time went (s, µs).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Start (spawn) until step 0.
+    pub startup_s: f64,
+    /// Step 0 to the last step.
+    pub loop_s: f64,
+    /// `loop_s / steps` in µs.
+    pub us_per_step: f64,
+}
+
+/// Message counts. One broadcast = one channel value sent.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Messages {
+    pub broadcasts_sent: u64,
+    /// What a periodic mechanism would send: 4 channels × N × steps.
+    pub periodic_equivalent: u64,
+    /// `100 (1 − sent / periodic_equivalent)`.
+    pub reduction_pct: f64,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub broadcasts_received_by_coordinator: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub controls: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub states: Option<u64>,
+}
+
+/// The step at which the barrier transform broke down (§5.4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Divergence {
+    pub uav: u32,
+    pub channel: String,
+    pub step: u64,
+    pub t: f64,
+    pub reason: String,
+}
+
+/// One UAV's entry of `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UavSummary {
+    pub id: u32,
+    pub alive: bool,
+    pub channels: Channels,
+}
+
+/// Metrics per channel: m/s for velocity, degrees for attitude.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Channels {
+    pub velocity: ChannelMetrics,
+    pub roll: ChannelMetrics,
+    pub pitch: ChannelMetrics,
+    pub yaw: ChannelMetrics,
+}
+
+impl Channels {
+    pub fn from_array([velocity, roll, pitch, yaw]: [ChannelMetrics; 4]) -> Self {
+        Self {
+            velocity,
+            roll,
+            pitch,
+            yaw,
+        }
+    }
+    pub fn get(&self, c: usize) -> &ChannelMetrics {
+        [&self.velocity, &self.roll, &self.pitch, &self.yaw][c]
+    }
+}

@@ -1,0 +1,405 @@
+//! Scenarios (spec §10): a serde-typed description with the paper scenario embedded as the
+//! default, TOML files that override any subset of it, validation, and resolution into a
+//! graph and initial states.
+
+mod initial;
+mod print;
+mod topology;
+
+pub use initial::InitialCondition;
+pub use print::commented_toml;
+pub use topology::{Graph, Topology, TopologyKind};
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::control::{CommandProfile, ControllerParams};
+use crate::model::{Disturbance, FixedWingParams, UavState};
+use crate::perf::ChannelParams;
+use crate::trigger::MechanismKind;
+
+/// Error of loading or validating a scenario; every message names the offending field.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ScenarioError {
+    #[error("scenario file {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("invalid {field}: {reason}")]
+    Invalid { field: String, reason: String },
+}
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+/// What the metrics look at (spec §11).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsParams {
+    /// Window for the Table-3 counts (s): triggers and monitoring over `[0, window_s)`.
+    pub window_s: f64,
+    /// Settling band of `T_s`, relative to the initial error (§11.1).
+    pub settle_band: f64,
+}
+
+impl Default for MetricsParams {
+    fn default() -> Self {
+        Self {
+            window_s: 25.0,
+            settle_band: 0.02,
+        }
+    }
+}
+
+/// A complete run description. `Default` is the paper scenario of §10.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Name used in run directories and reports.
+    pub name: String,
+    /// Number of UAVs `N ≥ 1`.
+    pub agents: usize,
+    /// Step `Δt` (s).
+    pub dt: f64,
+    /// Horizon (s).
+    pub t_end: f64,
+    /// Seed of everything random (random graphs, generated initial conditions).
+    pub seed: u64,
+    /// Communication mechanism.
+    pub mechanism: MechanismKind,
+    /// Delivery delay of a broadcast (steps; §9.1). Multi-process runs need ≥ 1.
+    pub comm_delay_steps: u64,
+    pub topology: Topology,
+    pub airframe: FixedWingParams,
+    pub controller: ControllerParams,
+    pub commands: CommandProfile,
+    /// Per-UAV initial conditions; omitted ⇒ the paper's for N = 3, generated otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub initial: Option<Vec<InitialCondition>>,
+    pub disturbances: Vec<Disturbance>,
+    pub metrics: MetricsParams,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: "paper".into(),
+            agents: 3,
+            dt: 0.005,
+            t_end: 30.0,
+            seed: 0,
+            mechanism: MechanismKind::Dstcm,
+            comm_delay_steps: 1,
+            topology: Topology::default(),
+            airframe: FixedWingParams::default(),
+            controller: ControllerParams::default(),
+            commands: CommandProfile::Paper,
+            initial: None,
+            disturbances: vec![Disturbance::paper()],
+            metrics: MetricsParams::default(),
+        }
+    }
+}
+
+/// A validated scenario with its graph and initial states.
+#[derive(Clone, Debug)]
+pub struct Resolved {
+    pub scenario: Scenario,
+    pub graph: Graph,
+    pub initial_states: Vec<UavState>,
+    /// Number of steps `round(t_end / dt)`.
+    pub steps: u64,
+}
+
+impl Scenario {
+    /// Parses a TOML override of the paper scenario; `path` only labels errors.
+    pub fn from_toml(text: &str, path: &str) -> Result<Self, ScenarioError> {
+        toml::from_str::<Scenario>(text).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            let msg = e.message().replace('\n', " ");
+            ScenarioError::Parse {
+                path: path.into(),
+                message: match line {
+                    Some(l) => format!("line {l}: {msg}"),
+                    None => msg,
+                },
+            }
+        })
+    }
+
+    /// Loads a scenario file.
+    pub fn load(path: &std::path::Path) -> Result<Self, ScenarioError> {
+        let label = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Parse {
+            path: label.clone(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(&text, &label)
+    }
+
+    /// Validates every field and builds the graph and the initial states.
+    pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
+        let n = self.agents;
+        if n < 1 {
+            return Err(invalid("agents", format!("must be ≥ 1 (got {n})")));
+        }
+        positive_finite("dt", self.dt)?;
+        positive_finite("t_end", self.t_end)?;
+        if self.dt > self.t_end {
+            return Err(invalid(
+                "dt",
+                format!(
+                    "must not exceed t_end (dt = {}, t_end = {})",
+                    self.dt, self.t_end
+                ),
+            ));
+        }
+        let steps = (self.t_end / self.dt).round();
+        if steps > 1e9 {
+            return Err(invalid(
+                "t_end",
+                format!("t_end / dt = {steps} steps is too many"),
+            ));
+        }
+        validate_channel("controller.velocity", &self.controller.velocity)?;
+        validate_channel("controller.attitude", &self.controller.attitude)?;
+        let tp = &self.controller.trigger;
+        for (f, v) in [
+            ("sigma1", tp.sigma1),
+            ("sigma2", tp.sigma2),
+            ("varpi", tp.varpi),
+            ("m1_velocity", tp.m1_velocity),
+            ("m1_omega", tp.m1_omega),
+        ] {
+            positive_finite(&format!("controller.trigger.{f}"), v)?;
+        }
+        for (f, v) in [
+            ("sigma3", tp.sigma3),
+            ("sigma4", tp.sigma4),
+            ("zeta0", tp.zeta0),
+            ("c_omega_d", tp.c_omega_d),
+        ] {
+            non_negative(&format!("controller.trigger.{f}"), v)?;
+        }
+        let fz = &self.controller.fuzzy;
+        if !(fz.sigma_lower > 0.0 && fz.sigma_upper >= fz.sigma_lower && fz.sigma_upper.is_finite())
+        {
+            return Err(invalid(
+                "controller.fuzzy",
+                "needs 0 < sigma_lower ≤ sigma_upper",
+            ));
+        }
+        let af = &self.airframe;
+        for (f, v) in [
+            ("mass_kg", af.mass_kg),
+            ("span_m", af.span_m),
+            ("wing_area_m2", af.wing_area_m2),
+            ("chord_m", af.chord_m),
+            ("rho_kgpm3", af.rho_kgpm3),
+            ("j_xx", af.j_xx),
+            ("j_yy", af.j_yy),
+            ("j_zz", af.j_zz),
+        ] {
+            positive_finite(&format!("airframe.{f}"), v)?;
+        }
+        if af.j_xx * af.j_zz <= af.j_xz * af.j_xz {
+            return Err(invalid(
+                "airframe.j_xz",
+                "inertia matrix must be positive definite (j_xx·j_zz > j_xz²)",
+            ));
+        }
+        for (i, d) in self.disturbances.iter().enumerate() {
+            if d.uav < 1 || d.uav as usize > n {
+                return Err(invalid(
+                    format!("disturbances[{i}].uav"),
+                    format!("must name a UAV in 1..={n} (got {})", d.uav),
+                ));
+            }
+            if !(d.start_s.is_finite() && d.end_s.is_finite() && d.start_s <= d.end_s) {
+                return Err(invalid(
+                    format!("disturbances[{i}]"),
+                    "needs finite start_s ≤ end_s",
+                ));
+            }
+            if !d
+                .amplitude
+                .iter()
+                .chain(d.freq_radps.iter())
+                .all(|x| x.is_finite())
+                || !d.scale.is_finite()
+            {
+                return Err(invalid(
+                    format!("disturbances[{i}]"),
+                    "amplitude, freq_radps and scale must be finite",
+                ));
+            }
+        }
+        for (f, v) in [
+            ("metrics.window_s", self.metrics.window_s),
+            ("metrics.settle_band", self.metrics.settle_band),
+        ] {
+            positive_finite(f, v)?;
+        }
+        let graph = self.topology.build(n, self.seed)?;
+        let initial_states = match &self.initial {
+            Some(list) => {
+                if list.len() != n {
+                    return Err(invalid(
+                        "initial",
+                        format!("has {} entries but agents = {n}", list.len()),
+                    ));
+                }
+                list.iter()
+                    .enumerate()
+                    .map(|(i, ic)| ic.validate(i).map(|_| ic.state()))
+                    .collect::<Result<Vec<_>, _>>()?
+            }
+            None if n == 3 => InitialCondition::paper()
+                .iter()
+                .map(InitialCondition::state)
+                .collect(),
+            None => InitialCondition::generate(n, self.seed)
+                .iter()
+                .map(InitialCondition::state)
+                .collect(),
+        };
+        Ok(Resolved {
+            scenario: self.clone(),
+            graph,
+            initial_states,
+            steps: steps as u64,
+        })
+    }
+}
+
+fn positive_finite(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("must be > 0 and finite (got {v})")))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("must be ≥ 0 and finite (got {v})")))
+    }
+}
+
+fn validate_channel(prefix: &str, c: &ChannelParams) -> Result<(), ScenarioError> {
+    for (f, v) in [("p1", c.p1), ("p2", c.p2)] {
+        if !(v > 0.0 && v < 1.0) {
+            return Err(invalid(
+                format!("{prefix}.{f}"),
+                format!("must be in (0, 1) (got {v})"),
+            ));
+        }
+    }
+    positive_finite(&format!("{prefix}.t_f"), c.t_f)?;
+    positive_finite(&format!("{prefix}.t_s"), c.t_s)?;
+    positive_finite(&format!("{prefix}.eta_inf"), c.eta_inf)?;
+    if !(c.eta0.is_finite() && c.eta0 > c.eta_inf) {
+        return Err(invalid(
+            format!("{prefix}.eta0"),
+            format!("must exceed eta_inf = {} (got {})", c.eta_inf, c.eta0),
+        ));
+    }
+    for (f, v) in [
+        ("q1", c.q1),
+        ("q2", c.q2),
+        ("c_relax", c.c_relax),
+        ("c_open", c.c_open),
+        ("delta", c.delta),
+    ] {
+        non_negative(&format!("{prefix}.{f}"), v)?;
+    }
+    positive_finite(&format!("{prefix}.s_exp"), c.s_exp)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_the_paper_and_resolves() {
+        let r = Scenario::default().resolve().unwrap();
+        assert_eq!(r.steps, 6000);
+        assert_eq!(r.graph.lambda_max, 3.0);
+        assert_eq!(r.initial_states[1].vel_body_mps.x, 42.0);
+    }
+
+    #[test]
+    fn partial_override() {
+        let s =
+            Scenario::from_toml("t_end = 5.0\n[controller.velocity]\neta0 = 12.0\n", "x").unwrap();
+        assert_eq!(s.t_end, 5.0);
+        assert_eq!(s.controller.velocity.eta0, 12.0);
+        assert_eq!(s.controller.velocity.t_f, 7.0);
+        assert_eq!(s.agents, 3);
+    }
+
+    fn err_of(toml: &str) -> String {
+        match Scenario::from_toml(toml, "f.toml").and_then(|s| s.resolve()) {
+            Ok(_) => panic!("accepted: {toml}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let cases = [
+            ("agents = 0", "agents"),
+            ("dt = -0.005", "dt"),
+            ("t_end = inf", "t_end"),
+            ("t_end = 0.0", "t_end"),
+            ("[controller.velocity]\np1 = 1.0", "controller.velocity.p1"),
+            (
+                "[controller.attitude]\nt_f = 0.0",
+                "controller.attitude.t_f",
+            ),
+            (
+                "[controller.attitude]\nt_s = -1.0",
+                "controller.attitude.t_s",
+            ),
+            (
+                "[controller.velocity]\neta0 = 0.5",
+                "controller.velocity.eta0",
+            ),
+            (
+                "[controller.velocity]\neta_inf = 0.0",
+                "controller.velocity.eta_inf",
+            ),
+            ("no_such_key = 1", "no_such_key"),
+            (
+                "[topology]\nkind = \"edges\"\nedges = [[1, 2, 1.0]]",
+                "connected",
+            ),
+            (
+                "[topology]\nkind = \"edges\"\nedges = [[1, 2, -1.0], [1, 3, 1.0]]",
+                "weight",
+            ),
+            (
+                "[topology]\nkind = \"matrix\"\nmatrix = [[0, 1, 1], [0, 0, 1], [1, 1, 0]]",
+                "symmetric",
+            ),
+            ("dt = = 1", "line 1"),
+        ];
+        for (toml, needle) in cases {
+            let e = err_of(toml);
+            assert!(e.contains(needle), "{toml:?} → {e:?}");
+            assert!(!e.contains('\n'), "one line: {e:?}");
+        }
+    }
+
+    #[test]
+    fn initial_list_must_match_agents() {
+        let e = err_of("agents = 2\n[[initial]]\nspeed_mps = 40.0\neuler_deg = [0.0, 0.0, 0.0]\npos_ned_m = [0.0, 0.0, -100.0]\n");
+        assert!(e.contains("initial"), "{e}");
+    }
+}

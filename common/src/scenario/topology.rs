@@ -1,0 +1,363 @@
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::str::FromStr;
+
+use super::{invalid, ScenarioError};
+
+/// Kinds of undirected communication graph (spec §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TopologyKind {
+    /// UAV 1 linked to every other UAV — the paper's graph for N = 3.
+    Star,
+    /// i — i+1.
+    Line,
+    /// A line closed into a cycle.
+    Ring,
+    /// Every pair linked.
+    Complete,
+    /// A seeded random spanning tree plus random extra edges (connected by construction).
+    Random,
+    /// The explicit `edges` list.
+    Edges,
+    /// The explicit symmetric `matrix` of weights `a_ij`.
+    Matrix,
+}
+
+impl FromStr for TopologyKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "star" => Self::Star,
+            "line" => Self::Line,
+            "ring" => Self::Ring,
+            "complete" => Self::Complete,
+            "random" => Self::Random,
+            "edges" => Self::Edges,
+            "matrix" => Self::Matrix,
+            _ => return Err(format!("unknown topology '{s}' (expected star, line, ring, complete, random; edges/matrix need a scenario file)")),
+        })
+    }
+}
+
+/// One undirected weighted edge `(i, j, a_ij)`, UAV ids 1-based.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Edge(pub u32, pub u32, pub f64);
+
+/// The graph description of a scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Topology {
+    pub kind: TopologyKind,
+    /// `random`: expected number of extra edges per UAV on top of the spanning tree.
+    pub extra_degree: f64,
+    /// `edges`: the edge list.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub edges: Vec<Edge>,
+    /// `matrix`: the N×N weights.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub matrix: Option<Vec<Vec<f64>>>,
+}
+
+impl Default for Topology {
+    fn default() -> Self {
+        Self {
+            kind: TopologyKind::Star,
+            extra_degree: 2.0,
+            edges: vec![],
+            matrix: None,
+        }
+    }
+}
+
+/// A validated, connected, undirected graph with its Laplacian's largest eigenvalue.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Graph {
+    pub n: usize,
+    /// `neighbours[i]`: `(j, a_ij)` for UAV `i + 1`, ids 1-based, `a_ij > 0`.
+    pub neighbours: Vec<Vec<(u32, f64)>>,
+    /// `λ_max(𝓛)` (§3, §9.6).
+    pub lambda_max: f64,
+}
+
+impl Graph {
+    /// Number of undirected edges.
+    pub fn edge_count(&self) -> usize {
+        self.neighbours.iter().map(Vec::len).sum::<usize>() / 2
+    }
+}
+
+impl Topology {
+    pub fn build(&self, n: usize, seed: u64) -> Result<Graph, ScenarioError> {
+        let mut w = vec![vec![0.0f64; n]; n];
+        let link = |w: &mut Vec<Vec<f64>>, i: usize, j: usize, a: f64| {
+            w[i][j] = a;
+            w[j][i] = a;
+        };
+        match self.kind {
+            TopologyKind::Star => (1..n).for_each(|j| link(&mut w, 0, j, 1.0)),
+            TopologyKind::Line => (1..n).for_each(|j| link(&mut w, j - 1, j, 1.0)),
+            TopologyKind::Ring => {
+                (1..n).for_each(|j| link(&mut w, j - 1, j, 1.0));
+                if n > 2 {
+                    link(&mut w, n - 1, 0, 1.0);
+                }
+            }
+            TopologyKind::Complete => {
+                (0..n).for_each(|i| (i + 1..n).for_each(|j| link(&mut w, i, j, 1.0)))
+            }
+            TopologyKind::Random => {
+                if !(self.extra_degree.is_finite() && self.extra_degree >= 0.0) {
+                    return Err(invalid(
+                        "topology.extra_degree",
+                        format!("must be ≥ 0 and finite (got {})", self.extra_degree),
+                    ));
+                }
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                for j in 1..n {
+                    let i = rng.gen_range(0..j);
+                    link(&mut w, i, j, 1.0);
+                }
+                let p = if n > 1 {
+                    (self.extra_degree / (n as f64 - 1.0)).min(1.0)
+                } else {
+                    0.0
+                };
+                for i in 0..n {
+                    for j in i + 1..n {
+                        if rng.gen::<f64>() < p {
+                            link(&mut w, i, j, 1.0);
+                        }
+                    }
+                }
+            }
+            TopologyKind::Edges => {
+                if self.edges.is_empty() && n > 1 {
+                    return Err(invalid(
+                        "topology.edges",
+                        "kind = \"edges\" needs a non-empty edge list",
+                    ));
+                }
+                for (k, &Edge(a, b, weight)) in self.edges.iter().enumerate() {
+                    let field = format!("topology.edges[{k}]");
+                    if a < 1 || b < 1 || a as usize > n || b as usize > n || a == b {
+                        return Err(invalid(
+                            field,
+                            format!("({a}, {b}) must join two different UAVs in 1..={n}"),
+                        ));
+                    }
+                    if !(weight.is_finite() && weight > 0.0) {
+                        return Err(invalid(
+                            field,
+                            format!("weight must be > 0 and finite (got {weight})"),
+                        ));
+                    }
+                    link(&mut w, a as usize - 1, b as usize - 1, weight);
+                }
+            }
+            TopologyKind::Matrix => {
+                let Some(m) = &self.matrix else {
+                    return Err(invalid(
+                        "topology.matrix",
+                        "kind = \"matrix\" needs a matrix",
+                    ));
+                };
+                if m.len() != n || m.iter().any(|r| r.len() != n) {
+                    return Err(invalid("topology.matrix", format!("must be {n}×{n}")));
+                }
+                for i in 0..n {
+                    for j in 0..n {
+                        let (a, b) = (m[i][j], m[j][i]);
+                        if !(a.is_finite() && a >= 0.0) {
+                            return Err(invalid(
+                                "topology.matrix",
+                                format!(
+                                    "weight a[{}][{}] must be ≥ 0 and finite (got {a})",
+                                    i + 1,
+                                    j + 1
+                                ),
+                            ));
+                        }
+                        if a != b {
+                            return Err(invalid(
+                                "topology.matrix",
+                                format!(
+                                    "must be symmetric (a[{}][{}] = {a} ≠ a[{}][{}] = {b})",
+                                    i + 1,
+                                    j + 1,
+                                    j + 1,
+                                    i + 1
+                                ),
+                            ));
+                        }
+                    }
+                    if m[i][i] != 0.0 {
+                        return Err(invalid(
+                            "topology.matrix",
+                            format!("diagonal a[{0}][{0}] must be 0", i + 1),
+                        ));
+                    }
+                }
+                w.clone_from(m);
+            }
+        }
+        if !connected(&w) {
+            return Err(invalid(
+                "topology",
+                format!("the {:?} graph of {n} UAVs is not connected", self.kind).to_lowercase(),
+            ));
+        }
+        let neighbours = (0..n)
+            .map(|i| {
+                (0..n)
+                    .filter(|&j| w[i][j] > 0.0)
+                    .map(|j| (j as u32 + 1, w[i][j]))
+                    .collect()
+            })
+            .collect();
+        Ok(Graph {
+            n,
+            neighbours,
+            lambda_max: lambda_max(&w),
+        })
+    }
+}
+
+fn connected(w: &[Vec<f64>]) -> bool {
+    let n = w.len();
+    let mut seen = vec![false; n];
+    let mut stack = vec![0];
+    seen[0] = true;
+    while let Some(i) = stack.pop() {
+        for j in 0..n {
+            if w[i][j] > 0.0 && !seen[j] {
+                seen[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    seen.iter().all(|&s| s)
+}
+
+/// Largest eigenvalue of the Laplacian `𝓛 = diag(Σ_j a_ij) − A`: exact (symmetric
+/// eigensolver) up to 300 UAVs, power iteration beyond (accurate to ~1e-9 relative).
+fn lambda_max(w: &[Vec<f64>]) -> f64 {
+    let n = w.len();
+    if n < 2 {
+        return 0.0;
+    }
+    if n <= 300 {
+        let lap =
+            nalgebra::DMatrix::from_fn(
+                n,
+                n,
+                |i, j| if i == j { w[i].iter().sum() } else { -w[i][j] },
+            );
+        let ev = lap.symmetric_eigenvalues();
+        let m = ev.iter().cloned().fold(f64::MIN, f64::max);
+        // Snap to the nearest integer when the eigensolver is that close (e.g. 3 for the star).
+        return if (m - m.round()).abs() < 1e-9 {
+            m.round()
+        } else {
+            m
+        };
+    }
+    // Sparse power iteration on 𝓛 (PSD, so it converges to λ_max).
+    let adj: Vec<Vec<(usize, f64)>> = w
+        .iter()
+        .map(|r| {
+            r.iter()
+                .enumerate()
+                .filter(|(_, a)| **a > 0.0)
+                .map(|(j, a)| (j, *a))
+                .collect()
+        })
+        .collect();
+    let deg: Vec<f64> = adj.iter().map(|r| r.iter().map(|e| e.1).sum()).collect();
+    let mut x: Vec<f64> = (0..n)
+        .map(|i| 1.0 + (i % 7) as f64 * 0.1 - (i % 3) as f64 * 0.3)
+        .collect();
+    let mut y = vec![0.0; n];
+    let mut lambda = 0.0;
+    for _ in 0..20000 {
+        for i in 0..n {
+            y[i] = deg[i] * x[i] - adj[i].iter().map(|&(j, a)| a * x[j]).sum::<f64>();
+        }
+        let xx: f64 = x.iter().map(|v| v * v).sum();
+        let next = x.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>() / xx;
+        let norm = y.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            break;
+        }
+        x.iter_mut().zip(&y).for_each(|(a, b)| *a = b / norm);
+        let done = (next - lambda).abs() <= 1e-12 * next.abs();
+        lambda = next;
+        if done {
+            break;
+        }
+    }
+    lambda
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn topo(kind: TopologyKind) -> Topology {
+        Topology {
+            kind,
+            ..Topology::default()
+        }
+    }
+
+    #[test]
+    fn paper_star_laplacian() {
+        let g = topo(TopologyKind::Star).build(3, 0).unwrap();
+        assert_eq!(g.neighbours[0], vec![(2, 1.0), (3, 1.0)]);
+        assert_eq!(g.neighbours[1], vec![(1, 1.0)]);
+        assert_eq!(g.lambda_max, 3.0);
+    }
+
+    #[test]
+    fn kinds_have_expected_edges() {
+        assert_eq!(
+            topo(TopologyKind::Line).build(5, 0).unwrap().edge_count(),
+            4
+        );
+        assert_eq!(
+            topo(TopologyKind::Ring).build(5, 0).unwrap().edge_count(),
+            5
+        );
+        assert_eq!(
+            topo(TopologyKind::Complete)
+                .build(5, 0)
+                .unwrap()
+                .edge_count(),
+            10
+        );
+        let ring = topo(TopologyKind::Ring).build(10, 0).unwrap();
+        assert!((ring.lambda_max - 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn random_is_connected_and_seeded() {
+        for seed in 0..20 {
+            let a = topo(TopologyKind::Random).build(30, seed).unwrap();
+            let b = topo(TopologyKind::Random).build(30, seed).unwrap();
+            assert_eq!(a, b);
+            assert!(a.edge_count() >= 29);
+        }
+        assert_ne!(
+            topo(TopologyKind::Random).build(30, 1).unwrap(),
+            topo(TopologyKind::Random).build(30, 2).unwrap()
+        );
+    }
+
+    #[test]
+    fn power_iteration_matches_eigensolver() {
+        // A 400-ring has λ_max = 4 exactly (even N).
+        let g = topo(TopologyKind::Ring).build(400, 0).unwrap();
+        assert!((g.lambda_max - 4.0).abs() < 1e-3, "{}", g.lambda_max);
+    }
+}

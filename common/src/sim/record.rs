@@ -1,0 +1,159 @@
+use std::path::{Path, PathBuf};
+
+use super::Outcome;
+use crate::control::{Broadcast, Telemetry};
+use crate::metrics::SwarmMetrics;
+use crate::model::{Controls, UavState};
+use crate::output::{
+    Channels, Messages, Summary, Timing, TrajectoryWriter, TriggerLog, UavSummary,
+};
+use crate::scenario::Resolved;
+
+/// Paths of the files of a run directory.
+#[derive(Clone, Debug)]
+pub struct RunFiles {
+    pub dir: PathBuf,
+}
+
+impl RunFiles {
+    pub fn new(dir: &Path) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+        }
+    }
+    pub fn trajectory(&self) -> PathBuf {
+        self.dir.join("trajectory.csv")
+    }
+    pub fn triggers(&self) -> PathBuf {
+        self.dir.join("triggers.csv")
+    }
+    pub fn summary(&self) -> PathBuf {
+        self.dir.join("summary.json")
+    }
+}
+
+/// Records a run: trajectory rows, broadcasts, metrics.
+pub struct Recorder {
+    traj: TrajectoryWriter,
+    triggers: TriggerLog,
+    metrics: SwarmMetrics,
+}
+
+impl Recorder {
+    pub fn create(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
+        let s = &r.scenario;
+        Ok(Self {
+            traj: TrajectoryWriter::create(&files.trajectory(), s.dt)?,
+            triggers: TriggerLog::create(&files.triggers(), s.agents, s.dt)?,
+            metrics: SwarmMetrics::new(
+                s.agents,
+                s.dt,
+                s.metrics.window_s,
+                s.metrics.settle_band,
+                r.steps,
+            ),
+        })
+    }
+
+    /// Records step `k` of every UAV; the final row (`last`) is not part of the metrics, which
+    /// sample `k = 0..steps−1` (§11.1).
+    pub fn step(
+        &mut self,
+        k: u64,
+        states: &[UavState],
+        tels: &[Telemetry],
+        controls: &[Controls],
+        last: bool,
+    ) -> std::io::Result<()> {
+        for (i, s) in states.iter().enumerate() {
+            self.traj.row(k, i as u32 + 1, s, &tels[i], &controls[i])?;
+            if !last {
+                self.metrics.add(i as u32 + 1, k, &tels[i]);
+            }
+        }
+        Ok(())
+    }
+
+    pub fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()> {
+        self.triggers.broadcast(b)
+    }
+
+    pub fn finish(
+        self,
+        r: &Resolved,
+        outcome: &Outcome,
+        wall_s: f64,
+        loop_s: f64,
+        mode: &str,
+    ) -> std::io::Result<Summary> {
+        let s = &r.scenario;
+        let rows = self.traj.rows();
+        let sha = self.traj.finish()?;
+        let sent = self.triggers.total();
+        self.triggers.finish()?;
+        let per_uav = self.metrics.finish();
+        let violations = per_uav.iter().flatten().map(|m| m.violations).sum::<u64>();
+        let min_margin = per_uav
+            .iter()
+            .flatten()
+            .map(|m| m.min_margin)
+            .fold(f64::INFINITY, f64::min);
+        let periodic = 4 * s.agents as u64 * r.steps;
+        let (status, divergence) = match outcome {
+            Outcome::Completed => ("completed", None),
+            Outcome::Diverged(d) => ("diverged", Some(d.clone())),
+        };
+        Ok(Summary {
+            mode: mode.into(),
+            status: status.into(),
+            scenario: s.name.clone(),
+            mechanism: s.mechanism.name().into(),
+            agents: s.agents,
+            topology: format!("{:?}", s.topology.kind).to_lowercase(),
+            seed: s.seed,
+            dt: s.dt,
+            t_end: s.t_end,
+            steps: r.steps,
+            comm_delay_steps: s.comm_delay_steps,
+            constraints_held: violations == 0 && divergence.is_none(),
+            constraint_violations: violations,
+            min_margin: if min_margin.is_finite() {
+                min_margin
+            } else {
+                0.0
+            },
+            trajectory_sha256: sha,
+            trajectory_rows: rows,
+            wall_s,
+            timing: Timing {
+                startup_s: (wall_s - loop_s).max(0.0),
+                loop_s,
+                us_per_step: if r.steps > 0 {
+                    loop_s * 1e6 / r.steps as f64
+                } else {
+                    0.0
+                },
+            },
+            messages: Messages {
+                broadcasts_sent: sent,
+                periodic_equivalent: periodic,
+                reduction_pct: if periodic > 0 {
+                    100.0 * (1.0 - sent as f64 / periodic as f64)
+                } else {
+                    0.0
+                },
+                ..Messages::default()
+            },
+            divergence,
+            uavs: per_uav
+                .into_iter()
+                .enumerate()
+                .map(|(i, m)| UavSummary {
+                    id: i as u32 + 1,
+                    alive: true,
+                    channels: Channels::from_array(m),
+                })
+                .collect(),
+        })
+    }
+}

@@ -1,0 +1,575 @@
+//! The iceoryx2 implementation of the transport seam.
+
+use std::mem::ManuallyDrop;
+use std::ptr::NonNull;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config;
+use iceoryx2::node::Node;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::{
+    ipc, AllocationStrategy, BackpressureStrategy, CallbackProgression, NodeBuilder, NodeName,
+    PortFactory as _, ServiceName, SignalHandlingMode, WaitSet, WaitSetBuilder, WaitSetGuard,
+};
+use iceoryx2::waitset::WaitSetRunResult;
+
+use super::config::TransportConfig;
+use super::error::TransportError;
+use super::logging::init_logging;
+use super::{PortCounts, Role, Topic, WaitOutcome, WaitPolicy, Wake};
+
+type PubSubFactory =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], u64>;
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+type IoxPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], u64>;
+type IoxSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], u64>;
+type IoxNotifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
+type IoxListener = iceoryx2::port::listener::Listener<ipc::Service>;
+
+/// The iceoryx2 configuration, built in code (no config file is read, so iceoryx2's
+/// "no config file found" warning never appears). It equals iceoryx2's built-in defaults
+/// (root `/tmp/iceoryx2/`, prefix `iox2_`); every service sets its limits explicitly.
+pub(crate) fn iox_config() -> &'static Config {
+    static CONFIG: OnceLock<Config> = OnceLock::new();
+    CONFIG.get_or_init(Config::default)
+}
+
+fn signal_mode(cfg: &TransportConfig) -> SignalHandlingMode {
+    if cfg.handle_signals {
+        SignalHandlingMode::HandleTerminationRequests
+    } else {
+        SignalHandlingMode::Disabled
+    }
+}
+
+/// One process's access to the transport: owns the iceoryx2 node `<run-id>/<role>`. Ports
+/// created from it stay valid on their own (they keep the service alive), but keep the
+/// endpoint alive as long as its ports: dropping it removes the node.
+pub struct Endpoint {
+    cfg: TransportConfig,
+    role: Role,
+    node_name: String,
+    node: Node<ipc::Service>,
+}
+
+impl std::fmt::Debug for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Endpoint")
+            .field("node", &self.node_name)
+            .field("agents", &self.cfg.agents)
+            .finish()
+    }
+}
+
+impl Endpoint {
+    /// Creates the node `<run-id>/<role>`. Installs the iceoryx2 → `tracing` log forwarder on
+    /// first use.
+    pub fn open(cfg: &TransportConfig, role: Role) -> Result<Self, TransportError> {
+        cfg.validate()?;
+        init_logging();
+        let node_name = format!("{}/{role}", cfg.run_id);
+        let name = NodeName::new(&node_name).map_err(|e| TransportError::NodeCreate {
+            node: node_name.clone(),
+            detail: format!("invalid node name: {e:?}"),
+        })?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(iox_config())
+            .signal_handling_mode(signal_mode(cfg))
+            .create::<ipc::Service>()
+            .map_err(|e| TransportError::NodeCreate {
+                node: node_name.clone(),
+                detail: format!("{e:?}"),
+            })?;
+        Ok(Self {
+            cfg: cfg.clone(),
+            role,
+            node_name,
+            node,
+        })
+    }
+
+    pub fn config(&self) -> &TransportConfig {
+        &self.cfg
+    }
+
+    pub fn role(&self) -> Role {
+        self.role
+    }
+
+    /// The node name, `<run-id>/<role>`.
+    pub fn node_name(&self) -> &str {
+        &self.node_name
+    }
+
+    /// True once SIGINT/SIGTERM was received (with `handle_signals`). Costs a syscall; check it
+    /// between steps, not in a hot loop.
+    pub fn termination_requested(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+
+    fn service_name(&self, name: &str) -> Result<ServiceName, TransportError> {
+        ServiceName::new(name).map_err(|e| TransportError::ServiceOpen {
+            service: name.to_string(),
+            detail: format!("invalid service name: {e:?}"),
+        })
+    }
+
+    fn open_pubsub(&self, topic: Topic) -> Result<(String, PubSubFactory), TransportError> {
+        let name = topic.service_name(&self.cfg.run_id);
+        let l = self.cfg.pubsub_limits(topic);
+        let factory = self
+            .node
+            .service_builder(&self.service_name(&name)?)
+            .publish_subscribe::<[u8]>()
+            .user_header::<u64>()
+            .max_publishers(l.max_publishers)
+            .max_subscribers(l.max_subscribers)
+            .max_nodes(l.max_nodes)
+            .subscriber_max_buffer_size(l.buffer_size)
+            .subscriber_max_borrowed_samples(l.max_borrowed)
+            .history_size(l.history)
+            // A full buffer is never overwritten: overflow is made impossible by sizing, and if
+            // it happens anyway (a stuck reader) the sender learns it (see `publisher`).
+            .enable_safe_overflow(false)
+            .open_or_create()
+            .map_err(|e| TransportError::ServiceOpen {
+                service: name.clone(),
+                detail: format!("{e:?}"),
+            })?;
+        Ok((name, factory))
+    }
+
+    fn open_event(&self, wake: Wake) -> Result<(String, EventFactory), TransportError> {
+        let name = wake.service_name(&self.cfg.run_id);
+        let l = self.cfg.event_limits(wake);
+        let factory = self
+            .node
+            .service_builder(&self.service_name(&name)?)
+            .event()
+            .max_listeners(l.max_listeners)
+            .max_notifiers(l.max_notifiers)
+            .max_nodes(l.max_nodes)
+            .open_or_create()
+            .map_err(|e| TransportError::ServiceOpen {
+                service: name.clone(),
+                detail: format!("{e:?}"),
+            })?;
+        Ok((name, factory))
+    }
+
+    /// A publisher on `topic`. Messages are at most `max_len()` bytes.
+    pub fn publisher(&self, topic: Topic) -> Result<Publisher, TransportError> {
+        let (service, factory) = self.open_pubsub(topic)?;
+        let l = self.cfg.pubsub_limits(topic);
+        let timeout = self.cfg.send_timeout;
+        let warn_service = service.clone();
+        let port = factory
+            .publisher_builder()
+            .initial_max_slice_len(l.max_slice_len)
+            .allocation_strategy(AllocationStrategy::Static)
+            .max_loaned_samples(l.max_loaned)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(move |info: &BackpressureInfo| {
+                if info.retries == 0 {
+                    tracing::warn!(
+                        service = %warn_service,
+                        receiver = info.receiver_port_id,
+                        "subscriber buffer full; retrying for at most {timeout:?}"
+                    );
+                }
+                if info.elapsed_time < timeout {
+                    BackpressureAction::Retry
+                } else {
+                    // deliver to everybody else, then return an error from send()
+                    BackpressureAction::DiscardDataAndFail
+                }
+            })
+            .create()
+            .map_err(|e| TransportError::PortCreate {
+                service: service.clone(),
+                port: "publisher",
+                detail: format!("{e:?}"),
+            })?;
+        Ok(Publisher {
+            service,
+            max_len: l.max_slice_len,
+            port,
+            factory,
+        })
+    }
+
+    /// A subscriber on `topic`; it receives what is published after it was created (plus
+    /// `control_history` samples on [`Topic::Control`]).
+    pub fn subscriber(&self, topic: Topic) -> Result<Subscriber, TransportError> {
+        let (service, factory) = self.open_pubsub(topic)?;
+        let l = self.cfg.pubsub_limits(topic);
+        let port = factory
+            .subscriber_builder()
+            .buffer_size(l.buffer_size)
+            .create()
+            .map_err(|e| TransportError::PortCreate {
+                service: service.clone(),
+                port: "subscriber",
+                detail: format!("{e:?}"),
+            })?;
+        Ok(Subscriber {
+            service,
+            port,
+            factory,
+        })
+    }
+
+    /// A notifier on the event service `wake`.
+    pub fn notifier(&self, wake: Wake) -> Result<Notifier, TransportError> {
+        let (service, factory) = self.open_event(wake)?;
+        let port = factory
+            .notifier_builder()
+            .create()
+            .map_err(|e| TransportError::PortCreate {
+                service: service.clone(),
+                port: "notifier",
+                detail: format!("{e:?}"),
+            })?;
+        Ok(Notifier {
+            service,
+            port,
+            factory,
+        })
+    }
+
+    /// A waiter (listener + wait set) on the event service `wake`, blocking by default.
+    pub fn waiter(&self, wake: Wake) -> Result<Waiter, TransportError> {
+        let (service, factory) = self.open_event(wake)?;
+        let port_err = |port: &'static str, detail: String| TransportError::PortCreate {
+            service: service.clone(),
+            port,
+            detail,
+        };
+        let listener = factory
+            .listener_builder()
+            .create()
+            .map_err(|e| port_err("listener", format!("{e:?}")))?;
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(signal_mode(&self.cfg))
+            .create::<ipc::Service>()
+            .map_err(|e| port_err("wait set", format!("{e:?}")))?;
+        let core = NonNull::from(Box::leak(Box::new(WaitCore { waitset, listener })));
+        // SAFETY: `core` points to a live, leaked box that is freed only in `Waiter::drop`,
+        // after the guard (which borrows it) has been dropped. Only shared references to it
+        // are ever created.
+        let core_ref: &'static WaitCore = unsafe { &*core.as_ptr() };
+        let guard = match core_ref.waitset.attach_notification(&core_ref.listener) {
+            Ok(g) => g,
+            Err(e) => {
+                // SAFETY: no reference derived from `core` survives this branch.
+                drop(unsafe { Box::from_raw(core.as_ptr()) });
+                return Err(port_err("wait set attachment", format!("{e:?}")));
+            }
+        };
+        Ok(Waiter {
+            service,
+            factory,
+            policy: WaitPolicy::Block,
+            guard: ManuallyDrop::new(guard),
+            core,
+        })
+    }
+}
+
+/// Sends byte messages on one topic.
+pub struct Publisher {
+    service: String,
+    max_len: usize,
+    port: IoxPublisher,
+    factory: PubSubFactory,
+}
+
+impl Publisher {
+    /// The service name, `<run-id>/<topic>`.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    /// Longest message this publisher can send.
+    pub fn max_len(&self) -> usize {
+        self.max_len
+    }
+
+    /// Current number of publishers and subscribers on the service.
+    pub fn counts(&self) -> PortCounts {
+        let d = self.factory.dynamic_config();
+        PortCounts {
+            senders: d.number_of_publishers(),
+            receivers: d.number_of_subscribers(),
+        }
+    }
+
+    /// Loans a `capacity`-byte buffer in shared memory, lets `write` encode into it (it returns
+    /// how many bytes it wrote) and sends exactly those bytes. No heap allocation per message.
+    /// Returns the number of subscribers reached.
+    pub fn send_with<E>(
+        &mut self,
+        capacity: usize,
+        write: impl FnOnce(&mut [u8]) -> Result<usize, E>,
+    ) -> Result<usize, TransportError>
+    where
+        E: Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
+    {
+        if capacity > self.max_len {
+            return Err(TransportError::MessageTooLong {
+                service: self.service.clone(),
+                len: capacity,
+                max: self.max_len,
+            });
+        }
+        let sample = self
+            .port
+            .loan_slice_uninit(capacity)
+            .map_err(|e| TransportError::Loan {
+                service: self.service.clone(),
+                len: capacity,
+                detail: format!("{e:?}"),
+            })?;
+        // Zero-filling a few KiB costs ~0.1 µs and keeps the code free of `unsafe`.
+        let mut sample = sample.write_from_fn(|_| 0u8);
+        let written = write(sample.payload_mut()).map_err(|e| TransportError::Encode {
+            service: self.service.clone(),
+            source: e.into(),
+        })?;
+        if written > capacity {
+            return Err(TransportError::EncodedTooLong {
+                service: self.service.clone(),
+                written,
+                capacity,
+            });
+        }
+        *sample.user_header_mut() = written as u64;
+        sample.send().map_err(|e| TransportError::Send {
+            service: self.service.clone(),
+            detail: format!("{e:?}"),
+        })
+    }
+
+    /// Sends a copy of `bytes`. Returns the number of subscribers reached.
+    pub fn send(&mut self, bytes: &[u8]) -> Result<usize, TransportError> {
+        if bytes.len() > self.max_len {
+            return Err(TransportError::MessageTooLong {
+                service: self.service.clone(),
+                len: bytes.len(),
+                max: self.max_len,
+            });
+        }
+        let sample =
+            self.port
+                .loan_slice_uninit(bytes.len())
+                .map_err(|e| TransportError::Loan {
+                    service: self.service.clone(),
+                    len: bytes.len(),
+                    detail: format!("{e:?}"),
+                })?;
+        let mut sample = sample.write_from_slice(bytes);
+        *sample.user_header_mut() = bytes.len() as u64;
+        sample.send().map_err(|e| TransportError::Send {
+            service: self.service.clone(),
+            detail: format!("{e:?}"),
+        })
+    }
+}
+
+/// Receives byte messages on one topic.
+pub struct Subscriber {
+    service: String,
+    port: IoxSubscriber,
+    factory: PubSubFactory,
+}
+
+impl Subscriber {
+    /// The service name, `<run-id>/<topic>`.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    /// Current number of publishers and subscribers on the service.
+    pub fn counts(&self) -> PortCounts {
+        let d = self.factory.dynamic_config();
+        PortCounts {
+            senders: d.number_of_publishers(),
+            receivers: d.number_of_subscribers(),
+        }
+    }
+
+    /// Calls `f` with every message available now (per publisher in send order), returns how
+    /// many there were. The slice is valid only during the call.
+    pub fn drain(&mut self, mut f: impl FnMut(&[u8])) -> Result<usize, TransportError> {
+        let mut count = 0;
+        loop {
+            match self.port.receive() {
+                Ok(Some(sample)) => {
+                    let payload = sample.payload();
+                    let len = usize::try_from(*sample.user_header())
+                        .unwrap_or(usize::MAX)
+                        .min(payload.len());
+                    f(&payload[..len]);
+                    count += 1;
+                }
+                Ok(None) => return Ok(count),
+                Err(e) => {
+                    return Err(TransportError::Receive {
+                        service: self.service.clone(),
+                        detail: format!("{e:?}"),
+                    })
+                }
+            }
+        }
+    }
+}
+
+/// Wakes every [`Waiter`] of one event service.
+pub struct Notifier {
+    service: String,
+    port: IoxNotifier,
+    factory: EventFactory,
+}
+
+impl Notifier {
+    /// The service name, `<run-id>/wake/<target>`.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    /// Current number of notifiers and listeners on the service.
+    pub fn counts(&self) -> PortCounts {
+        let d = self.factory.dynamic_config();
+        PortCounts {
+            senders: d.number_of_notifiers(),
+            receivers: d.number_of_listeners(),
+        }
+    }
+
+    /// Wakes all listeners; returns how many were notified.
+    pub fn notify(&self) -> Result<usize, TransportError> {
+        self.port.notify().map_err(|e| TransportError::Notify {
+            service: self.service.clone(),
+            detail: format!("{e:?}"),
+        })
+    }
+}
+
+struct WaitCore {
+    waitset: WaitSet<ipc::Service>,
+    listener: IoxListener,
+}
+
+/// Waits for notifications of one event service, with an accurate deadline.
+pub struct Waiter {
+    service: String,
+    factory: EventFactory,
+    policy: WaitPolicy,
+    /// Borrows `*core`; dropped first in `Drop`.
+    guard: ManuallyDrop<WaitSetGuard<'static, 'static, ipc::Service>>,
+    /// Leaked `Box<WaitCore>`, freed in `Drop`; never moved, only shared references.
+    core: NonNull<WaitCore>,
+}
+
+impl Drop for Waiter {
+    fn drop(&mut self) {
+        // SAFETY: the guard is dropped exactly once, here, before the memory it borrows.
+        unsafe { ManuallyDrop::drop(&mut self.guard) };
+        // SAFETY: `core` came from `Box::leak` in `Endpoint::waiter`; nothing borrows it now.
+        drop(unsafe { Box::from_raw(self.core.as_ptr()) });
+    }
+}
+
+impl Waiter {
+    fn core(&self) -> &WaitCore {
+        // SAFETY: see the field docs; the pointee lives until `drop`.
+        unsafe { self.core.as_ref() }
+    }
+
+    /// The service name, `<run-id>/wake/<target>`.
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+
+    /// Current number of notifiers and listeners on the service.
+    pub fn counts(&self) -> PortCounts {
+        let d = self.factory.dynamic_config();
+        PortCounts {
+            senders: d.number_of_notifiers(),
+            receivers: d.number_of_listeners(),
+        }
+    }
+
+    pub fn policy(&self) -> WaitPolicy {
+        self.policy
+    }
+
+    pub fn set_policy(&mut self, policy: WaitPolicy) {
+        self.policy = policy;
+    }
+
+    /// Consumes every pending notification without blocking; returns how many there were.
+    pub fn drain(&mut self) -> Result<u64, TransportError> {
+        self.core()
+            .listener
+            .try_wait(|_| {})
+            .map_err(|e| TransportError::Wait {
+                service: self.service.clone(),
+                detail: format!("try_wait: {e:?}"),
+            })
+    }
+
+    /// Waits until a notification arrives (consuming all pending ones) or `timeout` passes.
+    /// Notifications sent before the call are not lost: they make it return at once.
+    pub fn wait(&mut self, timeout: Duration) -> Result<WaitOutcome, TransportError> {
+        let start = Instant::now();
+        if self.drain()? > 0 {
+            return Ok(WaitOutcome::Notified);
+        }
+        if let WaitPolicy::SpinThenBlock(spin) = self.policy {
+            let spin = spin.min(timeout);
+            while start.elapsed() < spin {
+                std::thread::yield_now();
+                if self.drain()? > 0 {
+                    return Ok(WaitOutcome::Notified);
+                }
+            }
+        }
+        loop {
+            let elapsed = start.elapsed();
+            if elapsed >= timeout {
+                return Ok(WaitOutcome::TimedOut);
+            }
+            let mut fired = false;
+            let guard: &WaitSetGuard<'static, 'static, ipc::Service> = &self.guard;
+            let result = self
+                .core()
+                .waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if id.has_event_from(guard) {
+                            fired = true;
+                        }
+                        CallbackProgression::Continue
+                    },
+                    timeout - elapsed,
+                )
+                .map_err(|e| TransportError::Wait {
+                    service: self.service.clone(),
+                    detail: format!("wait set: {e:?}"),
+                })?;
+            match result {
+                WaitSetRunResult::TerminationRequest => return Ok(WaitOutcome::Interrupted),
+                // EINTR: SIGINT/SIGTERM show up as TerminationRequest on the next round; any
+                // other signal just restarts the wait.
+                WaitSetRunResult::Interrupt => continue,
+                WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => {}
+            }
+            if fired && self.drain()? > 0 {
+                return Ok(WaitOutcome::Notified);
+            }
+        }
+    }
+}

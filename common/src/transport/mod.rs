@@ -1,0 +1,196 @@
+//! # transport — the narrow seam between the processes and the IPC library
+//!
+//! Agents, plant and coordinator move opaque byte messages (postcard-encoded, up to a few
+//! KiB) on four topics and wake each other with three events. This module is the only place
+//! that knows the IPC library (iceoryx2 0.10, shared memory, one machine); nothing in its
+//! public API names an iceoryx2 type, so another transport (Zenoh) can replace it.
+//!
+//! * One [`Endpoint`] per process (it owns the iceoryx2 node, named `<run-id>/<role>`).
+//! * Topics ([`Topic`]) are publish-subscribe services named `<run-id>/<topic>`; events
+//!   ([`Wake`]) are event services named `<run-id>/wake/<target>`. Different run ids never see
+//!   each other.
+//! * All limits are computed from [`TransportConfig`] (mainly `agents`), identically in every
+//!   process; see `docs/transport.md` for the sizing argument. In short: subscriber buffers
+//!   hold `slack_steps` steps of traffic, overflow is disabled (a full buffer is never
+//!   overwritten silently), and a send that finds a full buffer retries for at most
+//!   `send_timeout`, then fails with [`TransportError::Send`] — it never blocks forever.
+//! * [`Waiter::wait`] blocks on the event with an accurate deadline (a WaitSet, not
+//!   `Listener::timed_wait`, which rounds up to 4 ms ticks) and drains all pending
+//!   notifications; optionally it first polls with `sched_yield` for a bounded time.
+//! * [`dead_nodes`], [`cleanup_run`] and [`live_nodes`] inspect the nodes of one run.
+//!
+//! A lockstep step, seen from one agent:
+//! ```no_run
+//! use std::time::Duration;
+//! use common::transport::*;
+//! # fn main() -> Result<(), TransportError> {
+//! let cfg = TransportConfig::new("run-42", 3);
+//! let ep = Endpoint::open(&cfg, Role::Agent(1))?;
+//! let mut control = ep.subscriber(Topic::Control)?;
+//! let mut wake = ep.waiter(Wake::Agents)?;
+//! let mut controls = ep.publisher(Topic::Controls)?;
+//! let plant = ep.notifier(Wake::Plant)?;
+//! match wake.wait(Duration::from_secs(2))? {
+//!     WaitOutcome::Notified => {
+//!         control.drain(|bytes| { /* postcard::from_bytes(bytes) */ let _ = bytes; })?;
+//!         controls.send_with(controls.max_len(), |buf| {
+//!             buf[..3].copy_from_slice(b"u_1");
+//!             Ok::<_, std::convert::Infallible>(3)
+//!         })?;
+//!         plant.notify()?;
+//!     }
+//!     WaitOutcome::TimedOut | WaitOutcome::Interrupted => { /* report, exit */ }
+//! }
+//! # Ok(()) }
+//! ```
+
+mod admin;
+mod config;
+mod error;
+mod ipc;
+mod logging;
+
+#[cfg(test)]
+mod tests;
+
+pub use admin::{cleanup_run, dead_nodes, live_nodes};
+pub use config::{validate_run_id, TransportConfig, MAX_RUN_ID_LEN};
+pub use error::TransportError;
+pub use ipc::{Endpoint, Notifier, Publisher, Subscriber, Waiter};
+pub use logging::init_logging;
+
+use std::fmt;
+
+/// Which process an [`Endpoint`] belongs to; it names the node (`<run-id>/agent-7`), so a
+/// dead node says who died.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    Coordinator,
+    Plant,
+    /// A UAV agent, 1-based id.
+    Agent(u32),
+    Launcher,
+}
+
+impl fmt::Display for Role {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Role::Coordinator => f.write_str("coordinator"),
+            Role::Plant => f.write_str("plant"),
+            Role::Agent(id) => write!(f, "agent-{id}"),
+            Role::Launcher => f.write_str("launcher"),
+        }
+    }
+}
+
+impl Role {
+    /// Parses the node-name suffix written by [`Role`]'s `Display` (`"agent-7"`, `"plant"`).
+    pub fn parse(s: &str) -> Option<Role> {
+        match s {
+            "coordinator" => Some(Role::Coordinator),
+            "plant" => Some(Role::Plant),
+            "launcher" => Some(Role::Launcher),
+            _ => s
+                .strip_prefix("agent-")
+                .and_then(|id| id.parse().ok())
+                .map(Role::Agent),
+        }
+    }
+}
+
+/// The publish-subscribe topics of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Topic {
+    /// coordinator → everybody: step release, membership, stop.
+    Control,
+    /// plant → agents (and coordinator): all `N` states of one step in one sample.
+    States,
+    /// agents → agents + coordinator: one sample per agent per step, only on a trigger.
+    Broadcast,
+    /// agents → plant: one control sample per agent per step.
+    Controls,
+}
+
+impl Topic {
+    pub const ALL: [Topic; 4] = [
+        Topic::Control,
+        Topic::States,
+        Topic::Broadcast,
+        Topic::Controls,
+    ];
+
+    /// The last part of the service name.
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Topic::Control => "control",
+            Topic::States => "states",
+            Topic::Broadcast => "broadcast",
+            Topic::Controls => "controls",
+        }
+    }
+
+    /// `<run-id>/<suffix>`.
+    pub fn service_name(self, run_id: &str) -> String {
+        format!("{run_id}/{}", self.suffix())
+    }
+}
+
+/// The event services of a run, named after who is woken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Wake {
+    /// The coordinator wakes all agents.
+    Agents,
+    /// Agents wake the plant.
+    Plant,
+    /// The plant wakes the coordinator.
+    Coordinator,
+}
+
+impl Wake {
+    pub const ALL: [Wake; 3] = [Wake::Agents, Wake::Plant, Wake::Coordinator];
+
+    /// The last part of the service name.
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Wake::Agents => "wake/agents",
+            Wake::Plant => "wake/plant",
+            Wake::Coordinator => "wake/coordinator",
+        }
+    }
+
+    /// `<run-id>/wake/<target>`.
+    pub fn service_name(self, run_id: &str) -> String {
+        format!("{run_id}/{}", self.suffix())
+    }
+}
+
+/// Why [`Waiter::wait`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitOutcome {
+    /// At least one notification arrived (all pending ones were consumed).
+    Notified,
+    /// The deadline passed without a notification.
+    TimedOut,
+    /// SIGINT or SIGTERM was received (only with `TransportConfig::handle_signals`).
+    Interrupted,
+}
+
+/// How a [`Waiter`] waits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitPolicy {
+    /// Block in the kernel right away.
+    Block,
+    /// Poll with `sched_yield` for at most this long, then block. Keep it short (20–50 µs):
+    /// processes outnumber cores, and a spinning process steals the core of the one it waits
+    /// for.
+    SpinThenBlock(std::time::Duration),
+}
+
+/// Current port counts of a service, for start-up barriers ("are all agents subscribed?").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PortCounts {
+    /// Publishers or notifiers.
+    pub senders: usize,
+    /// Subscribers or listeners.
+    pub receivers: usize,
+}

@@ -1,0 +1,299 @@
+//! In-process tests: several nodes in one process talk over real iceoryx2 shared memory.
+//! Every test uses its own run id (pid + counter), so they run in parallel and never see each
+//! other, nor another test binary.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use super::*;
+
+fn run_id(tag: &str) -> String {
+    static COUNTER: AtomicUsize = AtomicUsize::new(0);
+    format!(
+        "t{}-{}-{tag}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+fn cfg(tag: &str, agents: usize) -> TransportConfig {
+    TransportConfig::new(run_id(tag), agents)
+}
+
+fn collect(sub: &mut Subscriber) -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    sub.drain(|b| out.push(b.to_vec())).expect("drain");
+    out
+}
+
+#[test]
+fn publish_subscribe_roundtrip_of_bytes() {
+    let cfg = cfg("rt", 3);
+    let plant = Endpoint::open(&cfg, Role::Plant).expect("plant");
+    let agent = Endpoint::open(&cfg, Role::Agent(1)).expect("agent");
+    let mut sub = agent.subscriber(Topic::States).expect("sub");
+    let mut publ = plant.publisher(Topic::States).expect("pub");
+    assert_eq!(publ.counts().receivers, 1);
+    assert_eq!(sub.counts().senders, 1);
+
+    let reached = publ
+        .send_with(64, |buf| {
+            buf[..5].copy_from_slice(b"hello");
+            Ok::<_, std::convert::Infallible>(5)
+        })
+        .expect("send_with");
+    assert_eq!(reached, 1);
+    publ.send(&[1, 2, 3]).expect("send");
+    publ.send(&[]).expect("send empty");
+    assert_eq!(
+        collect(&mut sub),
+        vec![b"hello".to_vec(), vec![1, 2, 3], vec![]]
+    );
+    assert!(collect(&mut sub).is_empty());
+}
+
+#[test]
+fn postcard_encodes_straight_into_the_sample() {
+    let cfg = cfg("pc", 2);
+    let ep = Endpoint::open(&cfg, Role::Coordinator).expect("ep");
+    let mut sub = ep.subscriber(Topic::Control).expect("sub");
+    let mut publ = ep.publisher(Topic::Control).expect("pub");
+    let msg: (u64, Vec<f64>) = (7, vec![1.5, -2.0]);
+    publ.send_with(publ.max_len(), |buf| {
+        postcard::to_slice(&msg, buf).map(|used| used.len())
+    })
+    .expect("send");
+    let mut got = Vec::new();
+    sub.drain(|b| got.push(postcard::from_bytes::<(u64, Vec<f64>)>(b).expect("decode")))
+        .expect("drain");
+    assert_eq!(got, vec![msg]);
+}
+
+#[test]
+fn too_long_and_failing_encoders_are_errors() {
+    let cfg = cfg("err", 2);
+    let ep = Endpoint::open(&cfg, Role::Agent(1)).expect("ep");
+    let mut publ = ep.publisher(Topic::Broadcast).expect("pub");
+    let max = publ.max_len();
+    let err = publ.send(&vec![0; max + 1]).unwrap_err();
+    assert!(
+        matches!(err, TransportError::MessageTooLong { .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("/broadcast"), "{err}");
+    let err = publ.send_with(16, |_| Err::<usize, _>("boom")).unwrap_err();
+    assert!(matches!(err, TransportError::Encode { .. }), "{err}");
+    let err = publ
+        .send_with(16, |_| Ok::<_, std::convert::Infallible>(17))
+        .unwrap_err();
+    assert!(
+        matches!(err, TransportError::EncodedTooLong { .. }),
+        "{err}"
+    );
+}
+
+#[test]
+fn limits_above_the_iceoryx2_defaults() {
+    // iceoryx2 defaults: 2 publishers, 8 subscribers per service; 16 listeners per event.
+    let n = 14;
+    let cfg = cfg("lim", n);
+    let ep = Endpoint::open(&cfg, Role::Coordinator).expect("ep");
+    let mut subs: Vec<_> = (0..n)
+        .map(|_| ep.subscriber(Topic::Broadcast).expect("sub"))
+        .collect();
+    let mut pubs: Vec<_> = (0..n)
+        .map(|_| ep.publisher(Topic::Broadcast).expect("pub"))
+        .collect();
+    let waiters: Vec<_> = (0..20)
+        .map(|_| ep.waiter(Wake::Agents).expect("waiter"))
+        .collect();
+    let notifier = ep.notifier(Wake::Agents).expect("notifier");
+    // `slack_steps` steps of traffic without anybody reading: no loss, no error
+    for step in 0..cfg.slack_steps {
+        for (i, p) in pubs.iter_mut().enumerate() {
+            p.send(&[i as u8, step as u8]).expect("send");
+        }
+    }
+    for s in &mut subs {
+        assert_eq!(collect(s).len(), n * cfg.slack_steps);
+    }
+    assert_eq!(notifier.notify().expect("notify"), waiters.len());
+}
+
+#[test]
+fn waiter_deadline_times_out_accurately() {
+    let cfg = cfg("dl", 1);
+    let ep = Endpoint::open(&cfg, Role::Coordinator).expect("ep");
+    let mut w = ep.waiter(Wake::Coordinator).expect("waiter");
+    for ms in [2u64, 20] {
+        let t = Instant::now();
+        assert_eq!(
+            w.wait(Duration::from_millis(ms)).expect("wait"),
+            WaitOutcome::TimedOut
+        );
+        let e = t.elapsed();
+        assert!(e >= Duration::from_millis(ms), "{ms} ms wait took {e:?}");
+        // Listener::timed_wait would round up to 4 ms ticks; the WaitSet does not.
+        assert!(
+            e < Duration::from_millis(ms + 15),
+            "{ms} ms wait took {e:?}"
+        );
+    }
+    w.set_policy(WaitPolicy::SpinThenBlock(Duration::from_micros(50)));
+    let t = Instant::now();
+    assert_eq!(
+        w.wait(Duration::from_millis(5)).expect("wait"),
+        WaitOutcome::TimedOut
+    );
+    assert!(t.elapsed() >= Duration::from_millis(5));
+}
+
+#[test]
+fn notify_wakes_a_waiter() {
+    let cfg = cfg("wake", 2);
+    let ep = Endpoint::open(&cfg, Role::Plant).expect("ep");
+    let mut w = ep.waiter(Wake::Plant).expect("waiter");
+
+    // pending notifications are not lost and are all consumed by one wait
+    let n = ep.notifier(Wake::Plant).expect("notifier");
+    n.notify().expect("notify");
+    n.notify().expect("notify");
+    assert_eq!(
+        w.wait(Duration::from_millis(500)).expect("wait"),
+        WaitOutcome::Notified
+    );
+    assert_eq!(
+        w.wait(Duration::from_millis(5)).expect("wait"),
+        WaitOutcome::TimedOut
+    );
+
+    // a notification from another node (thread) wakes a blocked waiter
+    let cfg2 = cfg.clone();
+    let t0 = Instant::now();
+    let th = std::thread::spawn(move || {
+        let ep = Endpoint::open(&cfg2, Role::Agent(2)).expect("agent ep");
+        let n = ep.notifier(Wake::Plant).expect("notifier");
+        std::thread::sleep(Duration::from_millis(30));
+        n.notify().expect("notify")
+    });
+    assert_eq!(
+        w.wait(Duration::from_secs(5)).expect("wait"),
+        WaitOutcome::Notified
+    );
+    let e = t0.elapsed();
+    assert!(
+        e >= Duration::from_millis(25) && e < Duration::from_secs(4),
+        "{e:?}"
+    );
+    assert_eq!(th.join().expect("thread"), 1);
+}
+
+#[test]
+fn two_run_ids_are_isolated() {
+    let (ca, cb) = (cfg("isoA", 2), cfg("isoB", 2));
+    let a = Endpoint::open(&ca, Role::Plant).expect("a");
+    let b = Endpoint::open(&cb, Role::Plant).expect("b");
+    let mut sub_b = b.subscriber(Topic::States).expect("sub b");
+    let mut pub_a = a.publisher(Topic::States).expect("pub a");
+    let mut w_b = b.waiter(Wake::Coordinator).expect("w b");
+    let n_a = a.notifier(Wake::Coordinator).expect("n a");
+    assert_eq!(pub_a.send(b"x").expect("send"), 0);
+    assert_eq!(n_a.notify().expect("notify"), 0);
+    assert!(collect(&mut sub_b).is_empty());
+    assert_eq!(
+        w_b.wait(Duration::from_millis(10)).expect("wait"),
+        WaitOutcome::TimedOut
+    );
+    assert_eq!(
+        live_nodes(&ca.run_id).expect("live"),
+        vec![format!("{}/plant", ca.run_id)]
+    );
+}
+
+#[test]
+fn a_stuck_reader_makes_send_fail_instead_of_blocking_or_dropping() {
+    let mut cfg = cfg("full", 1);
+    cfg.send_timeout = Duration::from_millis(20);
+    let ep = Endpoint::open(&cfg, Role::Plant).expect("ep");
+    let mut stuck = ep.subscriber(Topic::States).expect("sub");
+    let mut publ = ep.publisher(Topic::States).expect("pub");
+    // A subscriber's side of a connection is set up by its first receive; before that iceoryx2
+    // treats it as not connected and drops on overflow (see docs/transport.md).
+    assert!(collect(&mut stuck).is_empty());
+    for _ in 0..cfg.slack_steps {
+        publ.send(b"s").expect("within slack");
+    }
+    let t = Instant::now();
+    let err = publ.send(b"s").unwrap_err();
+    assert!(matches!(err, TransportError::Send { .. }), "{err}");
+    assert!(t.elapsed() >= Duration::from_millis(20));
+    assert!(t.elapsed() < Duration::from_secs(2));
+    // nothing was overwritten: the reader still gets the first `slack_steps` samples
+    assert_eq!(collect(&mut stuck).len(), cfg.slack_steps);
+    publ.send(b"s").expect("room again");
+}
+
+#[test]
+fn node_inspection_of_a_clean_run() {
+    let cfg = cfg("nodes", 2);
+    assert!(dead_nodes(&cfg.run_id).expect("dead").is_empty());
+    assert_eq!(cleanup_run(&cfg.run_id).expect("cleanup"), 0);
+    assert!(live_nodes(&cfg.run_id).expect("live").is_empty());
+    {
+        let _c = Endpoint::open(&cfg, Role::Coordinator).expect("c");
+        let _a = Endpoint::open(&cfg, Role::Agent(2)).expect("a");
+        let mut live = live_nodes(&cfg.run_id).expect("live");
+        live.sort();
+        assert_eq!(
+            live,
+            vec![
+                format!("{}/agent-2", cfg.run_id),
+                format!("{}/coordinator", cfg.run_id)
+            ]
+        );
+        assert!(dead_nodes(&cfg.run_id).expect("dead").is_empty());
+    }
+    assert!(live_nodes(&cfg.run_id).expect("live").is_empty());
+    assert_eq!(cleanup_run(&cfg.run_id).expect("cleanup"), 0);
+}
+
+#[test]
+fn run_ids_and_configs_are_validated() {
+    for bad in ["", "a b", "x/y", "iox2_run", &"r".repeat(65)] {
+        assert!(validate_run_id(bad).is_err(), "{bad:?}");
+        assert!(Endpoint::open(&TransportConfig::new(bad, 1), Role::Plant).is_err());
+    }
+    assert!(validate_run_id("run-2024.01_a").is_ok());
+    assert!(TransportConfig::new("ok", 0).validate().is_err());
+    assert_eq!(Role::parse("agent-17"), Some(Role::Agent(17)));
+    assert_eq!(Role::parse(&Role::Plant.to_string()), Some(Role::Plant));
+    assert_eq!(Role::parse("agent-x"), None);
+}
+
+#[test]
+fn limits_scale_with_the_number_of_agents() {
+    for n in [1usize, 3, 10, 100, 1000] {
+        let c = TransportConfig::new("scale", n);
+        for t in Topic::ALL {
+            let l = c.pubsub_limits(t);
+            assert!(l.max_publishers >= n, "{t:?}");
+            assert!(l.max_nodes >= n + 3, "{t:?}");
+            let per_step = if t == Topic::Control {
+                c.control_msgs_per_step
+            } else {
+                1
+            };
+            assert!(l.buffer_size >= c.slack_steps * per_step, "{t:?}");
+        }
+        assert!(c.pubsub_limits(Topic::Control).max_subscribers >= n + 1);
+        assert!(c.pubsub_limits(Topic::Broadcast).max_subscribers >= n + 1);
+        assert!(c.pubsub_limits(Topic::States).max_subscribers >= n + 1);
+        assert!(c.max_states_len >= 96 * n);
+        for w in Wake::ALL {
+            let l = c.event_limits(w);
+            assert!(l.max_listeners >= n && l.max_notifiers >= n && l.max_nodes >= n + 3);
+        }
+    }
+    // N = 100 stays around 100 MB of shared memory
+    assert!(TransportConfig::new("scale", 100).run_footprint_bytes() < 200 << 20);
+}

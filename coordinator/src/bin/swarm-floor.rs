@@ -1,0 +1,518 @@
+//! `swarm-floor` — the IPC floor of the lockstep loop: the same hops as the real system
+//! (coordinator → N agents → plant → coordinator) over `common::transport`, no physics.
+//!
+//! ```text
+//! swarm-floor --agents 10 --steps 6000 [--pin none|one-core|spread] [--wait block|spin-then-block]
+//! {"agents":10,"steps":6000,"us_per_step":201.3,"p50_us":..,"p99_us":..,"pin":"none","wait":"block"}
+//! ```
+//! The launcher re-executes itself once per process (`--role coordinator|plant|agent`), reaps
+//! every child, kills the others as soon as one fails, and removes the run's stale resources.
+//! Every wait has a deadline (`--timeout-ms`, 2 s): a lost process makes the others exit with
+//! an error instead of hanging.
+
+use std::io::Read;
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, bail, Context, Result};
+use clap::{Parser, ValueEnum};
+use common::transport::{
+    cleanup_run, dead_nodes, Endpoint, Role, Subscriber, Topic, TransportConfig, WaitOutcome,
+    WaitPolicy, Waiter, Wake,
+};
+
+/// The step number that tells everybody to stop.
+const STOP: u64 = u64::MAX;
+/// Size of an agent's control message (id + step + padding), like a postcard-encoded control.
+const CONTROL_LEN: usize = 100;
+/// f64 per UAV state.
+const STATE_F64: usize = 12;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Pin {
+    /// leave scheduling to the kernel
+    None,
+    /// every process on the first allowed CPU
+    OneCore,
+    /// processes round-robin over the allowed CPUs
+    Spread,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum WaitMode {
+    /// block in the kernel at once
+    Block,
+    /// poll with sched_yield for --spin-us, then block
+    SpinThenBlock,
+}
+
+fn pin_name(p: Pin) -> &'static str {
+    match p {
+        Pin::None => "none",
+        Pin::OneCore => "one-core",
+        Pin::Spread => "spread",
+    }
+}
+
+fn wait_name(w: WaitMode) -> &'static str {
+    match w {
+        WaitMode::Block => "block",
+        WaitMode::SpinThenBlock => "spin-then-block",
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum RoleArg {
+    Coordinator,
+    Plant,
+    Agent,
+}
+
+#[derive(Debug, Parser)]
+#[command(about = "Bare iceoryx2 lockstep loop: the IPC floor of one swarm step")]
+struct Cli {
+    /// number of agent processes N
+    #[arg(long, default_value_t = 3)]
+    agents: usize,
+    /// timed steps
+    #[arg(long, default_value_t = 6000)]
+    steps: u64,
+    /// untimed steps before the timed ones
+    #[arg(long, default_value_t = 200)]
+    warmup: u64,
+    #[arg(long, value_enum, default_value_t = Pin::None)]
+    pin: Pin,
+    #[arg(long, value_enum, default_value_t = WaitMode::Block)]
+    wait: WaitMode,
+    /// spin budget of --wait spin-then-block, µs
+    #[arg(long, default_value_t = 30)]
+    spin_us: u64,
+    /// deadline of every wait within the run, ms
+    #[arg(long, default_value_t = 2000)]
+    timeout_ms: u64,
+    /// deadline of the start-up (all processes up and connected), ms
+    #[arg(long, default_value_t = 60_000)]
+    startup_ms: u64,
+    /// internal: the role of a child process
+    #[arg(long, value_enum, hide = true)]
+    role: Option<RoleArg>,
+    /// internal: agent id (1-based) or process index for pinning
+    #[arg(long, hide = true, default_value_t = 0)]
+    id: u32,
+    /// internal: run id shared by the children
+    #[arg(long, hide = true)]
+    run_id: Option<String>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match (cli.role, cli.run_id.clone()) {
+        (None, _) => launcher(&cli),
+        (Some(role), Some(run_id)) => child(&cli, role, &run_id),
+        (Some(_), None) => Err(anyhow!("--role needs --run-id")),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let who = match cli.role {
+                None => "launcher".to_string(),
+                Some(RoleArg::Agent) => format!("agent-{}", cli.id),
+                Some(r) => format!("{r:?}").to_lowercase(),
+            };
+            eprintln!("swarm-floor {who}: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+// ---------------------------------------------------------------- launcher
+
+fn launcher(cli: &Cli) -> Result<()> {
+    if cli.agents == 0 || cli.steps == 0 {
+        bail!("--agents and --steps must be at least 1");
+    }
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
+    let run_id = format!("floor-{}-{nanos:x}", std::process::id());
+    let exe = std::env::current_exe().context("locating own executable")?;
+
+    let mut children: Vec<(String, Child)> = Vec::new();
+    let spawn = |role: RoleArg, id: u32, piped: bool| -> Result<Child> {
+        let mut cmd = Command::new(&exe);
+        cmd.arg("--role")
+            .arg(format!("{role:?}").to_lowercase())
+            .args(["--id", &id.to_string(), "--run-id", &run_id])
+            .args(["--agents", &cli.agents.to_string()])
+            .args(["--steps", &cli.steps.to_string()])
+            .args(["--warmup", &cli.warmup.to_string()])
+            .args(["--spin-us", &cli.spin_us.to_string()])
+            .args(["--timeout-ms", &cli.timeout_ms.to_string()])
+            .args(["--startup-ms", &cli.startup_ms.to_string()])
+            .args(["--pin", pin_name(cli.pin)])
+            .args(["--wait", wait_name(cli.wait)])
+            .stdin(Stdio::null())
+            .stdout(if piped { Stdio::piped() } else { Stdio::null() });
+        cmd.spawn()
+            .with_context(|| format!("spawning {role:?} {id}"))
+    };
+
+    let outcome = (|| -> Result<String> {
+        children.push(("plant".into(), spawn(RoleArg::Plant, 0, false)?));
+        for id in 1..=cli.agents as u32 {
+            children.push((format!("agent-{id}"), spawn(RoleArg::Agent, id, false)?));
+        }
+        children.push(("coordinator".into(), spawn(RoleArg::Coordinator, 0, true)?));
+        supervise(cli, &mut children)
+    })();
+
+    // Whatever happened: no child survives the launcher, every child is reaped (an unreaped
+    // zombie keeps its node lock and is never seen as dead), stale resources are removed.
+    for (_, child) in &mut children {
+        if matches!(child.try_wait(), Ok(None)) {
+            let _ = child.kill();
+        }
+        let _ = child.wait();
+    }
+    match cleanup_run(&run_id) {
+        Ok(0) => {}
+        Ok(n) => eprintln!("swarm-floor launcher: removed {n} dead node(s) of {run_id}"),
+        Err(e) => eprintln!("swarm-floor launcher: cleanup of {run_id} failed: {e}"),
+    }
+
+    let line = outcome?;
+    println!("{line}");
+    Ok(())
+}
+
+/// Waits for all children; fails fast when one fails. Returns the coordinator's output line.
+fn supervise(cli: &Cli, children: &mut [(String, Child)]) -> Result<String> {
+    let budget = Duration::from_millis(cli.startup_ms)
+        + Duration::from_millis(cli.timeout_ms) * 2
+        + Duration::from_micros(50_000) * cli.agents as u32
+        + Duration::from_millis(20) * (cli.steps + cli.warmup).min(1 << 24) as u32;
+    let start = Instant::now();
+    let mut done = vec![false; children.len()];
+    loop {
+        for (i, (name, child)) in children.iter_mut().enumerate() {
+            if done[i] {
+                continue;
+            }
+            if let Some(status) = child
+                .try_wait()
+                .with_context(|| format!("polling {name}"))?
+            {
+                if !status.success() {
+                    bail!("{name} exited with {status}");
+                }
+                done[i] = true;
+            }
+        }
+        if done.iter().all(|d| *d) {
+            break;
+        }
+        if start.elapsed() > budget {
+            bail!("run did not finish within {budget:?}");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let (_, coordinator) = children
+        .last_mut()
+        .ok_or_else(|| anyhow!("no coordinator"))?;
+    let mut out = String::new();
+    coordinator
+        .stdout
+        .take()
+        .ok_or_else(|| anyhow!("coordinator stdout missing"))?
+        .read_to_string(&mut out)
+        .context("reading coordinator output")?;
+    out.lines()
+        .last()
+        .map(str::to_owned)
+        .ok_or_else(|| anyhow!("coordinator printed nothing"))
+}
+
+// ---------------------------------------------------------------- children
+
+fn child(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
+    // process index for pinning: coordinator 0, plant 1, agent i → i + 1
+    let index = match role {
+        RoleArg::Coordinator => 0,
+        RoleArg::Plant => 1,
+        RoleArg::Agent => cli.id as usize + 1,
+    };
+    pin_self(cli.pin, index)?;
+    let cfg = TransportConfig::new(run_id, cli.agents);
+    let policy = match cli.wait {
+        WaitMode::Block => WaitPolicy::Block,
+        WaitMode::SpinThenBlock => WaitPolicy::SpinThenBlock(Duration::from_micros(cli.spin_us)),
+    };
+    let timeout = Duration::from_millis(cli.timeout_ms);
+    let startup = Duration::from_millis(cli.startup_ms);
+    match role {
+        RoleArg::Coordinator => coordinator(cli, &cfg, policy, timeout, startup),
+        RoleArg::Plant => plant(&cfg, policy, timeout, startup),
+        RoleArg::Agent => agent(cli.id, &cfg, policy, timeout, startup),
+    }
+}
+
+fn u64_at(bytes: &[u8], at: usize) -> Option<u64> {
+    let b = bytes.get(at..at + 8)?;
+    let mut a = [0u8; 8];
+    a.copy_from_slice(b);
+    Some(u64::from_le_bytes(a))
+}
+
+/// Waits for a notification; a timeout or a termination request is an error.
+fn wait_or_fail(w: &mut Waiter, timeout: Duration, what: &str, run_id: &str) -> Result<()> {
+    match w.wait(timeout)? {
+        WaitOutcome::Notified => Ok(()),
+        WaitOutcome::Interrupted => bail!("interrupted while waiting for {what}"),
+        WaitOutcome::TimedOut => {
+            let dead = dead_nodes(run_id).unwrap_or_default();
+            bail!("no {what} within {timeout:?} (dead nodes: {dead:?})")
+        }
+    }
+}
+
+fn coordinator(
+    cli: &Cli,
+    cfg: &TransportConfig,
+    policy: WaitPolicy,
+    timeout: Duration,
+    startup: Duration,
+) -> Result<()> {
+    let n = cfg.agents;
+    let ep = Endpoint::open(cfg, Role::Coordinator)?;
+    let mut states = ep.subscriber(Topic::States)?;
+    let mut wake_me = ep.waiter(Wake::Coordinator)?;
+    wake_me.set_policy(policy);
+    let mut control = ep.publisher(Topic::Control)?;
+    let wake_agents = ep.notifier(Wake::Agents)?;
+
+    // Start-up barrier. Agents create their waiter last, the plant its publisher and notifier
+    // last, so these counts mean "every process has all its ports".
+    let t0 = Instant::now();
+    loop {
+        let agents_ready = wake_agents.counts().receivers >= n && control.counts().receivers >= n;
+        let plant_ready = states.counts().senders >= 1 && wake_me.counts().senders >= 1;
+        if agents_ready && plant_ready {
+            break;
+        }
+        if t0.elapsed() > startup {
+            bail!(
+                "start-up barrier: {} of {n} agents and plant={plant_ready} after {startup:?}",
+                wake_agents.counts().receivers
+            );
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+
+    let total = cli.warmup + cli.steps;
+    let mut lat_ns: Vec<u64> = Vec::with_capacity(cli.steps as usize);
+    let mut timed_start = Instant::now();
+    for k in 0..total {
+        if k == cli.warmup {
+            timed_start = Instant::now();
+        }
+        let t = Instant::now();
+        control.send(&k.to_le_bytes())?;
+        wake_agents.notify()?;
+        // wait for the plant's states of step k
+        let mut got = false;
+        while !got {
+            wait_or_fail(
+                &mut wake_me,
+                timeout,
+                &format!("states of step {k}"),
+                &cfg.run_id,
+            )?;
+            states.drain(|b| got |= u64_at(b, 0) == Some(k))?;
+        }
+        if k >= cli.warmup {
+            lat_ns.push(t.elapsed().as_nanos() as u64);
+        }
+    }
+    let elapsed = timed_start.elapsed();
+    control.send(&STOP.to_le_bytes())?;
+    wake_agents.notify()?;
+
+    lat_ns.sort_unstable();
+    let pct = |p: f64| {
+        let i = ((lat_ns.len() as f64 - 1.0) * p).round() as usize;
+        lat_ns.get(i).copied().unwrap_or(0) as f64 / 1000.0
+    };
+    let pin = pin_name(cli.pin);
+    let wait = match cli.wait {
+        WaitMode::Block => "block".to_string(),
+        WaitMode::SpinThenBlock => format!("spin-then-block-{}us", cli.spin_us),
+    };
+    println!(
+        "{{\"agents\":{n},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\"}}",
+        cli.steps,
+        elapsed.as_secs_f64() * 1e6 / cli.steps as f64,
+        pct(0.5),
+        pct(0.99),
+    );
+    Ok(())
+}
+
+fn agent(
+    id: u32,
+    cfg: &TransportConfig,
+    policy: WaitPolicy,
+    timeout: Duration,
+    startup: Duration,
+) -> Result<()> {
+    let ep = Endpoint::open(cfg, Role::Agent(id))?;
+    let mut control = ep.subscriber(Topic::Control)?;
+    let mut states = ep.subscriber(Topic::States)?;
+    let mut controls = ep.publisher(Topic::Controls)?;
+    let wake_plant = ep.notifier(Wake::Plant)?;
+    let mut wake_me = ep.waiter(Wake::Agents)?; // last: the coordinator's barrier counts it
+    wake_me.set_policy(policy);
+
+    let mut first = true;
+    loop {
+        let limit = if first { startup } else { timeout };
+        wait_or_fail(&mut wake_me, limit, "a step release", &cfg.run_id)?;
+        let mut released: [Option<u64>; 4] = [None; 4];
+        let mut count = 0;
+        let mut overflow = false;
+        control.drain(|b| {
+            if let Some(step) = u64_at(b, 0) {
+                match released.get_mut(count) {
+                    Some(slot) => *slot = Some(step),
+                    None => overflow = true,
+                }
+                count += 1;
+            }
+        })?;
+        if overflow {
+            bail!("more than 4 control messages in one wake: lockstep broken");
+        }
+        // the states of the previous step, as a real agent would read them
+        drain_discard(&mut states)?;
+        for step in released.iter().flatten().copied() {
+            first = false;
+            controls.send_with(CONTROL_LEN, |buf| {
+                buf[..4].copy_from_slice(&id.to_le_bytes());
+                buf[4..12].copy_from_slice(&step.to_le_bytes());
+                Ok::<_, std::convert::Infallible>(CONTROL_LEN)
+            })?;
+            wake_plant.notify()?;
+            if step == STOP {
+                return Ok(());
+            }
+        }
+    }
+}
+
+fn drain_discard(sub: &mut Subscriber) -> Result<usize> {
+    Ok(sub.drain(|_| {})?)
+}
+
+fn plant(
+    cfg: &TransportConfig,
+    policy: WaitPolicy,
+    timeout: Duration,
+    startup: Duration,
+) -> Result<()> {
+    let n = cfg.agents;
+    let ep = Endpoint::open(cfg, Role::Plant)?;
+    let mut controls = ep.subscriber(Topic::Controls)?;
+    let mut wake_me = ep.waiter(Wake::Plant)?;
+    wake_me.set_policy(policy);
+    // last: the coordinator's barrier counts these
+    let mut states = ep.publisher(Topic::States)?;
+    let wake_coordinator = ep.notifier(Wake::Coordinator)?;
+
+    let mut seen = vec![false; n];
+    let mut have = 0usize;
+    let mut stops = 0usize;
+    let mut expected = 0u64;
+    let mut state = vec![0.0f64; n * STATE_F64];
+    loop {
+        let limit = if expected == 0 { startup } else { timeout };
+        wait_or_fail(&mut wake_me, limit, "agent controls", &cfg.run_id)?;
+        let mut bad: Option<String> = None;
+        controls.drain(|b| {
+            let id = b
+                .get(..4)
+                .map(|s| u32::from_le_bytes([s[0], s[1], s[2], s[3]]) as usize);
+            match (id, u64_at(b, 4)) {
+                (_, Some(STOP)) => stops += 1,
+                (Some(id), Some(step)) if (1..=n).contains(&id) && step == expected => {
+                    if !seen[id - 1] {
+                        seen[id - 1] = true;
+                        have += 1;
+                    }
+                }
+                other => bad = Some(format!("unexpected control {other:?} in step {expected}")),
+            }
+        })?;
+        if let Some(msg) = bad {
+            bail!(msg);
+        }
+        if stops > 0 {
+            return Ok(());
+        }
+        if have == n {
+            for (i, x) in state.iter_mut().enumerate() {
+                *x = (expected as f64) + i as f64 * 1e-3;
+            }
+            states.send_with(8 + state.len() * 8, |buf| {
+                buf[..8].copy_from_slice(&expected.to_le_bytes());
+                for (chunk, x) in buf[8..].chunks_exact_mut(8).zip(&state) {
+                    chunk.copy_from_slice(&x.to_le_bytes());
+                }
+                Ok::<_, std::convert::Infallible>(8 + state.len() * 8)
+            })?;
+            wake_coordinator.notify()?;
+            seen.iter_mut().for_each(|s| *s = false);
+            have = 0;
+            expected += 1;
+        }
+    }
+}
+
+// ---------------------------------------------------------------- pinning
+
+/// CPUs this process may run on.
+fn allowed_cpus() -> Result<Vec<usize>> {
+    // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most size_of bytes.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    let rc =
+        unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    if rc != 0 {
+        bail!("sched_getaffinity: {}", std::io::Error::last_os_error());
+    }
+    let cpus: Vec<usize> = (0..libc::CPU_SETSIZE as usize)
+        .filter(|&c| unsafe { libc::CPU_ISSET(c, &set) })
+        .collect();
+    if cpus.is_empty() {
+        bail!("sched_getaffinity returned no CPU");
+    }
+    Ok(cpus)
+}
+
+fn pin_self(pin: Pin, index: usize) -> Result<()> {
+    let cpus = allowed_cpus()?;
+    let cpu = match pin {
+        Pin::None => return Ok(()),
+        Pin::OneCore => cpus[0],
+        Pin::Spread => cpus[index % cpus.len()],
+    };
+    // SAFETY: as above; CPU_SET only writes inside `set`.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    unsafe { libc::CPU_SET(cpu, &mut set) };
+    let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
+    if rc != 0 {
+        bail!(
+            "sched_setaffinity(cpu {cpu}): {}",
+            std::io::Error::last_os_error()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,62 @@
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use common::scenario::TopologyKind;
+use common::trigger::MechanismKind;
+
+/// Fly a swarm of 6-DOF fixed-wing UAVs under prescribed-time fuzzy formation control with a
+/// dynamic self-triggered communication mechanism, and count the messages it really sends.
+#[derive(Debug, Parser)]
+#[command(name = "swarm", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a scenario (the paper scenario by default) and write a run directory.
+    Run(RunArgs),
+    /// Scenario files.
+    Scenario {
+        #[command(subcommand)]
+        action: ScenarioAction,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ScenarioAction {
+    /// Print the full default scenario as commented TOML.
+    Print,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Run everything in this one process (the reference run).
+    #[arg(long)]
+    pub in_process: bool,
+    /// Scenario TOML file overriding any subset of the paper scenario.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Communication mechanism: dstcm, detcm, setcm, periodic, none.
+    #[arg(long, value_name = "M")]
+    pub mechanism: Option<MechanismKind>,
+    /// Number of UAVs.
+    #[arg(long, value_name = "N")]
+    pub agents: Option<usize>,
+    /// Graph: star, line, ring, complete, random.
+    #[arg(long, value_name = "T")]
+    pub topology: Option<TopologyKind>,
+    /// Seed for random graphs and generated initial conditions.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Horizon in seconds.
+    #[arg(long, value_name = "SECS")]
+    pub t_end: Option<f64>,
+    /// Output directory (must not exist, or be empty). Default: runs/<scenario>-<mechanism>-<timestamp>/.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// No progress bar and no result line.
+    #[arg(long)]
+    pub quiet: bool,
+}

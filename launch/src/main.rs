@@ -1,0 +1,61 @@
+//! `swarm` — runs the DSTCM formation-control scenario in-process or across processes.
+
+mod cli;
+mod outdir;
+mod run;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+/// Exit status: 2 for bad input, 1 for a run that failed or diverged.
+#[derive(Debug)]
+pub enum Failure {
+    /// Bad input (flag, scenario file, output directory): exit 2.
+    Input(String),
+    /// The run itself failed or diverged: exit 1.
+    Run(String),
+}
+
+impl Failure {
+    fn code(&self) -> u8 {
+        match self {
+            Failure::Input(_) => 2,
+            Failure::Run(_) => 1,
+        }
+    }
+}
+
+impl From<std::io::Error> for Failure {
+    fn from(e: std::io::Error) -> Self {
+        Failure::Run(format!("I/O error: {e}"))
+    }
+}
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let result = match args.command {
+        cli::Command::Run(r) => run::run(&r),
+        cli::Command::Scenario {
+            action: cli::ScenarioAction::Print,
+        } => {
+            print!("{}", common::scenario::commented_toml());
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            let (Failure::Input(m) | Failure::Run(m)) = &f;
+            eprintln!("error: {m}");
+            ExitCode::from(f.code())
+        }
+    }
+}
