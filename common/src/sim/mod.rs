@@ -5,7 +5,7 @@ mod plant;
 mod record;
 
 pub use plant::Plant;
-pub use record::{Recorder, RunFiles};
+pub use record::{NullSink, Recorder, RunFiles, StepSink, Trace};
 
 use std::time::Instant;
 
@@ -62,11 +62,11 @@ fn divergence(uav: u32, channel: usize, k: u64, dt: f64, reason: &str) -> Diverg
     }
 }
 
-/// Runs a resolved scenario in one process and records it through `rec`. `progress` is called
+/// Runs a resolved scenario in one process and hands every step to `rec`. `progress` is called
 /// with the step count every 100 steps.
 pub fn run_in_process(
     r: &Resolved,
-    rec: &mut Recorder,
+    rec: &mut impl StepSink,
     mut progress: impl FnMut(u64),
 ) -> std::io::Result<(Outcome, f64)> {
     let s = &r.scenario;
@@ -145,7 +145,7 @@ pub fn run_in_process(
 fn deliver(
     agents: &mut [AgentSlot],
     broadcasts: &[Broadcast],
-    rec: &mut Recorder,
+    rec: &mut impl StepSink,
 ) -> std::io::Result<()> {
     for b in broadcasts.iter().filter(|b| !b.is_empty()) {
         rec.broadcast(b)?;

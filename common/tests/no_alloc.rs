@@ -1,0 +1,61 @@
+//! The agent step and the plant step allocate nothing on the heap once running.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use common::control::Broadcast;
+use common::model::Controls;
+use common::scenario::Scenario;
+use common::sim::{AgentSlot, Plant};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn agent_and_plant_steps_do_not_allocate() {
+    let r = Scenario::default().resolve().unwrap();
+    let s = &r.scenario;
+    let mut plant = Plant::new(&r);
+    let mut agents: Vec<AgentSlot> = (1..=3).map(|id| AgentSlot::new(&r, id)).collect();
+    let mut controls = vec![Controls::default(); 3];
+    let mut out = vec![Broadcast::default(); 3];
+    let mut during = 0;
+    for k in 0..2000u64 {
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let t = k as f64 * s.dt;
+        let cmd = s.commands.at(t);
+        for (i, a) in agents.iter_mut().enumerate() {
+            a.inbox.release(k, &mut a.neighbours);
+            let (b, u, _) = a.controller.step(k, t, &plant.states()[i], &cmd, &a.neighbours).unwrap();
+            out[i] = b;
+            controls[i] = u;
+        }
+        for b in out.iter().filter(|b| !b.is_empty()) {
+            for j in r.graph.neighbours[b.uav as usize - 1].iter().map(|n| n.0) {
+                agents[j as usize - 1].inbox.push(*b);
+            }
+        }
+        plant.step(k, &controls);
+        if k >= 10 {
+            during += ALLOCATIONS.load(Ordering::Relaxed) - before;
+        }
+    }
+    assert_eq!(during, 0, "heap allocations in 1990 steps");
+}
