@@ -11,7 +11,12 @@ fn paper_run(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_run_30s");
     g.sample_size(20);
     for mech in [MechanismKind::Dstcm, MechanismKind::Periodic] {
-        let r = Scenario { mechanism: mech, ..Scenario::default() }.resolve().expect("paper scenario");
+        let r = Scenario {
+            mechanism: mech,
+            ..Scenario::default()
+        }
+        .resolve()
+        .expect("paper scenario");
         g.bench_function(mech.name(), |b| {
             b.iter(|| run_in_process(&r, &mut NullSink, |_| {}).expect("run"));
         });

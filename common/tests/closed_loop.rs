@@ -6,7 +6,12 @@ use common::trigger::MechanismKind;
 use common::CHANNELS;
 
 fn paper(mechanism: MechanismKind) -> Resolved {
-    Scenario { mechanism, ..Scenario::default() }.resolve().expect("paper scenario resolves")
+    Scenario {
+        mechanism,
+        ..Scenario::default()
+    }
+    .resolve()
+    .expect("paper scenario resolves")
 }
 
 fn run(r: &Resolved) -> Trace {
@@ -34,7 +39,12 @@ fn every_mechanism_keeps_the_constraints_and_the_prescribed_time() {
                     CHANNELS[c]
                 );
                 if t >= T_F[c] && t < 18.0 {
-                    assert!(tel.e[c].abs() < 0.5, "{mech}: UAV {uav} {} |e| = {} ≥ 0.5 at t = {t}", CHANNELS[c], tel.e[c].abs());
+                    assert!(
+                        tel.e[c].abs() < 0.5,
+                        "{mech}: UAV {uav} {} |e| = {} ≥ 0.5 at t = {t}",
+                        CHANNELS[c],
+                        tel.e[c].abs()
+                    );
                 }
             }
         }
@@ -46,7 +56,10 @@ fn every_mechanism_keeps_the_constraints_and_the_prescribed_time() {
                 match mech {
                     MechanismKind::Dstcm => {
                         assert!((15..=300).contains(&x.triggers), "{what}: {} triggers", x.triggers);
-                        assert_eq!(x.monitoring, x.triggers, "{what}: self-triggered ⇒ monitoring = triggers");
+                        assert_eq!(
+                            x.monitoring, x.triggers,
+                            "{what}: self-triggered ⇒ monitoring = triggers"
+                        );
                         assert!(x.min_interval_s.unwrap() >= r.scenario.dt, "{what}");
                     }
                     MechanismKind::Periodic => assert_eq!((x.triggers, x.monitoring), (r.steps, r.steps), "{what}"),
@@ -72,7 +85,14 @@ fn dstcm_is_as_accurate_as_periodic() {
     for i in 0..3 {
         for c in 0..4 {
             let ratio = d[i][c].rmse / p[i][c].rmse;
-            assert!((ratio - 1.0).abs() <= 0.02, "UAV {} {}: RMSE {} vs periodic {}", i + 1, CHANNELS[c], d[i][c].rmse, p[i][c].rmse);
+            assert!(
+                (ratio - 1.0).abs() <= 0.02,
+                "UAV {} {}: RMSE {} vs periodic {}",
+                i + 1,
+                CHANNELS[c],
+                d[i][c].rmse,
+                p[i][c].rmse
+            );
         }
     }
 }
@@ -90,12 +110,31 @@ fn lands_near_the_spec_reference() {
     for c in 0..4 {
         let x = &uav2[c];
         let ch = CHANNELS[c];
-        assert!((x.triggers_window as f64 / events[c] - 1.0).abs() <= 0.10, "{ch}: {} events in 25 s vs {}", x.triggers_window, events[c]);
+        assert!(
+            (x.triggers_window as f64 / events[c] - 1.0).abs() <= 0.10,
+            "{ch}: {} events in 25 s vs {}",
+            x.triggers_window,
+            events[c]
+        );
         assert_eq!(x.monitoring_window, x.triggers_window);
-        assert!((x.rmse / rmse[c] - 1.0).abs() <= 0.02, "{ch}: RMSE {} vs {}", x.rmse, rmse[c]);
-        assert!((x.ise / ise[c] - 1.0).abs() <= 0.02, "{ch}: ISE {} vs {}", x.ise, ise[c]);
+        assert!(
+            (x.rmse / rmse[c] - 1.0).abs() <= 0.02,
+            "{ch}: RMSE {} vs {}",
+            x.rmse,
+            rmse[c]
+        );
+        assert!(
+            (x.ise / ise[c] - 1.0).abs() <= 0.02,
+            "{ch}: ISE {} vs {}",
+            x.ise,
+            ise[c]
+        );
         assert!((x.mp - mp[c]).abs() < 1e-6, "{ch}: Mp {} vs |e(0)| = {}", x.mp, mp[c]);
-        assert!(x.min_interval_s.unwrap() >= 0.14 - 1e-9, "{ch}: min interval {:?}", x.min_interval_s);
+        assert!(
+            x.min_interval_s.unwrap() >= 0.14 - 1e-9,
+            "{ch}: min interval {:?}",
+            x.min_interval_s
+        );
     }
 }
 
@@ -106,7 +145,12 @@ fn two_runs_are_bit_identical() {
     assert_eq!(a.rows.len(), b.rows.len());
     for (x, y) in a.rows.iter().zip(b.rows.iter()) {
         let (sx, sy) = (x.2.to_array(), y.2.to_array());
-        assert!(sx.iter().zip(sy.iter()).all(|(p, q)| p.to_bits() == q.to_bits()), "step {} UAV {}", x.0, x.1);
+        assert!(
+            sx.iter().zip(sy.iter()).all(|(p, q)| p.to_bits() == q.to_bits()),
+            "step {} UAV {}",
+            x.0,
+            x.1
+        );
     }
     assert_eq!(a.broadcasts, b.broadcasts);
 }
@@ -115,11 +159,25 @@ fn two_runs_are_bit_identical() {
 #[test]
 fn zero_delivery_delay_changes_little() {
     let one = run(&paper(MechanismKind::Dstcm)).metrics.finish();
-    let zero = run(&Scenario { comm_delay_steps: 0, ..Scenario::default() }.resolve().unwrap()).metrics.finish();
+    let zero = run(&Scenario {
+        comm_delay_steps: 0,
+        ..Scenario::default()
+    }
+    .resolve()
+    .unwrap())
+    .metrics
+    .finish();
     for i in 0..3 {
         for c in 0..4 {
             let (a, b) = (&one[i][c], &zero[i][c]);
-            assert!((a.itae / b.itae - 1.0).abs() < 2e-3, "UAV {} {}: ITAE {} vs {}", i + 1, CHANNELS[c], a.itae, b.itae);
+            assert!(
+                (a.itae / b.itae - 1.0).abs() < 2e-3,
+                "UAV {} {}: ITAE {} vs {}",
+                i + 1,
+                CHANNELS[c],
+                a.itae,
+                b.itae
+            );
             assert!((a.rmse / b.rmse - 1.0).abs() < 1e-3);
             assert!(a.triggers.abs_diff(b.triggers) <= 2);
         }
@@ -129,7 +187,12 @@ fn zero_delivery_delay_changes_little() {
 #[test]
 fn larger_swarms_on_other_graphs_converge() {
     for (topology, n, seed) in [("ring", 10, 0), ("random", 30, 1), ("line", 5, 3), ("complete", 6, 0)] {
-        let mut s = Scenario { agents: n, seed, t_end: 12.0, ..Scenario::default() };
+        let mut s = Scenario {
+            agents: n,
+            seed,
+            t_end: 12.0,
+            ..Scenario::default()
+        };
         s.topology.kind = topology.parse().unwrap();
         let r = s.resolve().unwrap();
         let trace = run(&r);
@@ -139,7 +202,12 @@ fn larger_swarms_on_other_graphs_converge() {
             let t = *k as f64 * r.scenario.dt;
             for c in 0..4 {
                 if t >= T_F[c] {
-                    assert!(tel.e[c].abs() < 0.5, "{topology} N={n}: UAV {uav} {} |e| = {} at t = {t}", CHANNELS[c], tel.e[c]);
+                    assert!(
+                        tel.e[c].abs() < 0.5,
+                        "{topology} N={n}: UAV {uav} {} |e| = {} at t = {t}",
+                        CHANNELS[c],
+                        tel.e[c]
+                    );
                 }
             }
         }

@@ -43,7 +43,10 @@ fn agent_and_plant_steps_do_not_allocate() {
         let cmd = s.commands.at(t);
         for (i, a) in agents.iter_mut().enumerate() {
             a.inbox.release(k, &mut a.neighbours);
-            let (b, u, _) = a.controller.step(k, t, &plant.states()[i], &cmd, &a.neighbours).unwrap();
+            let (b, u, _) = a
+                .controller
+                .step(k, t, &plant.states()[i], &cmd, &a.neighbours)
+                .unwrap();
             out[i] = b;
             controls[i] = u;
         }

@@ -51,7 +51,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
     /// Horizon in seconds.
-    #[arg(long, value_name = "SECS")]
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true)]
     pub t_end: Option<f64>,
     /// Output directory (must not exist, or be empty). Default: runs/<scenario>-<mechanism>-<timestamp>/.
     #[arg(long, value_name = "DIR")]

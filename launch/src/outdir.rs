@@ -59,16 +59,11 @@ impl Staged {
     /// Moves the finished directory into place.
     pub fn commit(mut self) -> Result<PathBuf, Failure> {
         if self.target.exists() {
-            std::fs::remove_dir(&self.target).map_err(|e| {
-                Failure::Run(format!("cannot replace {}: {e}", self.target.display()))
-            })?;
+            std::fs::remove_dir(&self.target)
+                .map_err(|e| Failure::Run(format!("cannot replace {}: {e}", self.target.display())))?;
         }
-        std::fs::rename(&self.tmp, &self.target).map_err(|e| {
-            Failure::Run(format!(
-                "cannot move run into {}: {e}",
-                self.target.display()
-            ))
-        })?;
+        std::fs::rename(&self.tmp, &self.target)
+            .map_err(|e| Failure::Run(format!("cannot move run into {}: {e}", self.target.display())))?;
         self.done = true;
         Ok(self.target.clone())
     }
@@ -88,8 +83,5 @@ pub fn default_dir(scenario: &str, mechanism: &str) -> PathBuf {
         .to_string()
         .replace([':', '-'], "")
         .replace('T', "-");
-    PathBuf::from("runs").join(format!(
-        "{scenario}-{mechanism}-{}",
-        stamp.trim_end_matches('Z')
-    ))
+    PathBuf::from("runs").join(format!("{scenario}-{mechanism}-{}", stamp.trim_end_matches('Z')))
 }

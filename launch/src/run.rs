@@ -42,10 +42,8 @@ fn progress_bar(a: &RunArgs, steps: u64) -> Option<ProgressBar> {
     }
     let pb = ProgressBar::new(steps);
     pb.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {bar:40} {pos}/{len} steps {elapsed_precise} ({per_sec})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template("{spinner} {bar:40} {pos}/{len} steps {elapsed_precise} ({per_sec})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     Some(pb)
 }
@@ -74,32 +72,19 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     if let Some(pb) = pb {
         pb.finish_and_clear();
     }
-    let summary = sim::summarize(
-        &r,
-        rec,
-        &outcome,
-        wall.elapsed().as_secs_f64(),
-        loop_s,
-        "in-process",
-    )?;
+    let summary = sim::summarize(&r, rec, &outcome, wall.elapsed().as_secs_f64(), loop_s, "in-process")?;
     write_summary(&files, &summary)?;
     let dir = staged.commit()?;
     report(a, &summary, &dir, &outcome)
 }
 
 fn write_summary(files: &RunFiles, s: &Summary) -> Result<(), Failure> {
-    let text = serde_json::to_string_pretty(s)
-        .map_err(|e| Failure::Run(format!("cannot encode summary: {e}")))?;
+    let text = serde_json::to_string_pretty(s).map_err(|e| Failure::Run(format!("cannot encode summary: {e}")))?;
     std::fs::write(files.summary(), text + "\n")?;
     Ok(())
 }
 
-fn report(
-    a: &RunArgs,
-    s: &Summary,
-    dir: &std::path::Path,
-    outcome: &Outcome,
-) -> Result<(), Failure> {
+fn report(a: &RunArgs, s: &Summary, dir: &std::path::Path, outcome: &Outcome) -> Result<(), Failure> {
     if let Outcome::Diverged(d) = outcome {
         return Err(Failure::Run(format!(
             "diverged: UAV {} {} at t = {:.3} s (step {}): {}; results up to it in {}",

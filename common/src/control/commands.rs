@@ -19,10 +19,7 @@ pub enum CommandProfile {
     /// one-sided derivatives take the left branch at the break points).
     Paper,
     /// Constant speed (m/s) and attitude (deg).
-    Constant {
-        v_ref_mps: f64,
-        att_ref_deg: [f64; 3],
-    },
+    Constant { v_ref_mps: f64, att_ref_deg: [f64; 3] },
 }
 
 impl Default for CommandProfile {
@@ -35,10 +32,7 @@ impl CommandProfile {
     #[inline]
     pub fn at(&self, t: f64) -> Commands {
         match *self {
-            Self::Constant {
-                v_ref_mps,
-                att_ref_deg,
-            } => Commands {
+            Self::Constant { v_ref_mps, att_ref_deg } => Commands {
                 v_ref_mps,
                 v_ref_rate_mps2: 0.0,
                 att_ref_deg,

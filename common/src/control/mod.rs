@@ -13,9 +13,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::fuzzy::It2Basis;
-use crate::model::{
-    r2_euler_to_rates, r2_inv_rates_to_euler, Aerodynamics, Controls, FixedWingParams, UavState,
-};
+use crate::model::{r2_euler_to_rates, r2_inv_rates_to_euler, Aerodynamics, Controls, FixedWingParams, UavState};
 use crate::perf::{ChannelOutput, ChannelParams, ErrorTransform};
 use crate::trigger::{MechanismKind, Trigger, TriggerMechanism, TriggerOutcome, TriggerParams};
 use crate::{D2R, R2D};
@@ -221,13 +219,7 @@ impl AgentController {
     /// Steps 2–3 of §13 at step `k`, time `t`: air data, the four channel transforms (advancing
     /// their boundaries), the virtual rate `ω_d`, the rate error, and the triggers. Returns the
     /// broadcast of this step (possibly empty) or the violated channel.
-    pub fn sense(
-        &mut self,
-        k: u64,
-        t: f64,
-        s: &UavState,
-        cmd: &Commands,
-    ) -> Result<Broadcast, Violation> {
+    pub fn sense(&mut self, k: u64, t: f64, s: &UavState, cmd: &Commands) -> Result<Broadcast, Violation> {
         let p = self.params;
         let g = p.gains;
         let dt = self.dt;
@@ -264,8 +256,7 @@ impl AgentController {
         let mut att_dot_star = Vector3::zeros();
         for l in 0..3 {
             let o = &ch[l + 1];
-            att_dot_star[l] =
-                cmd.att_ref_rate_dps[l] + o.h_s_dot + (-g.k1 * o.upsilon - o.varsigma) / o.gain_f;
+            att_dot_star[l] = cmd.att_ref_rate_dps[l] + o.h_s_dot + (-g.k1 * o.upsilon - o.varsigma) / o.gain_f;
         }
         let omega_d = r2_euler_to_rates(&s.euler_rad) * att_dot_star;
         let e_omega = s.rates_body_radps * R2D - omega_d;
@@ -386,9 +377,7 @@ impl AgentController {
         let g_body = Vector3::new(-st, ct * sf, ct * cf) * af.gravity_mps2;
         let vel = &ch[0];
         let (f_v, ups_v) = (vel.gain_f, vel.upsilon);
-        let omega_v = v.dot(&(g_body + se.aero_force / af.mass_kg)) / v_air
-            - se.cmd.v_ref_rate_mps2
-            - vel.h_s_dot;
+        let omega_v = v.dot(&(g_body + se.aero_force / af.mass_kg)) / v_air - se.cmd.v_ref_rate_mps2 - vel.h_s_dot;
         let chi = v.x / (af.mass_kg * v_air);
         let mut bracket = (-g.lambda_v * cons[0] - g.k_v * ups_v - vel.varsigma) / f_v
             - omega_v
@@ -399,16 +388,11 @@ impl AgentController {
             bracket -= c_s * ups_v / ((ups_v * ups_v + eps * eps) * f_v);
         }
         let thrust = bracket / chi;
-        let phi_v_dot = f_v * f_v * ups_v * ups_v * se.sigma_v / (2.0 * g.l_v1 * g.l_v1)
-            - g.o_v * self.phi_hat_v;
+        let phi_v_dot = f_v * f_v * ups_v * ups_v * se.sigma_v / (2.0 * g.l_v1 * g.l_v1) - g.o_v * self.phi_hat_v;
 
         // Attitude layer (P70, P72), deg/s².
         let e_w = se.e_omega;
-        let upsilon_w = Vector3::new(
-            e_w[0] * se.s_omega[0],
-            e_w[1] * se.s_omega[1],
-            e_w[2] * se.s_omega[2],
-        );
+        let upsilon_w = Vector3::new(e_w[0] * se.s_omega[0], e_w[1] * se.s_omega[1], e_w[2] * se.s_omega[2]);
         let f_ups = Vector3::new(
             ch[1].gain_f * ch[1].upsilon,
             ch[2].gain_f * ch[2].upsilon,
@@ -430,8 +414,7 @@ impl AgentController {
         } else {
             Vector3::repeat(f64::NAN)
         };
-        let phi_w_dot =
-            e_w.dot(&upsilon_w) / (2.0 * g.l_omega1 * g.l_omega1) - g.o_omega * self.phi_hat_omega;
+        let phi_w_dot = e_w.dot(&upsilon_w) / (2.0 * g.l_omega1 * g.l_omega1) - g.o_omega * self.phi_hat_omega;
 
         let telemetry = Telemetry {
             airspeed_mps: v_air,
@@ -478,7 +461,5 @@ impl AgentController {
 }
 
 fn mask(bits: [bool; 4]) -> u8 {
-    bits.iter()
-        .enumerate()
-        .fold(0, |m, (i, &b)| m | ((b as u8) << i))
+    bits.iter().enumerate().fold(0, |m, (i, &b)| m | ((b as u8) << i))
 }

@@ -132,8 +132,7 @@ impl ChannelAccumulator {
             monitoring_window: self.monitoring_window,
             min_interval_s: self.min_gap.map(|g| g as f64 * dt),
             avg_interval_s: intervals,
-            avg_interval_paper_s: (self.monitoring_window > 0)
-                .then(|| window_s / self.monitoring_window as f64),
+            avg_interval_paper_s: (self.monitoring_window > 0).then(|| window_s / self.monitoring_window as f64),
             reduction_pct: if window_steps > 0 {
                 100.0 * (1.0 - self.monitoring_window as f64 / window_steps as f64)
             } else {
@@ -210,9 +209,7 @@ impl SwarmMetrics {
     pub fn finish(&self) -> Vec<[ChannelMetrics; 4]> {
         self.uavs
             .iter()
-            .map(|chs| {
-                std::array::from_fn(|c| chs[c].finish(self.dt, self.window_s, self.window_steps))
-            })
+            .map(|chs| std::array::from_fn(|c| chs[c].finish(self.dt, self.window_s, self.window_steps)))
             .collect()
     }
 }

@@ -71,8 +71,7 @@ impl Aerodynamics {
         } else {
             (0.0, 0.0)
         };
-        let k_l =
-            p.c_roll0 + p.c_roll_beta * air.beta_rad + kb * (p.c_roll_p * w.x + p.c_roll_r * w.z);
+        let k_l = p.c_roll0 + p.c_roll_beta * air.beta_rad + kb * (p.c_roll_p * w.x + p.c_roll_r * w.z);
         let k_m = p.c_m0 + p.c_m_alpha * air.alpha_rad + kc * p.c_m_q * w.y;
         let k_n = p.c_n0 + p.c_n_beta * air.beta_rad + kb * (p.c_n_p * w.x + p.c_n_r * w.z);
         let moment = Vector3::new(p.span_m * k_l, p.chord_m * k_m, p.span_m * k_n) * qs;

@@ -1,9 +1,6 @@
 use nalgebra::{Matrix3, Vector3};
 
-use super::{
-    Aerodynamics, Controls, Disturbance, DisturbanceLayer, FixedWingParams, StateDerivative,
-    UavState,
-};
+use super::{Aerodynamics, Controls, Disturbance, DisturbanceLayer, FixedWingParams, StateDerivative, UavState};
 
 /// `R₁(φ)`: body → NED rotation, ZYX Euler angles (spec §2.2).
 pub fn r1_body_to_ned(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
@@ -76,11 +73,8 @@ pub fn derivative(
     let g_body = Vector3::new(-st, ct * sf, ct * cf) * p.gravity_mps2;
     let w = &s.rates_body_radps;
     let v = &s.vel_body_mps;
-    let vel_dot = -w.cross(v)
-        + Vector3::new(u.thrust_n / p.mass_kg, 0.0, 0.0)
-        + g_body
-        + aero.force_body_n / p.mass_kg
-        + d_v;
+    let vel_dot =
+        -w.cross(v) + Vector3::new(u.thrust_n / p.mass_kg, 0.0, 0.0) + g_body + aero.force_body_n / p.mass_kg + d_v;
     let jw = j * w;
     let moment = -w.cross(&jw) + aero.moment_body_nm + aero.control_effectiveness * u.surfaces_rad;
     let rates_dot = j_inv * moment + d_omega;
@@ -130,19 +124,12 @@ pub fn rk4_step(
     let k4 = derivative(p, j, j_inv, &s.stage(dt, &k3), u, &dv1, &dw1);
     let c = dt / 6.0;
     UavState {
-        pos_ned_m: s.pos_ned_m
-            + (k1.pos_ned_m + 2.0 * k2.pos_ned_m + 2.0 * k3.pos_ned_m + k4.pos_ned_m) * c,
+        pos_ned_m: s.pos_ned_m + (k1.pos_ned_m + 2.0 * k2.pos_ned_m + 2.0 * k3.pos_ned_m + k4.pos_ned_m) * c,
         vel_body_mps: s.vel_body_mps
-            + (k1.vel_body_mps + 2.0 * k2.vel_body_mps + 2.0 * k3.vel_body_mps + k4.vel_body_mps)
-                * c,
-        euler_rad: s.euler_rad
-            + (k1.euler_rad + 2.0 * k2.euler_rad + 2.0 * k3.euler_rad + k4.euler_rad) * c,
+            + (k1.vel_body_mps + 2.0 * k2.vel_body_mps + 2.0 * k3.vel_body_mps + k4.vel_body_mps) * c,
+        euler_rad: s.euler_rad + (k1.euler_rad + 2.0 * k2.euler_rad + 2.0 * k3.euler_rad + k4.euler_rad) * c,
         rates_body_radps: s.rates_body_radps
-            + (k1.rates_body_radps
-                + 2.0 * k2.rates_body_radps
-                + 2.0 * k3.rates_body_radps
-                + k4.rates_body_radps)
-                * c,
+            + (k1.rates_body_radps + 2.0 * k2.rates_body_radps + 2.0 * k3.rates_body_radps + k4.rates_body_radps) * c,
     }
 }
 
@@ -213,17 +200,11 @@ mod tests {
         let reference = run(horizon / 3200.0, 3200);
         let err = |s: UavState| {
             let (a, b) = (s.to_array(), reference.to_array());
-            a.iter()
-                .zip(b.iter())
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max)
+            a.iter().zip(b.iter()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
         };
         let e1 = err(run(horizon / 50.0, 50));
         let e2 = err(run(horizon / 100.0, 100));
         let ratio = e1 / e2;
-        assert!(
-            (12.0..20.0).contains(&ratio),
-            "error ratio {ratio} ({e1} / {e2})"
-        );
+        assert!((12.0..20.0).contains(&ratio), "error ratio {ratio} ({e1} / {e2})");
     }
 }

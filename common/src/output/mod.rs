@@ -18,8 +18,7 @@ use crate::CHANNELS;
 /// airspeed, commands, per-channel errors and boundaries, rate quantities, adaptive estimates
 /// and the controls.
 pub fn trajectory_header() -> String {
-    let mut h =
-        String::from("step,t,uav,x,y,z,u,v,w,phi,theta,psi,p,q,r,V,V_r,phi_r,theta_r,psi_r");
+    let mut h = String::from("step,t,uav,x,y,z,u,v,w,phi,theta,psi,p,q,r,V,V_r,phi_r,theta_r,psi_r");
     for ch in CHANNELS {
         for q in ["e", "E", "L", "U", "upsilon"] {
             h.push_str(&format!(",{q}_{ch}"));
@@ -62,14 +61,7 @@ impl TrajectoryWriter {
     }
 
     /// One row: UAV `uav` at step `k`.
-    pub fn row(
-        &mut self,
-        k: u64,
-        uav: u32,
-        s: &UavState,
-        tel: &Telemetry,
-        u: &Controls,
-    ) -> io::Result<()> {
+    pub fn row(&mut self, k: u64, uav: u32, s: &UavState, tel: &Telemetry, u: &Controls) -> io::Result<()> {
         let st = s.to_array();
         for x in st {
             self.sha.update(x.to_le_bytes());
@@ -88,13 +80,7 @@ impl TrajectoryWriter {
             put(w, b, x)?;
         }
         for c in 0..4 {
-            for x in [
-                tel.e[c],
-                tel.big_e[c],
-                tel.lower[c],
-                tel.upper[c],
-                tel.upsilon[c],
-            ] {
+            for x in [tel.e[c], tel.big_e[c], tel.lower[c], tel.upper[c], tel.upsilon[c]] {
                 put(w, b, x)?;
             }
         }

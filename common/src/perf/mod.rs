@@ -168,10 +168,7 @@ pub struct ChannelOutput {
 impl ChannelOutput {
     /// True when `L < E < U`, i.e. `Π ∈ (0,1)` and everything finite.
     pub fn holds(&self) -> bool {
-        self.big_e > self.lower
-            && self.big_e < self.upper
-            && self.upsilon.is_finite()
-            && self.gain_f.is_finite()
+        self.big_e > self.lower && self.big_e < self.upper && self.upsilon.is_finite() && self.gain_f.is_finite()
     }
     /// Constraint margin `min(Π, 1−Π)`.
     pub fn margin(&self) -> f64 {
@@ -370,10 +367,7 @@ mod tests {
             let b = tr.eval(e, 1.0 + dt);
             let num = (b.upsilon - a.upsilon) / dt;
             let ana = a.gain_f * (-a.h_s_dot) + a.varsigma;
-            assert!(
-                (num - ana).abs() < 1e-4 * (1.0 + ana.abs()),
-                "{num} vs {ana}"
-            );
+            assert!((num - ana).abs() < 1e-4 * (1.0 + ana.abs()), "{num} vs {ana}");
         }
         let _ = tr.step(-4.0, 0.0, 0.005);
     }

@@ -117,9 +117,7 @@ impl Scenario {
     /// Parses a TOML override of the paper scenario; `path` only labels errors.
     pub fn from_toml(text: &str, path: &str) -> Result<Self, ScenarioError> {
         toml::from_str::<Scenario>(text).map_err(|e| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
             let msg = e.message().replace('\n', " ");
             ScenarioError::Parse {
                 path: path.into(),
@@ -152,18 +150,12 @@ impl Scenario {
         if self.dt > self.t_end {
             return Err(invalid(
                 "dt",
-                format!(
-                    "must not exceed t_end (dt = {}, t_end = {})",
-                    self.dt, self.t_end
-                ),
+                format!("must not exceed t_end (dt = {}, t_end = {})", self.dt, self.t_end),
             ));
         }
         let steps = (self.t_end / self.dt).round();
         if steps > 1e9 {
-            return Err(invalid(
-                "t_end",
-                format!("t_end / dt = {steps} steps is too many"),
-            ));
+            return Err(invalid("t_end", format!("t_end / dt = {steps} steps is too many")));
         }
         validate_channel("controller.velocity", &self.controller.velocity)?;
         validate_channel("controller.attitude", &self.controller.attitude)?;
@@ -186,12 +178,8 @@ impl Scenario {
             non_negative(&format!("controller.trigger.{f}"), v)?;
         }
         let fz = &self.controller.fuzzy;
-        if !(fz.sigma_lower > 0.0 && fz.sigma_upper >= fz.sigma_lower && fz.sigma_upper.is_finite())
-        {
-            return Err(invalid(
-                "controller.fuzzy",
-                "needs 0 < sigma_lower ≤ sigma_upper",
-            ));
+        if !(fz.sigma_lower > 0.0 && fz.sigma_upper >= fz.sigma_lower && fz.sigma_upper.is_finite()) {
+            return Err(invalid("controller.fuzzy", "needs 0 < sigma_lower ≤ sigma_upper"));
         }
         let af = &self.airframe;
         for (f, v) in [
@@ -220,18 +208,9 @@ impl Scenario {
                 ));
             }
             if !(d.start_s.is_finite() && d.end_s.is_finite() && d.start_s <= d.end_s) {
-                return Err(invalid(
-                    format!("disturbances[{i}]"),
-                    "needs finite start_s ≤ end_s",
-                ));
+                return Err(invalid(format!("disturbances[{i}]"), "needs finite start_s ≤ end_s"));
             }
-            if !d
-                .amplitude
-                .iter()
-                .chain(d.freq_radps.iter())
-                .all(|x| x.is_finite())
-                || !d.scale.is_finite()
-            {
+            if !d.amplitude.iter().chain(d.freq_radps.iter()).all(|x| x.is_finite()) || !d.scale.is_finite() {
                 return Err(invalid(
                     format!("disturbances[{i}]"),
                     "amplitude, freq_radps and scale must be finite",
@@ -258,10 +237,7 @@ impl Scenario {
                     .map(|(i, ic)| ic.validate(i).map(|_| ic.state()))
                     .collect::<Result<Vec<_>, _>>()?
             }
-            None if n == 3 => InitialCondition::paper()
-                .iter()
-                .map(InitialCondition::state)
-                .collect(),
+            None if n == 3 => InitialCondition::paper().iter().map(InitialCondition::state).collect(),
             None => InitialCondition::generate(n, self.seed)
                 .iter()
                 .map(InitialCondition::state)
@@ -295,10 +271,7 @@ fn non_negative(field: &str, v: f64) -> Result<(), ScenarioError> {
 fn validate_channel(prefix: &str, c: &ChannelParams) -> Result<(), ScenarioError> {
     for (f, v) in [("p1", c.p1), ("p2", c.p2)] {
         if !(v > 0.0 && v < 1.0) {
-            return Err(invalid(
-                format!("{prefix}.{f}"),
-                format!("must be in (0, 1) (got {v})"),
-            ));
+            return Err(invalid(format!("{prefix}.{f}"), format!("must be in (0, 1) (got {v})")));
         }
     }
     positive_finite(&format!("{prefix}.t_f"), c.t_f)?;
@@ -336,8 +309,7 @@ mod tests {
 
     #[test]
     fn partial_override() {
-        let s =
-            Scenario::from_toml("t_end = 5.0\n[controller.velocity]\neta0 = 12.0\n", "x").unwrap();
+        let s = Scenario::from_toml("t_end = 5.0\n[controller.velocity]\neta0 = 12.0\n", "x").unwrap();
         assert_eq!(s.t_end, 5.0);
         assert_eq!(s.controller.velocity.eta0, 12.0);
         assert_eq!(s.controller.velocity.t_f, 7.0);
@@ -359,27 +331,12 @@ mod tests {
             ("t_end = inf", "t_end"),
             ("t_end = 0.0", "t_end"),
             ("[controller.velocity]\np1 = 1.0", "controller.velocity.p1"),
-            (
-                "[controller.attitude]\nt_f = 0.0",
-                "controller.attitude.t_f",
-            ),
-            (
-                "[controller.attitude]\nt_s = -1.0",
-                "controller.attitude.t_s",
-            ),
-            (
-                "[controller.velocity]\neta0 = 0.5",
-                "controller.velocity.eta0",
-            ),
-            (
-                "[controller.velocity]\neta_inf = 0.0",
-                "controller.velocity.eta_inf",
-            ),
+            ("[controller.attitude]\nt_f = 0.0", "controller.attitude.t_f"),
+            ("[controller.attitude]\nt_s = -1.0", "controller.attitude.t_s"),
+            ("[controller.velocity]\neta0 = 0.5", "controller.velocity.eta0"),
+            ("[controller.velocity]\neta_inf = 0.0", "controller.velocity.eta_inf"),
             ("no_such_key = 1", "no_such_key"),
-            (
-                "[topology]\nkind = \"edges\"\nedges = [[1, 2, 1.0]]",
-                "connected",
-            ),
+            ("[topology]\nkind = \"edges\"\nedges = [[1, 2, 1.0]]", "connected"),
             (
                 "[topology]\nkind = \"edges\"\nedges = [[1, 2, -1.0], [1, 3, 1.0]]",
                 "weight",
@@ -399,7 +356,9 @@ mod tests {
 
     #[test]
     fn initial_list_must_match_agents() {
-        let e = err_of("agents = 2\n[[initial]]\nspeed_mps = 40.0\neuler_deg = [0.0, 0.0, 0.0]\npos_ned_m = [0.0, 0.0, -100.0]\n");
+        let e = err_of(
+            "agents = 2\n[[initial]]\nspeed_mps = 40.0\neuler_deg = [0.0, 0.0, 0.0]\npos_ned_m = [0.0, 0.0, -100.0]\n",
+        );
         assert!(e.contains("initial"), "{e}");
     }
 }

@@ -112,8 +112,7 @@ fn doc(path: &str) -> Option<&'static str> {
         .or_else(|| {
             DOCS.iter().find(|(k, _)| {
                 k.strip_prefix("*.") == Some(leaf)
-                    && (path.starts_with("controller.velocity")
-                        || path.starts_with("controller.attitude"))
+                    && (path.starts_with("controller.velocity") || path.starts_with("controller.attitude"))
             })
         })
         .map(|(_, d)| *d)
@@ -122,8 +121,7 @@ fn doc(path: &str) -> Option<&'static str> {
 /// The default scenario as TOML with a comment on every key (unit and spec §). Parsing the
 /// text back gives the default scenario.
 pub fn commented_toml() -> String {
-    let value = toml::Value::try_from(Scenario::default())
-        .unwrap_or(toml::Value::Table(Default::default()));
+    let value = toml::Value::try_from(Scenario::default()).unwrap_or(toml::Value::Table(Default::default()));
     let mut out = String::from(
         "# dstc-swarm scenario — the paper scenario of spec §10 with every parameter.\n\
          # Any subset of these keys overrides the default; unknown keys are rejected.\n\
@@ -132,7 +130,9 @@ pub fn commented_toml() -> String {
     if let toml::Value::Table(t) = value {
         emit(&mut out, "", &t);
     }
-    out.push_str("\n# Initial conditions (§10). Omitted ⇒ the paper's for agents = 3, seeded and generated otherwise\n");
+    out.push_str(
+        "\n# Initial conditions (§10). Omitted ⇒ the paper's for agents = 3, seeded and generated otherwise\n",
+    );
     out.push_str("# (speed uniform in [38, 42] m/s, Euler angles uniform in [0, 1]°, V formation 20 m apart).\n");
     out.push_str("# Given ⇒ exactly one entry per UAV. speed_mps: m/s along body x (α = β = 0); euler_deg: [φ, θ, ψ] deg;\n# pos_ned_m: NED m. The paper's:\n");
     for ic in InitialCondition::paper() {
@@ -198,9 +198,7 @@ fn emit(out: &mut String, prefix: &str, t: &toml::Table) {
 fn is_table_like(v: &toml::Value) -> bool {
     match v {
         toml::Value::Table(_) => true,
-        toml::Value::Array(a) => {
-            !a.is_empty() && a.iter().all(|x| matches!(x, toml::Value::Table(_)))
-        }
+        toml::Value::Array(a) => !a.is_empty() && a.iter().all(|x| matches!(x, toml::Value::Table(_))),
         _ => false,
     }
 }

@@ -104,9 +104,7 @@ impl Topology {
                     link(&mut w, n - 1, 0, 1.0);
                 }
             }
-            TopologyKind::Complete => {
-                (0..n).for_each(|i| (i + 1..n).for_each(|j| link(&mut w, i, j, 1.0)))
-            }
+            TopologyKind::Complete => (0..n).for_each(|i| (i + 1..n).for_each(|j| link(&mut w, i, j, 1.0))),
             TopologyKind::Random => {
                 if !(self.extra_degree.is_finite() && self.extra_degree >= 0.0) {
                     return Err(invalid(
@@ -148,20 +146,14 @@ impl Topology {
                         ));
                     }
                     if !(weight.is_finite() && weight > 0.0) {
-                        return Err(invalid(
-                            field,
-                            format!("weight must be > 0 and finite (got {weight})"),
-                        ));
+                        return Err(invalid(field, format!("weight must be > 0 and finite (got {weight})")));
                     }
                     link(&mut w, a as usize - 1, b as usize - 1, weight);
                 }
             }
             TopologyKind::Matrix => {
                 let Some(m) = &self.matrix else {
-                    return Err(invalid(
-                        "topology.matrix",
-                        "kind = \"matrix\" needs a matrix",
-                    ));
+                    return Err(invalid("topology.matrix", "kind = \"matrix\" needs a matrix"));
                 };
                 if m.len() != n || m.iter().any(|r| r.len() != n) {
                     return Err(invalid("topology.matrix", format!("must be {n}×{n}")));
@@ -172,11 +164,7 @@ impl Topology {
                         if !(a.is_finite() && a >= 0.0) {
                             return Err(invalid(
                                 "topology.matrix",
-                                format!(
-                                    "weight a[{}][{}] must be ≥ 0 and finite (got {a})",
-                                    i + 1,
-                                    j + 1
-                                ),
+                                format!("weight a[{}][{}] must be ≥ 0 and finite (got {a})", i + 1, j + 1),
                             ));
                         }
                         if a != b {
@@ -248,20 +236,11 @@ fn lambda_max(w: &[Vec<f64>]) -> f64 {
         return 0.0;
     }
     if n <= 300 {
-        let lap =
-            nalgebra::DMatrix::from_fn(
-                n,
-                n,
-                |i, j| if i == j { w[i].iter().sum() } else { -w[i][j] },
-            );
+        let lap = nalgebra::DMatrix::from_fn(n, n, |i, j| if i == j { w[i].iter().sum() } else { -w[i][j] });
         let ev = lap.symmetric_eigenvalues();
         let m = ev.iter().cloned().fold(f64::MIN, f64::max);
         // Snap to the nearest integer when the eigensolver is that close (e.g. 3 for the star).
-        return if (m - m.round()).abs() < 1e-9 {
-            m.round()
-        } else {
-            m
-        };
+        return if (m - m.round()).abs() < 1e-9 { m.round() } else { m };
     }
     // Sparse power iteration on 𝓛 (PSD, so it converges to λ_max).
     let adj: Vec<Vec<(usize, f64)>> = w
@@ -321,21 +300,9 @@ mod tests {
 
     #[test]
     fn kinds_have_expected_edges() {
-        assert_eq!(
-            topo(TopologyKind::Line).build(5, 0).unwrap().edge_count(),
-            4
-        );
-        assert_eq!(
-            topo(TopologyKind::Ring).build(5, 0).unwrap().edge_count(),
-            5
-        );
-        assert_eq!(
-            topo(TopologyKind::Complete)
-                .build(5, 0)
-                .unwrap()
-                .edge_count(),
-            10
-        );
+        assert_eq!(topo(TopologyKind::Line).build(5, 0).unwrap().edge_count(), 4);
+        assert_eq!(topo(TopologyKind::Ring).build(5, 0).unwrap().edge_count(), 5);
+        assert_eq!(topo(TopologyKind::Complete).build(5, 0).unwrap().edge_count(), 10);
         let ring = topo(TopologyKind::Ring).build(10, 0).unwrap();
         assert!((ring.lambda_max - 4.0).abs() < 1e-9);
     }

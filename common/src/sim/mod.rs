@@ -35,14 +35,7 @@ impl AgentSlot {
         let s = &r.scenario;
         let nb = &r.graph.neighbours[id as usize - 1];
         Self {
-            controller: AgentController::new(
-                id,
-                s.controller,
-                s.airframe,
-                s.mechanism,
-                s.dt,
-                r.graph.lambda_max,
-            ),
+            controller: AgentController::new(id, s.controller, s.airframe, s.mechanism, s.dt, r.graph.lambda_max),
             neighbours: NeighbourValues::new(nb),
             inbox: Inbox::new(
                 s.comm_delay_steps,
@@ -142,11 +135,7 @@ pub fn run_in_process(
 }
 
 /// Hands each broadcast to the sender's neighbours' inboxes and logs it.
-fn deliver(
-    agents: &mut [AgentSlot],
-    broadcasts: &[Broadcast],
-    rec: &mut impl StepSink,
-) -> std::io::Result<()> {
+fn deliver(agents: &mut [AgentSlot], broadcasts: &[Broadcast], rec: &mut impl StepSink) -> std::io::Result<()> {
     for b in broadcasts.iter().filter(|b| !b.is_empty()) {
         rec.broadcast(b)?;
         let sender = b.uav as usize - 1;

@@ -23,13 +23,7 @@ impl Plant {
         // Validation guarantees J is positive definite.
         let inertia_inv = inertia.try_inverse().unwrap_or_else(Matrix3::identity);
         let disturbances = (1..=s.agents as u32)
-            .map(|id| {
-                s.disturbances
-                    .iter()
-                    .filter(|d| d.uav == id)
-                    .cloned()
-                    .collect()
-            })
+            .map(|id| s.disturbances.iter().filter(|d| d.uav == id).cloned().collect())
             .collect();
         Self {
             airframe: s.airframe,

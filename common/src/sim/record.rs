@@ -4,9 +4,7 @@ use super::Outcome;
 use crate::control::{Broadcast, Telemetry};
 use crate::metrics::SwarmMetrics;
 use crate::model::{Controls, UavState};
-use crate::output::{
-    Channels, Messages, Summary, Timing, TrajectoryWriter, TriggerLog, UavSummary,
-};
+use crate::output::{Channels, Messages, Summary, Timing, TrajectoryWriter, TriggerLog, UavSummary};
 use crate::scenario::Resolved;
 
 /// Paths of the files of a run directory.
@@ -17,9 +15,7 @@ pub struct RunFiles {
 
 impl RunFiles {
     pub fn new(dir: &Path) -> Self {
-        Self {
-            dir: dir.to_path_buf(),
-        }
+        Self { dir: dir.to_path_buf() }
     }
     pub fn trajectory(&self) -> PathBuf {
         self.dir.join("trajectory.csv")
@@ -36,7 +32,14 @@ impl RunFiles {
 pub trait StepSink {
     /// Step `k` of every UAV: states at `t_k` and what the agents computed from them. `last`
     /// marks the final row (`k = steps`), which has no integration after it.
-    fn step(&mut self, k: u64, states: &[UavState], tels: &[Telemetry], controls: &[Controls], last: bool) -> std::io::Result<()>;
+    fn step(
+        &mut self,
+        k: u64,
+        states: &[UavState],
+        tels: &[Telemetry],
+        controls: &[Controls],
+        last: bool,
+    ) -> std::io::Result<()>;
     /// A broadcast, as it leaves its sender.
     fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()>;
 }
@@ -64,12 +67,23 @@ pub struct Trace {
 impl Trace {
     pub fn new(r: &Resolved) -> Self {
         let s = &r.scenario;
-        Self { rows: vec![], broadcasts: vec![], metrics: SwarmMetrics::new(s.agents, s.dt, s.metrics.window_s, s.metrics.settle_band, r.steps) }
+        Self {
+            rows: vec![],
+            broadcasts: vec![],
+            metrics: SwarmMetrics::new(s.agents, s.dt, s.metrics.window_s, s.metrics.settle_band, r.steps),
+        }
     }
 }
 
 impl StepSink for Trace {
-    fn step(&mut self, k: u64, states: &[UavState], tels: &[Telemetry], _: &[Controls], last: bool) -> std::io::Result<()> {
+    fn step(
+        &mut self,
+        k: u64,
+        states: &[UavState],
+        tels: &[Telemetry],
+        _: &[Controls],
+        last: bool,
+    ) -> std::io::Result<()> {
         for (i, tel) in tels.iter().enumerate() {
             self.rows.push((k, i as u32 + 1, states[i], *tel));
             if !last {
@@ -97,37 +111,8 @@ impl Recorder {
         Ok(Self {
             traj: TrajectoryWriter::create(&files.trajectory(), s.dt)?,
             triggers: TriggerLog::create(&files.triggers(), s.agents, s.dt)?,
-            metrics: SwarmMetrics::new(
-                s.agents,
-                s.dt,
-                s.metrics.window_s,
-                s.metrics.settle_band,
-                r.steps,
-            ),
+            metrics: SwarmMetrics::new(s.agents, s.dt, s.metrics.window_s, s.metrics.settle_band, r.steps),
         })
-    }
-
-    /// Records step `k` of every UAV; the final row (`last`) is not part of the metrics, which
-    /// sample `k = 0..steps−1` (§11.1).
-    pub fn step(
-        &mut self,
-        k: u64,
-        states: &[UavState],
-        tels: &[Telemetry],
-        controls: &[Controls],
-        last: bool,
-    ) -> std::io::Result<()> {
-        for (i, s) in states.iter().enumerate() {
-            self.traj.row(k, i as u32 + 1, s, &tels[i], &controls[i])?;
-            if !last {
-                self.metrics.add(i as u32 + 1, k, &tels[i]);
-            }
-        }
-        Ok(())
-    }
-
-    pub fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()> {
-        self.triggers.broadcast(b)
     }
 
     pub fn finish(
@@ -169,11 +154,7 @@ impl Recorder {
             comm_delay_steps: s.comm_delay_steps,
             constraints_held: violations == 0 && divergence.is_none(),
             constraint_violations: violations,
-            min_margin: if min_margin.is_finite() {
-                min_margin
-            } else {
-                0.0
-            },
+            min_margin: if min_margin.is_finite() { min_margin } else { 0.0 },
             trajectory_sha256: sha,
             trajectory_rows: rows,
             wall_s,
@@ -207,5 +188,30 @@ impl Recorder {
                 })
                 .collect(),
         })
+    }
+}
+
+impl StepSink for Recorder {
+    /// Records step `k` of every UAV; the final row (`last`) is not part of the metrics, which
+    /// sample `k = 0..steps−1` (§11.1).
+    fn step(
+        &mut self,
+        k: u64,
+        states: &[UavState],
+        tels: &[Telemetry],
+        controls: &[Controls],
+        last: bool,
+    ) -> std::io::Result<()> {
+        for (i, s) in states.iter().enumerate() {
+            self.traj.row(k, i as u32 + 1, s, &tels[i], &controls[i])?;
+            if !last {
+                self.metrics.add(i as u32 + 1, k, &tels[i]);
+            }
+        }
+        Ok(())
+    }
+
+    fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()> {
+        self.triggers.broadcast(b)
     }
 }

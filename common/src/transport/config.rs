@@ -81,9 +81,7 @@ impl TransportConfig {
             return Err(bad("message lengths must be at least 1 byte"));
         }
         if self.slack_steps == 0 || self.control_msgs_per_step == 0 {
-            return Err(bad(
-                "slack_steps and control_msgs_per_step must be at least 1",
-            ));
+            return Err(bad("slack_steps and control_msgs_per_step must be at least 1"));
         }
         Ok(())
     }
@@ -142,8 +140,7 @@ impl TransportConfig {
     /// samples of `max_slice_len` bytes.
     pub fn publisher_footprint_bytes(&self, topic: Topic) -> usize {
         let l = self.pubsub_limits(topic);
-        let samples =
-            l.max_subscribers * (l.buffer_size + l.max_borrowed) + l.history + l.max_loaned;
+        let samples = l.max_subscribers * (l.buffer_size + l.max_borrowed) + l.history + l.max_loaned;
         samples * (l.max_slice_len + 8)
     }
 
@@ -153,8 +150,7 @@ impl TransportConfig {
         self.publisher_footprint_bytes(Topic::Control)
             + self.publisher_footprint_bytes(Topic::States)
             + self.agents
-                * (self.publisher_footprint_bytes(Topic::Broadcast)
-                    + self.publisher_footprint_bytes(Topic::Controls))
+                * (self.publisher_footprint_bytes(Topic::Broadcast) + self.publisher_footprint_bytes(Topic::Controls))
     }
 }
 

@@ -10,10 +10,7 @@ use std::error::Error as StdError;
 pub enum TransportError {
     /// The run id cannot be used as a name prefix.
     #[error("invalid run id {run_id:?}: {reason}")]
-    InvalidRunId {
-        run_id: String,
-        reason: &'static str,
-    },
+    InvalidRunId { run_id: String, reason: &'static str },
 
     /// The configuration is unusable (e.g. `agents == 0`, a zero message length).
     #[error("invalid transport config for run {run_id:?}: {reason}")]
@@ -38,11 +35,7 @@ pub enum TransportError {
 
     /// A message is longer than the service's maximum (`len` bytes asked, `max` allowed).
     #[error("message of {len} bytes exceeds the maximum of {max} bytes on service {service:?}")]
-    MessageTooLong {
-        service: String,
-        len: usize,
-        max: usize,
-    },
+    MessageTooLong { service: String, len: usize, max: usize },
 
     /// Loaning a sample from the publisher's shared memory failed.
     #[error("loaning a {len}-byte sample on service {service:?} failed: {detail}")]
@@ -61,9 +54,7 @@ pub enum TransportError {
     },
 
     /// The caller's encoder reported more bytes written than the buffer it was given.
-    #[error(
-        "encoder reported {written} bytes written into a {capacity}-byte sample on service {service:?}"
-    )]
+    #[error("encoder reported {written} bytes written into a {capacity}-byte sample on service {service:?}")]
     EncodedTooLong {
         service: String,
         written: usize,

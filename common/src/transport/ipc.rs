@@ -9,8 +9,8 @@ use iceoryx2::config::Config;
 use iceoryx2::node::Node;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::{
-    ipc, AllocationStrategy, BackpressureStrategy, CallbackProgression, NodeBuilder, NodeName,
-    PortFactory as _, ServiceName, SignalHandlingMode, WaitSet, WaitSetBuilder, WaitSetGuard,
+    ipc, AllocationStrategy, BackpressureStrategy, CallbackProgression, NodeBuilder, NodeName, PortFactory as _,
+    ServiceName, SignalHandlingMode, WaitSet, WaitSetBuilder, WaitSetGuard,
 };
 use iceoryx2::waitset::WaitSetRunResult;
 
@@ -19,8 +19,7 @@ use super::error::TransportError;
 use super::logging::init_logging;
 use super::{PortCounts, Role, Topic, WaitOutcome, WaitPolicy, Wake};
 
-type PubSubFactory =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], u64>;
+type PubSubFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], u64>;
 type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 type IoxPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], u64>;
 type IoxSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], u64>;
@@ -214,11 +213,7 @@ impl Endpoint {
                 port: "subscriber",
                 detail: format!("{e:?}"),
             })?;
-        Ok(Subscriber {
-            service,
-            port,
-            factory,
-        })
+        Ok(Subscriber { service, port, factory })
     }
 
     /// A notifier on the event service `wake`.
@@ -232,11 +227,7 @@ impl Endpoint {
                 port: "notifier",
                 detail: format!("{e:?}"),
             })?;
-        Ok(Notifier {
-            service,
-            port,
-            factory,
-        })
+        Ok(Notifier { service, port, factory })
     }
 
     /// A waiter (listener + wait set) on the event service `wake`, blocking by default.
@@ -361,14 +352,14 @@ impl Publisher {
                 max: self.max_len,
             });
         }
-        let sample =
-            self.port
-                .loan_slice_uninit(bytes.len())
-                .map_err(|e| TransportError::Loan {
-                    service: self.service.clone(),
-                    len: bytes.len(),
-                    detail: format!("{e:?}"),
-                })?;
+        let sample = self
+            .port
+            .loan_slice_uninit(bytes.len())
+            .map_err(|e| TransportError::Loan {
+                service: self.service.clone(),
+                len: bytes.len(),
+                detail: format!("{e:?}"),
+            })?;
         let mut sample = sample.write_from_slice(bytes);
         *sample.user_header_mut() = bytes.len() as u64;
         sample.send().map_err(|e| TransportError::Send {
@@ -512,13 +503,10 @@ impl Waiter {
 
     /// Consumes every pending notification without blocking; returns how many there were.
     pub fn drain(&mut self) -> Result<u64, TransportError> {
-        self.core()
-            .listener
-            .try_wait(|_| {})
-            .map_err(|e| TransportError::Wait {
-                service: self.service.clone(),
-                detail: format!("try_wait: {e:?}"),
-            })
+        self.core().listener.try_wait(|_| {}).map_err(|e| TransportError::Wait {
+            service: self.service.clone(),
+            detail: format!("try_wait: {e:?}"),
+        })
     }
 
     /// Waits until a notification arrives (consuming all pending ones) or `timeout` passes.

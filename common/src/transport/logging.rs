@@ -14,12 +14,7 @@ use tracing::level_filters::LevelFilter;
 struct TracingForwarder;
 
 impl Log for TracingForwarder {
-    fn log(
-        &self,
-        log_level: LogLevel,
-        origin: core::fmt::Arguments,
-        formatted_message: core::fmt::Arguments,
-    ) {
+    fn log(&self, log_level: LogLevel, origin: core::fmt::Arguments, formatted_message: core::fmt::Arguments) {
         match log_level {
             LogLevel::Trace => {
                 tracing::trace!(target: "iceoryx2", origin = %origin, "{formatted_message}")

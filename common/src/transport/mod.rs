@@ -90,10 +90,7 @@ impl Role {
             "coordinator" => Some(Role::Coordinator),
             "plant" => Some(Role::Plant),
             "launcher" => Some(Role::Launcher),
-            _ => s
-                .strip_prefix("agent-")
-                .and_then(|id| id.parse().ok())
-                .map(Role::Agent),
+            _ => s.strip_prefix("agent-").and_then(|id| id.parse().ok()).map(Role::Agent),
         }
     }
 }
@@ -112,12 +109,7 @@ pub enum Topic {
 }
 
 impl Topic {
-    pub const ALL: [Topic; 4] = [
-        Topic::Control,
-        Topic::States,
-        Topic::Broadcast,
-        Topic::Controls,
-    ];
+    pub const ALL: [Topic; 4] = [Topic::Control, Topic::States, Topic::Broadcast, Topic::Controls];
 
     /// The last part of the service name.
     pub fn suffix(self) -> &'static str {

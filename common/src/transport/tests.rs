@@ -45,10 +45,7 @@ fn publish_subscribe_roundtrip_of_bytes() {
     assert_eq!(reached, 1);
     publ.send(&[1, 2, 3]).expect("send");
     publ.send(&[]).expect("send empty");
-    assert_eq!(
-        collect(&mut sub),
-        vec![b"hello".to_vec(), vec![1, 2, 3], vec![]]
-    );
+    assert_eq!(collect(&mut sub), vec![b"hello".to_vec(), vec![1, 2, 3], vec![]]);
     assert!(collect(&mut sub).is_empty());
 }
 
@@ -76,20 +73,14 @@ fn too_long_and_failing_encoders_are_errors() {
     let mut publ = ep.publisher(Topic::Broadcast).expect("pub");
     let max = publ.max_len();
     let err = publ.send(&vec![0; max + 1]).unwrap_err();
-    assert!(
-        matches!(err, TransportError::MessageTooLong { .. }),
-        "{err}"
-    );
+    assert!(matches!(err, TransportError::MessageTooLong { .. }), "{err}");
     assert!(err.to_string().contains("/broadcast"), "{err}");
     let err = publ.send_with(16, |_| Err::<usize, _>("boom")).unwrap_err();
     assert!(matches!(err, TransportError::Encode { .. }), "{err}");
     let err = publ
         .send_with(16, |_| Ok::<_, std::convert::Infallible>(17))
         .unwrap_err();
-    assert!(
-        matches!(err, TransportError::EncodedTooLong { .. }),
-        "{err}"
-    );
+    assert!(matches!(err, TransportError::EncodedTooLong { .. }), "{err}");
 }
 
 #[test]
@@ -98,15 +89,9 @@ fn limits_above_the_iceoryx2_defaults() {
     let n = 14;
     let cfg = cfg("lim", n);
     let ep = Endpoint::open(&cfg, Role::Coordinator).expect("ep");
-    let mut subs: Vec<_> = (0..n)
-        .map(|_| ep.subscriber(Topic::Broadcast).expect("sub"))
-        .collect();
-    let mut pubs: Vec<_> = (0..n)
-        .map(|_| ep.publisher(Topic::Broadcast).expect("pub"))
-        .collect();
-    let waiters: Vec<_> = (0..20)
-        .map(|_| ep.waiter(Wake::Agents).expect("waiter"))
-        .collect();
+    let mut subs: Vec<_> = (0..n).map(|_| ep.subscriber(Topic::Broadcast).expect("sub")).collect();
+    let mut pubs: Vec<_> = (0..n).map(|_| ep.publisher(Topic::Broadcast).expect("pub")).collect();
+    let waiters: Vec<_> = (0..20).map(|_| ep.waiter(Wake::Agents).expect("waiter")).collect();
     let notifier = ep.notifier(Wake::Agents).expect("notifier");
     // `slack_steps` steps of traffic without anybody reading: no loss, no error
     for step in 0..cfg.slack_steps {
@@ -127,24 +112,15 @@ fn waiter_deadline_times_out_accurately() {
     let mut w = ep.waiter(Wake::Coordinator).expect("waiter");
     for ms in [2u64, 20] {
         let t = Instant::now();
-        assert_eq!(
-            w.wait(Duration::from_millis(ms)).expect("wait"),
-            WaitOutcome::TimedOut
-        );
+        assert_eq!(w.wait(Duration::from_millis(ms)).expect("wait"), WaitOutcome::TimedOut);
         let e = t.elapsed();
         assert!(e >= Duration::from_millis(ms), "{ms} ms wait took {e:?}");
         // Listener::timed_wait would round up to 4 ms ticks; the WaitSet does not.
-        assert!(
-            e < Duration::from_millis(ms + 15),
-            "{ms} ms wait took {e:?}"
-        );
+        assert!(e < Duration::from_millis(ms + 15), "{ms} ms wait took {e:?}");
     }
     w.set_policy(WaitPolicy::SpinThenBlock(Duration::from_micros(50)));
     let t = Instant::now();
-    assert_eq!(
-        w.wait(Duration::from_millis(5)).expect("wait"),
-        WaitOutcome::TimedOut
-    );
+    assert_eq!(w.wait(Duration::from_millis(5)).expect("wait"), WaitOutcome::TimedOut);
     assert!(t.elapsed() >= Duration::from_millis(5));
 }
 
@@ -158,14 +134,8 @@ fn notify_wakes_a_waiter() {
     let n = ep.notifier(Wake::Plant).expect("notifier");
     n.notify().expect("notify");
     n.notify().expect("notify");
-    assert_eq!(
-        w.wait(Duration::from_millis(500)).expect("wait"),
-        WaitOutcome::Notified
-    );
-    assert_eq!(
-        w.wait(Duration::from_millis(5)).expect("wait"),
-        WaitOutcome::TimedOut
-    );
+    assert_eq!(w.wait(Duration::from_millis(500)).expect("wait"), WaitOutcome::Notified);
+    assert_eq!(w.wait(Duration::from_millis(5)).expect("wait"), WaitOutcome::TimedOut);
 
     // a notification from another node (thread) wakes a blocked waiter
     let cfg2 = cfg.clone();
@@ -176,15 +146,9 @@ fn notify_wakes_a_waiter() {
         std::thread::sleep(Duration::from_millis(30));
         n.notify().expect("notify")
     });
-    assert_eq!(
-        w.wait(Duration::from_secs(5)).expect("wait"),
-        WaitOutcome::Notified
-    );
+    assert_eq!(w.wait(Duration::from_secs(5)).expect("wait"), WaitOutcome::Notified);
     let e = t0.elapsed();
-    assert!(
-        e >= Duration::from_millis(25) && e < Duration::from_secs(4),
-        "{e:?}"
-    );
+    assert!(e >= Duration::from_millis(25) && e < Duration::from_secs(4), "{e:?}");
     assert_eq!(th.join().expect("thread"), 1);
 }
 
@@ -246,10 +210,7 @@ fn node_inspection_of_a_clean_run() {
         live.sort();
         assert_eq!(
             live,
-            vec![
-                format!("{}/agent-2", cfg.run_id),
-                format!("{}/coordinator", cfg.run_id)
-            ]
+            vec![format!("{}/agent-2", cfg.run_id), format!("{}/coordinator", cfg.run_id)]
         );
         assert!(dead_nodes(&cfg.run_id).expect("dead").is_empty());
     }

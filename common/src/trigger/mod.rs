@@ -68,13 +68,7 @@ pub enum MechanismKind {
 }
 
 impl MechanismKind {
-    pub const ALL: [MechanismKind; 5] = [
-        Self::Dstcm,
-        Self::Detcm,
-        Self::Setcm,
-        Self::Periodic,
-        Self::None,
-    ];
+    pub const ALL: [MechanismKind; 5] = [Self::Dstcm, Self::Detcm, Self::Setcm, Self::Periodic, Self::None];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -99,11 +93,7 @@ impl FromStr for MechanismKind {
         Self::ALL
             .into_iter()
             .find(|m| m.name() == s)
-            .ok_or_else(|| {
-                format!(
-                    "unknown mechanism '{s}' (expected one of dstcm, detcm, setcm, periodic, none)"
-                )
-            })
+            .ok_or_else(|| format!("unknown mechanism '{s}' (expected one of dstcm, detcm, setcm, periodic, none)"))
     }
 }
 
@@ -187,10 +177,7 @@ impl TriggerMechanism for Trigger {
                     self.held = x;
                 }
                 self.first = false;
-                TriggerOutcome {
-                    monitored: true,
-                    fired,
-                }
+                TriggerOutcome { monitored: true, fired }
             }
             MechanismKind::Detcm => {
                 let xi = self.held - x;
@@ -200,12 +187,8 @@ impl TriggerMechanism for Trigger {
                 }
                 self.first = false;
                 let xi = self.held - x;
-                self.zeta +=
-                    self.dt * (-p.varpi * self.zeta - p.sigma1 * xi * xi + p.theta(self.held));
-                TriggerOutcome {
-                    monitored: true,
-                    fired,
-                }
+                self.zeta += self.dt * (-p.varpi * self.zeta - p.sigma1 * xi * xi + p.theta(self.held));
+                TriggerOutcome { monitored: true, fired }
             }
             MechanismKind::Dstcm => {
                 if !self.first && k < self.next_k {
@@ -218,10 +201,7 @@ impl TriggerMechanism for Trigger {
                 }
                 self.first = false;
                 let m = bound();
-                let t_k = (p.sigma2 / p.sigma1 * (p.sigma3 + p.sigma4 * x.abs())
-                    + self.zeta / p.sigma1)
-                    .sqrt()
-                    / m;
+                let t_k = (p.sigma2 / p.sigma1 * (p.sigma3 + p.sigma4 * x.abs()) + self.zeta / p.sigma1).sqrt() / m;
                 let n = if t_k.is_finite() && t_k > 0.0 {
                     ((t_k / self.dt).floor() as u64).max(1)
                 } else {
@@ -247,13 +227,7 @@ mod tests {
     use super::*;
 
     /// Runs a trigger on the signal `xs` with the bound `M = m + m_slope·|x|` (the shape of §9.6).
-    fn run_with(
-        kind: MechanismKind,
-        xs: impl Fn(u64) -> f64,
-        m: f64,
-        m_slope: f64,
-        steps: u64,
-    ) -> (Vec<u64>, u64) {
+    fn run_with(kind: MechanismKind, xs: impl Fn(u64) -> f64, m: f64, m_slope: f64, steps: u64) -> (Vec<u64>, u64) {
         let mut t = Trigger::new(kind, TriggerParams::default(), 0.005);
         let mut fires = vec![];
         let mut monitored = 0;
@@ -278,21 +252,12 @@ mod tests {
         assert_eq!(small.len() as u64, mon, "monitoring = triggers");
         assert!(small.windows(2).all(|w| w[1] > w[0]));
         let (large, _) = run_with(MechanismKind::Dstcm, |_| 20.0, 74.0, 50.0, 5000);
-        assert!(
-            large.len() > small.len(),
-            "{} vs {}",
-            large.len(),
-            small.len()
-        );
+        assert!(large.len() > small.len(), "{} vs {}", large.len(), small.len());
         // Steady state with x̂ = 0.01: T → √1010 / 74.5 ≈ 0.4266 s → 85 steps.
         let gap = small[small.len() - 1] - small[small.len() - 2];
         assert_eq!(gap, 85);
         let (flat, _) = run(MechanismKind::Dstcm, |_| 0.0, 74.0, 5000);
-        assert_eq!(
-            flat[flat.len() - 1] - flat[flat.len() - 2],
-            85,
-            "√1000 / 74 = 0.4273 s"
-        );
+        assert_eq!(flat[flat.len() - 1] - flat[flat.len() - 2], 85, "√1000 / 74 = 0.4273 s");
         // A huge bound still gives one step, never zero (no Zeno).
         let (every, _) = run(MechanismKind::Dstcm, |_| 0.0, 1e12, 10);
         assert_eq!(every, (0..10).collect::<Vec<_>>());
@@ -309,12 +274,7 @@ mod tests {
 
     #[test]
     fn setcm_fires_on_large_jumps() {
-        let (fires, _) = run(
-            MechanismKind::Setcm,
-            |k| if k >= 10 { 100.0 } else { 0.0 },
-            0.0,
-            20,
-        );
+        let (fires, _) = run(MechanismKind::Setcm, |k| if k >= 10 { 100.0 } else { 0.0 }, 0.0, 20);
         assert_eq!(fires, vec![0, 10]);
     }
 

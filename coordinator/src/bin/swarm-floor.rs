@@ -17,8 +17,7 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, ValueEnum};
 use common::transport::{
-    cleanup_run, dead_nodes, Endpoint, Role, Subscriber, Topic, TransportConfig, WaitOutcome,
-    WaitPolicy, Waiter, Wake,
+    cleanup_run, dead_nodes, Endpoint, Role, Subscriber, Topic, TransportConfig, WaitOutcome, WaitPolicy, Waiter, Wake,
 };
 
 /// The step number that tells everybody to stop.
@@ -154,8 +153,7 @@ fn launcher(cli: &Cli) -> Result<()> {
             .args(["--wait", wait_name(cli.wait)])
             .stdin(Stdio::null())
             .stdout(if piped { Stdio::piped() } else { Stdio::null() });
-        cmd.spawn()
-            .with_context(|| format!("spawning {role:?} {id}"))
+        cmd.spawn().with_context(|| format!("spawning {role:?} {id}"))
     };
 
     let outcome = (|| -> Result<String> {
@@ -199,10 +197,7 @@ fn supervise(cli: &Cli, children: &mut [(String, Child)]) -> Result<String> {
             if done[i] {
                 continue;
             }
-            if let Some(status) = child
-                .try_wait()
-                .with_context(|| format!("polling {name}"))?
-            {
+            if let Some(status) = child.try_wait().with_context(|| format!("polling {name}"))? {
                 if !status.success() {
                     bail!("{name} exited with {status}");
                 }
@@ -217,9 +212,7 @@ fn supervise(cli: &Cli, children: &mut [(String, Child)]) -> Result<String> {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let (_, coordinator) = children
-        .last_mut()
-        .ok_or_else(|| anyhow!("no coordinator"))?;
+    let (_, coordinator) = children.last_mut().ok_or_else(|| anyhow!("no coordinator"))?;
     let mut out = String::new();
     coordinator
         .stdout
@@ -322,12 +315,7 @@ fn coordinator(
         // wait for the plant's states of step k
         let mut got = false;
         while !got {
-            wait_or_fail(
-                &mut wake_me,
-                timeout,
-                &format!("states of step {k}"),
-                &cfg.run_id,
-            )?;
+            wait_or_fail(&mut wake_me, timeout, &format!("states of step {k}"), &cfg.run_id)?;
             states.drain(|b| got |= u64_at(b, 0) == Some(k))?;
         }
         if k >= cli.warmup {
@@ -358,13 +346,7 @@ fn coordinator(
     Ok(())
 }
 
-fn agent(
-    id: u32,
-    cfg: &TransportConfig,
-    policy: WaitPolicy,
-    timeout: Duration,
-    startup: Duration,
-) -> Result<()> {
+fn agent(id: u32, cfg: &TransportConfig, policy: WaitPolicy, timeout: Duration, startup: Duration) -> Result<()> {
     let ep = Endpoint::open(cfg, Role::Agent(id))?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
@@ -413,12 +395,7 @@ fn drain_discard(sub: &mut Subscriber) -> Result<usize> {
     Ok(sub.drain(|_| {})?)
 }
 
-fn plant(
-    cfg: &TransportConfig,
-    policy: WaitPolicy,
-    timeout: Duration,
-    startup: Duration,
-) -> Result<()> {
+fn plant(cfg: &TransportConfig, policy: WaitPolicy, timeout: Duration, startup: Duration) -> Result<()> {
     let n = cfg.agents;
     let ep = Endpoint::open(cfg, Role::Plant)?;
     let mut controls = ep.subscriber(Topic::Controls)?;
@@ -483,8 +460,7 @@ fn plant(
 fn allowed_cpus() -> Result<Vec<usize>> {
     // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most size_of bytes.
     let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    let rc =
-        unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    let rc = unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
     if rc != 0 {
         bail!("sched_getaffinity: {}", std::io::Error::last_os_error());
     }
@@ -509,10 +485,7 @@ fn pin_self(pin: Pin, index: usize) -> Result<()> {
     unsafe { libc::CPU_SET(cpu, &mut set) };
     let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
     if rc != 0 {
-        bail!(
-            "sched_setaffinity(cpu {cpu}): {}",
-            std::io::Error::last_os_error()
-        );
+        bail!("sched_setaffinity(cpu {cpu}): {}", std::io::Error::last_os_error());
     }
     Ok(())
 }

@@ -1,0 +1,257 @@
+//! The `swarm` CLI as a user meets it: in-process runs, their files, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use sha2::{Digest, Sha256};
+
+const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("swarm-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn swarm(args: &[&str]) -> Output {
+    Command::new(SWARM).args(args).output().expect("spawn swarm")
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+const STATE: [&str; 12] = ["x", "y", "z", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r"];
+
+/// SHA-256 of the 12 state columns as little-endian f64, recomputed from the CSV text.
+fn csv_hash(path: &Path) -> (String, usize) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let idx: Vec<usize> = STATE
+        .iter()
+        .map(|c| header.iter().position(|h| h == c).unwrap())
+        .collect();
+    let mut sha = Sha256::new();
+    let mut rows = 0;
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        for &i in &idx {
+            sha.update(f[i].parse::<f64>().unwrap().to_le_bytes());
+        }
+        rows += 1;
+    }
+    (sha.finalize().iter().map(|b| format!("{b:02x}")).collect(), rows)
+}
+
+#[test]
+fn in_process_run_writes_consistent_files() {
+    let d = scratch("files");
+    let out = d.join("run");
+    let o = swarm(&["run", "--in-process", "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    assert_eq!(s["mode"], "in-process");
+    assert_eq!(s["steps"], 6000);
+    assert_eq!(s["constraints_held"], true);
+    let (hash, rows) = csv_hash(&out.join("trajectory.csv"));
+    assert_eq!(rows, 6001 * 3);
+    assert_eq!(s["trajectory_sha256"], hash.as_str());
+    let triggers = std::fs::read_to_string(out.join("triggers.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(s["messages"]["broadcasts_sent"], triggers as u64);
+    let per_uav: u64 = s["uavs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|u| ["velocity", "roll", "pitch", "yaw"].map(|c| u["channels"][c]["triggers"].as_u64().unwrap()))
+        .sum();
+    assert_eq!(per_uav, triggers as u64);
+    // The same run again, into an existing empty directory: the same bits.
+    let again = d.join("again");
+    std::fs::create_dir(&again).unwrap();
+    let o = swarm(&["run", "--in-process", "--out", again.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success());
+    assert_eq!(summary(&again)["trajectory_sha256"], s["trajectory_sha256"]);
+    assert!(
+        std::fs::read_dir(&d)
+            .unwrap()
+            .all(|e| !e.unwrap().file_name().to_string_lossy().contains(".tmp-")),
+        "no staging leftovers"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn flags_override_the_scenario() {
+    let d = scratch("flags");
+    let out = d.join("run");
+    let o = swarm(&[
+        "run",
+        "--in-process",
+        "--agents",
+        "5",
+        "--topology",
+        "ring",
+        "--mechanism",
+        "periodic",
+        "--t-end",
+        "2",
+        "--seed",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    assert_eq!(
+        (s["agents"].as_u64(), s["steps"].as_u64(), s["mechanism"].as_str()),
+        (Some(5), Some(400), Some("periodic"))
+    );
+    assert_eq!(s["messages"]["broadcasts_sent"], 4 * 5 * 400);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn scenario_print_round_trips() {
+    let d = scratch("print");
+    let o = swarm(&["scenario", "print"]);
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("j_xx") && text.contains("CHOSEN") && text.contains("§"));
+    let f = d.join("default.toml");
+    std::fs::write(&f, &text).unwrap();
+    let a = d.join("a");
+    let b = d.join("b");
+    assert!(swarm(&[
+        "run",
+        "--in-process",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--t-end",
+        "3",
+        "--out",
+        a.to_str().unwrap(),
+        "--quiet"
+    ])
+    .status
+    .success());
+    assert!(swarm(&[
+        "run",
+        "--in-process",
+        "--t-end",
+        "3",
+        "--out",
+        b.to_str().unwrap(),
+        "--quiet"
+    ])
+    .status
+    .success());
+    assert_eq!(summary(&a)["trajectory_sha256"], summary(&b)["trajectory_sha256"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Each bad input: exit 2, one line naming the problem, no output directory, no panic.
+#[test]
+fn bad_input_is_refused_cleanly() {
+    let d = scratch("bad");
+    let files = [
+        ("agents.toml", "agents = 0\n", "agents"),
+        ("dt.toml", "dt = -0.005\n", "dt"),
+        ("tend.toml", "t_end = nan\n", "t_end"),
+        ("p.toml", "[controller.velocity]\np2 = 1.5\n", "controller.velocity.p2"),
+        (
+            "tf.toml",
+            "[controller.attitude]\nt_f = 0.0\n",
+            "controller.attitude.t_f",
+        ),
+        (
+            "ts.toml",
+            "[controller.velocity]\nt_s = 0.0\n",
+            "controller.velocity.t_s",
+        ),
+        (
+            "eta.toml",
+            "[controller.attitude]\neta0 = 1.0\neta_inf = 2.0\n",
+            "controller.attitude.eta0",
+        ),
+        ("unknown.toml", "no_such_key = 1\n", "no_such_key"),
+        ("syntax.toml", "dt = = 1\n", "line 1"),
+        (
+            "asym.toml",
+            "[topology]\nkind = \"matrix\"\nmatrix = [[0.0, 1.0, 1.0], [2.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\n",
+            "symmetric",
+        ),
+        (
+            "neg.toml",
+            "[topology]\nkind = \"matrix\"\nmatrix = [[0.0, -1.0, 1.0], [-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\n",
+            "≥ 0",
+        ),
+        (
+            "disconnected.toml",
+            "[topology]\nkind = \"edges\"\nedges = [[1, 2, 1.0]]\n",
+            "not connected",
+        ),
+    ];
+    let mut cases: Vec<(Vec<String>, String)> = files
+        .iter()
+        .map(|(name, text, needle)| {
+            let f = d.join(name);
+            std::fs::write(&f, text).unwrap();
+            (
+                vec!["--scenario".to_string(), f.display().to_string()],
+                needle.to_string(),
+            )
+        })
+        .collect();
+    for (flags, needle) in [
+        (vec!["--agents", "0"], "agents"),
+        (vec!["--t-end", "nan"], "t_end"),
+        (vec!["--t-end", "-1"], "t_end"),
+        (vec!["--mechanism", "fast"], "mechanism"),
+        (vec!["--topology", "torus"], "topology"),
+        (vec!["--scenario", "/nonexistent/x.toml"], "x.toml"),
+    ] {
+        cases.push((flags.into_iter().map(String::from).collect(), needle.to_string()));
+    }
+    for (i, (flags, needle)) in cases.iter().enumerate() {
+        let out = d.join(format!("out{i}"));
+        let mut args = vec![
+            "run".to_string(),
+            "--in-process".into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        args.extend(flags.iter().cloned());
+        let o = Command::new(SWARM).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{flags:?}: {err}");
+        assert!(
+            err.contains(needle.as_str()),
+            "{flags:?}: message {err:?} should name {needle}"
+        );
+        assert!(!err.contains("panicked"), "{flags:?}: {err}");
+        assert!(!out.exists(), "{flags:?} left an output directory");
+        let lines = err
+            .trim()
+            .lines()
+            .filter(|l| !l.trim().is_empty() && !l.starts_with("Usage") && !l.starts_with("For more"))
+            .count();
+        assert_eq!(lines, 1, "{flags:?}: one line, got {err:?}");
+    }
+    // A non-empty --out is refused and left untouched.
+    let busy = d.join("busy");
+    std::fs::create_dir(&busy).unwrap();
+    std::fs::write(busy.join("keep"), "x").unwrap();
+    let o = swarm(&["run", "--in-process", "--quiet", "--out", busy.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not an empty directory"));
+    assert_eq!(std::fs::read_dir(&busy).unwrap().count(), 1);
+    let _ = std::fs::remove_dir_all(&d);
+}
