@@ -246,9 +246,9 @@ fn limits_scale_with_the_number_of_agents() {
             };
             assert!(l.buffer_size >= c.slack_steps * per_step, "{t:?}");
         }
-        assert!(c.pubsub_limits(Topic::Control).max_subscribers >= n + 1);
-        assert!(c.pubsub_limits(Topic::Broadcast).max_subscribers >= n + 1);
-        assert!(c.pubsub_limits(Topic::States).max_subscribers >= n + 1);
+        assert!(c.pubsub_limits(Topic::Control).max_subscribers > n);
+        assert!(c.pubsub_limits(Topic::Broadcast).max_subscribers > n);
+        assert!(c.pubsub_limits(Topic::States).max_subscribers > n);
         assert!(c.max_states_len >= 96 * n);
         for w in Wake::ALL {
             let l = c.event_limits(w);
