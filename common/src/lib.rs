@@ -13,6 +13,7 @@ pub mod control;
 pub mod fuzzy;
 pub mod metrics;
 pub mod model;
+pub mod msg;
 pub mod output;
 pub mod perf;
 pub mod scenario;

@@ -28,6 +28,9 @@ pub struct Summary {
     pub wall_s: f64,
     pub timing: Timing,
     pub messages: Messages,
+    /// True when Ctrl-C stopped the run.
+    #[serde(default)]
+    pub interrupted: bool,
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub divergence: Option<Divergence>,
     pub uavs: Vec<UavSummary>,
@@ -42,6 +45,13 @@ pub struct Timing {
     pub loop_s: f64,
     /// `loop_s / steps` in µs.
     pub us_per_step: f64,
+}
+
+impl Timing {
+    /// From the wall time of the whole run and of its step loop.
+    pub fn new(wall_s: f64, loop_s: f64, steps: u64) -> Self {
+        Self { startup_s: (wall_s - loop_s).max(0.0), loop_s, us_per_step: if steps > 0 { loop_s * 1e6 / steps as f64 } else { 0.0 } }
+    }
 }
 
 /// Message counts. One broadcast = one channel value sent.

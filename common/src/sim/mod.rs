@@ -5,7 +5,7 @@ mod plant;
 mod record;
 
 pub use plant::Plant;
-pub use record::{NullSink, Recorder, RunFiles, StepSink, Trace};
+pub use record::{compose_summary, NullSink, Recorder, RunFiles, StepSink, Trace, TrajectoryRecorder, TrajectoryReport};
 
 use std::time::Instant;
 

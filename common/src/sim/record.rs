@@ -4,7 +4,9 @@ use super::Outcome;
 use crate::control::{Broadcast, Telemetry};
 use crate::metrics::SwarmMetrics;
 use crate::model::{Controls, UavState};
-use crate::output::{Channels, Messages, Summary, Timing, TrajectoryWriter, TriggerLog, UavSummary};
+use crate::metrics::ChannelMetrics;
+use crate::output::{Channels, Divergence, Messages, Summary, Timing, TrajectoryWriter, TriggerLog, UavSummary};
+use serde::{Deserialize, Serialize};
 use crate::scenario::Resolved;
 
 /// Paths of the files of a run directory.
@@ -98,110 +100,32 @@ impl StepSink for Trace {
     }
 }
 
-/// Records a run: trajectory rows, broadcasts, metrics.
-pub struct Recorder {
+/// Records the trajectory rows and the metrics (the plant's share of a run's outputs).
+pub struct TrajectoryRecorder {
     traj: TrajectoryWriter,
-    triggers: TriggerLog,
     metrics: SwarmMetrics,
 }
 
-impl Recorder {
+/// What a [`TrajectoryRecorder`] found: the file's hash and row count, per-UAV metrics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryReport {
+    pub sha256: String,
+    pub rows: u64,
+    pub uavs: Vec<[ChannelMetrics; 4]>,
+}
+
+impl TrajectoryRecorder {
     pub fn create(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
         let s = &r.scenario;
         Ok(Self {
             traj: TrajectoryWriter::create(&files.trajectory(), s.dt)?,
-            triggers: TriggerLog::create(&files.triggers(), s.agents, s.dt)?,
             metrics: SwarmMetrics::new(s.agents, s.dt, s.metrics.window_s, s.metrics.settle_band, r.steps),
         })
     }
 
-    pub fn finish(
-        self,
-        r: &Resolved,
-        outcome: &Outcome,
-        wall_s: f64,
-        loop_s: f64,
-        mode: &str,
-    ) -> std::io::Result<Summary> {
-        let s = &r.scenario;
-        let rows = self.traj.rows();
-        let sha = self.traj.finish()?;
-        let sent = self.triggers.total();
-        self.triggers.finish()?;
-        let per_uav = self.metrics.finish();
-        let violations = per_uav.iter().flatten().map(|m| m.violations).sum::<u64>();
-        let min_margin = per_uav
-            .iter()
-            .flatten()
-            .map(|m| m.min_margin)
-            .fold(f64::INFINITY, f64::min);
-        let periodic = 4 * s.agents as u64 * r.steps;
-        let (status, divergence) = match outcome {
-            Outcome::Completed => ("completed", None),
-            Outcome::Diverged(d) => ("diverged", Some(d.clone())),
-        };
-        Ok(Summary {
-            mode: mode.into(),
-            status: status.into(),
-            scenario: s.name.clone(),
-            mechanism: s.mechanism.name().into(),
-            agents: s.agents,
-            topology: format!("{:?}", s.topology.kind).to_lowercase(),
-            seed: s.seed,
-            dt: s.dt,
-            t_end: s.t_end,
-            steps: r.steps,
-            comm_delay_steps: s.comm_delay_steps,
-            constraints_held: violations == 0 && divergence.is_none(),
-            constraint_violations: violations,
-            min_margin: if min_margin.is_finite() { min_margin } else { 0.0 },
-            trajectory_sha256: sha,
-            trajectory_rows: rows,
-            wall_s,
-            timing: Timing {
-                startup_s: (wall_s - loop_s).max(0.0),
-                loop_s,
-                us_per_step: if r.steps > 0 {
-                    loop_s * 1e6 / r.steps as f64
-                } else {
-                    0.0
-                },
-            },
-            messages: Messages {
-                broadcasts_sent: sent,
-                periodic_equivalent: periodic,
-                reduction_pct: if periodic > 0 {
-                    100.0 * (1.0 - sent as f64 / periodic as f64)
-                } else {
-                    0.0
-                },
-                ..Messages::default()
-            },
-            divergence,
-            uavs: per_uav
-                .into_iter()
-                .enumerate()
-                .map(|(i, m)| UavSummary {
-                    id: i as u32 + 1,
-                    alive: true,
-                    channels: Channels::from_array(m),
-                })
-                .collect(),
-        })
-    }
-}
-
-impl StepSink for Recorder {
     /// Records step `k` of every UAV; the final row (`last`) is not part of the metrics, which
     /// sample `k = 0..steps−1` (§11.1).
-    fn step(
-        &mut self,
-        k: u64,
-        states: &[UavState],
-        tels: &[Telemetry],
-        controls: &[Controls],
-        last: bool,
-    ) -> std::io::Result<()> {
+    pub fn record(&mut self, k: u64, states: &[UavState], tels: &[Telemetry], controls: &[Controls], last: bool) -> std::io::Result<()> {
         for (i, s) in states.iter().enumerate() {
             self.traj.row(k, i as u32 + 1, s, &tels[i], &controls[i])?;
             if !last {
@@ -211,7 +135,78 @@ impl StepSink for Recorder {
         Ok(())
     }
 
+    pub fn finish(self) -> std::io::Result<TrajectoryReport> {
+        let rows = self.traj.rows();
+        Ok(TrajectoryReport { sha256: self.traj.finish()?, rows, uavs: self.metrics.finish() })
+    }
+}
+
+/// Records a whole in-process run: trajectory, metrics and the broadcasts.
+pub struct Recorder {
+    traj: TrajectoryRecorder,
+    triggers: TriggerLog,
+}
+
+impl Recorder {
+    pub fn create(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
+        Ok(Self { traj: TrajectoryRecorder::create(files, r)?, triggers: TriggerLog::create(&files.triggers(), r.scenario.agents, r.scenario.dt)? })
+    }
+
+    pub fn finish(self, r: &Resolved, outcome: &Outcome, wall_s: f64, loop_s: f64, mode: &str) -> std::io::Result<Summary> {
+        let sent = self.triggers.total();
+        self.triggers.finish()?;
+        let report = self.traj.finish()?;
+        let divergence = match outcome {
+            Outcome::Completed => None,
+            Outcome::Diverged(d) => Some(d.clone()),
+        };
+        Ok(compose_summary(r, &report, sent, divergence, Timing::new(wall_s, loop_s, r.steps), mode))
+    }
+}
+
+impl StepSink for Recorder {
+    fn step(&mut self, k: u64, states: &[UavState], tels: &[Telemetry], controls: &[Controls], last: bool) -> std::io::Result<()> {
+        self.traj.record(k, states, tels, controls, last)
+    }
+
     fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()> {
         self.triggers.broadcast(b)
+    }
+}
+
+/// The summary of a run from the trajectory report and the broadcast count.
+pub fn compose_summary(r: &Resolved, report: &TrajectoryReport, broadcasts_sent: u64, divergence: Option<Divergence>, timing: Timing, mode: &str) -> Summary {
+    let s = &r.scenario;
+    let violations = report.uavs.iter().flatten().map(|m| m.violations).sum::<u64>();
+    let min_margin = report.uavs.iter().flatten().map(|m| m.min_margin).fold(f64::INFINITY, f64::min);
+    let periodic = 4 * s.agents as u64 * r.steps;
+    Summary {
+        mode: mode.into(),
+        status: if divergence.is_some() { "diverged" } else { "completed" }.into(),
+        scenario: s.name.clone(),
+        mechanism: s.mechanism.name().into(),
+        agents: s.agents,
+        topology: format!("{:?}", s.topology.kind).to_lowercase(),
+        seed: s.seed,
+        dt: s.dt,
+        t_end: s.t_end,
+        steps: r.steps,
+        comm_delay_steps: s.comm_delay_steps,
+        constraints_held: violations == 0 && divergence.is_none(),
+        constraint_violations: violations,
+        min_margin: if min_margin.is_finite() { min_margin } else { 0.0 },
+        trajectory_sha256: report.sha256.clone(),
+        trajectory_rows: report.rows,
+        wall_s: timing.startup_s + timing.loop_s,
+        timing,
+        messages: Messages {
+            broadcasts_sent,
+            periodic_equivalent: periodic,
+            reduction_pct: if periodic > 0 { 100.0 * (1.0 - broadcasts_sent as f64 / periodic as f64) } else { 0.0 },
+            ..Messages::default()
+        },
+        interrupted: false,
+        divergence,
+        uavs: report.uavs.iter().enumerate().map(|(i, m)| UavSummary { id: i as u32 + 1, alive: true, channels: Channels::from_array(m.clone()) }).collect(),
     }
 }

@@ -110,14 +110,24 @@ fn waiter_deadline_times_out_accurately() {
     let cfg = cfg("dl", 1);
     let ep = Endpoint::open(&cfg, Role::Coordinator).expect("ep");
     let mut w = ep.waiter(Wake::Coordinator).expect("waiter");
-    for ms in [2u64, 20] {
+    // Listener::timed_wait would round 1 ms up to ~5-7 ms (4 ms ticks); the WaitSet does not.
+    // The best of a few tries keeps this robust on a loaded machine.
+    let mut best = Duration::MAX;
+    for _ in 0..5 {
         let t = Instant::now();
-        assert_eq!(w.wait(Duration::from_millis(ms)).expect("wait"), WaitOutcome::TimedOut);
+        assert_eq!(w.wait(Duration::from_millis(1)).expect("wait"), WaitOutcome::TimedOut);
         let e = t.elapsed();
-        assert!(e >= Duration::from_millis(ms), "{ms} ms wait took {e:?}");
-        // Listener::timed_wait would round up to 4 ms ticks; the WaitSet does not.
-        assert!(e < Duration::from_millis(ms + 15), "{ms} ms wait took {e:?}");
+        assert!(e >= Duration::from_millis(1), "1 ms wait took {e:?}");
+        best = best.min(e);
     }
+    assert!(best < Duration::from_micros(3500), "best 1 ms wait took {best:?}");
+    let t = Instant::now();
+    assert_eq!(w.wait(Duration::from_millis(20)).expect("wait"), WaitOutcome::TimedOut);
+    let e = t.elapsed();
+    assert!(
+        e >= Duration::from_millis(20) && e < Duration::from_millis(120),
+        "20 ms wait took {e:?}"
+    );
     w.set_policy(WaitPolicy::SpinThenBlock(Duration::from_micros(50)));
     let t = Instant::now();
     assert_eq!(w.wait(Duration::from_millis(5)).expect("wait"), WaitOutcome::TimedOut);

@@ -358,7 +358,7 @@ fn agent(id: u32, cfg: &TransportConfig, policy: WaitPolicy, timeout: Duration, 
     let mut first = true;
     loop {
         let limit = if first { startup } else { timeout };
-        wait_or_fail(&mut wake_me, limit, "a step release", &cfg.run_id)?;
+        wait_or_fail(&mut wake_me, limit, "step release", &cfg.run_id)?;
         let mut released: [Option<u64>; 4] = [None; 4];
         let mut count = 0;
         let mut overflow = false;
