@@ -34,8 +34,8 @@ fn agent_and_plant_steps_do_not_allocate() {
     let s = &r.scenario;
     let mut plant = Plant::new(&r);
     let mut agents: Vec<AgentSlot> = (1..=3).map(|id| AgentSlot::new(&r, id)).collect();
-    let mut controls = vec![Controls::default(); 3];
-    let mut out = vec![Broadcast::default(); 3];
+    let mut controls = [Controls::default(); 3];
+    let mut out = [Broadcast::default(); 3];
     let mut during = 0;
     for k in 0..2000u64 {
         let before = ALLOCATIONS.load(Ordering::Relaxed);

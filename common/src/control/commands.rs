@@ -12,20 +12,15 @@ pub struct Commands {
 }
 
 /// The command profile of a scenario.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum CommandProfile {
     /// The paper's piecewise commands of §10 (continuous; derivative jumps at 6, 7, 15, 17 s;
     /// one-sided derivatives take the left branch at the break points).
+    #[default]
     Paper,
     /// Constant speed (m/s) and attitude (deg).
     Constant { v_ref_mps: f64, att_ref_deg: [f64; 3] },
-}
-
-impl Default for CommandProfile {
-    fn default() -> Self {
-        Self::Paper
-    }
 }
 
 impl CommandProfile {

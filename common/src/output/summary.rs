@@ -50,7 +50,11 @@ pub struct Timing {
 impl Timing {
     /// From the wall time of the whole run and of its step loop.
     pub fn new(wall_s: f64, loop_s: f64, steps: u64) -> Self {
-        Self { startup_s: (wall_s - loop_s).max(0.0), loop_s, us_per_step: if steps > 0 { loop_s * 1e6 / steps as f64 } else { 0.0 } }
+        Self {
+            startup_s: (wall_s - loop_s).max(0.0),
+            loop_s,
+            us_per_step: if steps > 0 { loop_s * 1e6 / steps as f64 } else { 0.0 },
+        }
     }
 }
 

@@ -151,6 +151,7 @@ impl Topology {
                     link(&mut w, a as usize - 1, b as usize - 1, weight);
                 }
             }
+            #[allow(clippy::needless_range_loop)] // a[i][j] against a[j][i]
             TopologyKind::Matrix => {
                 let Some(m) = &self.matrix else {
                     return Err(invalid("topology.matrix", "kind = \"matrix\" needs a matrix"));

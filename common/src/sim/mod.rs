@@ -5,7 +5,9 @@ mod plant;
 mod record;
 
 pub use plant::Plant;
-pub use record::{compose_summary, NullSink, Recorder, RunFiles, StepSink, Trace, TrajectoryRecorder, TrajectoryReport};
+pub use record::{
+    compose_summary, NullSink, Recorder, RunFiles, StepSink, Trace, TrajectoryRecorder, TrajectoryReport,
+};
 
 use std::time::Instant;
 

@@ -2,12 +2,12 @@ use std::path::{Path, PathBuf};
 
 use super::Outcome;
 use crate::control::{Broadcast, Telemetry};
+use crate::metrics::ChannelMetrics;
 use crate::metrics::SwarmMetrics;
 use crate::model::{Controls, UavState};
-use crate::metrics::ChannelMetrics;
 use crate::output::{Channels, Divergence, Messages, Summary, Timing, TrajectoryWriter, TriggerLog, UavSummary};
-use serde::{Deserialize, Serialize};
 use crate::scenario::Resolved;
+use serde::{Deserialize, Serialize};
 
 /// Paths of the files of a run directory.
 #[derive(Clone, Debug)]
@@ -125,7 +125,14 @@ impl TrajectoryRecorder {
 
     /// Records step `k` of every UAV; the final row (`last`) is not part of the metrics, which
     /// sample `k = 0..steps−1` (§11.1).
-    pub fn record(&mut self, k: u64, states: &[UavState], tels: &[Telemetry], controls: &[Controls], last: bool) -> std::io::Result<()> {
+    pub fn record(
+        &mut self,
+        k: u64,
+        states: &[UavState],
+        tels: &[Telemetry],
+        controls: &[Controls],
+        last: bool,
+    ) -> std::io::Result<()> {
         for (i, s) in states.iter().enumerate() {
             self.traj.row(k, i as u32 + 1, s, &tels[i], &controls[i])?;
             if !last {
@@ -137,7 +144,11 @@ impl TrajectoryRecorder {
 
     pub fn finish(self) -> std::io::Result<TrajectoryReport> {
         let rows = self.traj.rows();
-        Ok(TrajectoryReport { sha256: self.traj.finish()?, rows, uavs: self.metrics.finish() })
+        Ok(TrajectoryReport {
+            sha256: self.traj.finish()?,
+            rows,
+            uavs: self.metrics.finish(),
+        })
     }
 }
 
@@ -149,10 +160,20 @@ pub struct Recorder {
 
 impl Recorder {
     pub fn create(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
-        Ok(Self { traj: TrajectoryRecorder::create(files, r)?, triggers: TriggerLog::create(&files.triggers(), r.scenario.agents, r.scenario.dt)? })
+        Ok(Self {
+            traj: TrajectoryRecorder::create(files, r)?,
+            triggers: TriggerLog::create(&files.triggers(), r.scenario.agents, r.scenario.dt)?,
+        })
     }
 
-    pub fn finish(self, r: &Resolved, outcome: &Outcome, wall_s: f64, loop_s: f64, mode: &str) -> std::io::Result<Summary> {
+    pub fn finish(
+        self,
+        r: &Resolved,
+        outcome: &Outcome,
+        wall_s: f64,
+        loop_s: f64,
+        mode: &str,
+    ) -> std::io::Result<Summary> {
         let sent = self.triggers.total();
         self.triggers.finish()?;
         let report = self.traj.finish()?;
@@ -160,12 +181,26 @@ impl Recorder {
             Outcome::Completed => None,
             Outcome::Diverged(d) => Some(d.clone()),
         };
-        Ok(compose_summary(r, &report, sent, divergence, Timing::new(wall_s, loop_s, r.steps), mode))
+        Ok(compose_summary(
+            r,
+            &report,
+            sent,
+            divergence,
+            Timing::new(wall_s, loop_s, r.steps),
+            mode,
+        ))
     }
 }
 
 impl StepSink for Recorder {
-    fn step(&mut self, k: u64, states: &[UavState], tels: &[Telemetry], controls: &[Controls], last: bool) -> std::io::Result<()> {
+    fn step(
+        &mut self,
+        k: u64,
+        states: &[UavState],
+        tels: &[Telemetry],
+        controls: &[Controls],
+        last: bool,
+    ) -> std::io::Result<()> {
         self.traj.record(k, states, tels, controls, last)
     }
 
@@ -175,10 +210,22 @@ impl StepSink for Recorder {
 }
 
 /// The summary of a run from the trajectory report and the broadcast count.
-pub fn compose_summary(r: &Resolved, report: &TrajectoryReport, broadcasts_sent: u64, divergence: Option<Divergence>, timing: Timing, mode: &str) -> Summary {
+pub fn compose_summary(
+    r: &Resolved,
+    report: &TrajectoryReport,
+    broadcasts_sent: u64,
+    divergence: Option<Divergence>,
+    timing: Timing,
+    mode: &str,
+) -> Summary {
     let s = &r.scenario;
     let violations = report.uavs.iter().flatten().map(|m| m.violations).sum::<u64>();
-    let min_margin = report.uavs.iter().flatten().map(|m| m.min_margin).fold(f64::INFINITY, f64::min);
+    let min_margin = report
+        .uavs
+        .iter()
+        .flatten()
+        .map(|m| m.min_margin)
+        .fold(f64::INFINITY, f64::min);
     let periodic = 4 * s.agents as u64 * r.steps;
     Summary {
         mode: mode.into(),
@@ -202,11 +249,24 @@ pub fn compose_summary(r: &Resolved, report: &TrajectoryReport, broadcasts_sent:
         messages: Messages {
             broadcasts_sent,
             periodic_equivalent: periodic,
-            reduction_pct: if periodic > 0 { 100.0 * (1.0 - broadcasts_sent as f64 / periodic as f64) } else { 0.0 },
+            reduction_pct: if periodic > 0 {
+                100.0 * (1.0 - broadcasts_sent as f64 / periodic as f64)
+            } else {
+                0.0
+            },
             ..Messages::default()
         },
         interrupted: false,
         divergence,
-        uavs: report.uavs.iter().enumerate().map(|(i, m)| UavSummary { id: i as u32 + 1, alive: true, channels: Channels::from_array(m.clone()) }).collect(),
+        uavs: report
+            .uavs
+            .iter()
+            .enumerate()
+            .map(|(i, m)| UavSummary {
+                id: i as u32 + 1,
+                alive: true,
+                channels: Channels::from_array(m.clone()),
+            })
+            .collect(),
     }
 }
