@@ -1,1 +1,245 @@
-fn main() {}
+//! `swarm-agent`: one UAV's controller as its own process. Each step it reads its own state,
+//! lets its mechanism decide whether to broadcast (and publishes only then), and sends its
+//! controls to the plant. All control logic is `common::control`; this file moves bytes.
+
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use common::msg::{AgentBody, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesMsg};
+use common::node::{agent_report_path, write_report, AgentReport, NodeArgs};
+use common::sim::AgentSlot;
+use common::transport::{Endpoint, Role, Subscriber, Topic, WaitOutcome, Wake};
+
+/// One UAV agent of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
+#[derive(Debug, Parser)]
+#[command(name = "swarm-agent", version)]
+struct Args {
+    /// This agent's UAV id (1-based).
+    #[arg(long)]
+    id: u32,
+    #[command(flatten)]
+    node: NodeArgs,
+}
+
+fn main() {
+    let args = Args::parse();
+    common::node::init_tracing();
+    let span = tracing::info_span!("agent", id = args.id);
+    let _g = span.enter();
+    if let Err(e) = run(&args) {
+        tracing::error!("{e:#}");
+        eprintln!("swarm-agent {}: {e:#}", args.id);
+        std::process::exit(1);
+    }
+}
+
+fn run(a: &Args) -> Result<()> {
+    let r = a.node.resolve().context("scenario")?;
+    let s = &r.scenario;
+    let n = s.agents;
+    if a.id < 1 || a.id as usize > n {
+        bail!("--id {} is not a UAV of this run (1..={n})", a.id);
+    }
+    if s.comm_delay_steps == 0 {
+        bail!("comm_delay_steps = 0 needs the in-process run (a broadcast cannot be used in the step that sends it)");
+    }
+    let ep = Endpoint::open(&a.node.transport(n), Role::Agent(a.id))?;
+    let mut control = ep.subscriber(Topic::Control)?;
+    let mut states = ep.subscriber(Topic::States)?;
+    let mut inbound = ep.subscriber(Topic::Broadcast)?;
+    let mut outbound = ep.publisher(Topic::Broadcast)?;
+    let mut controls = ep.publisher(Topic::Controls)?;
+    let plant = ep.notifier(Wake::Plant)?;
+    let mut wake = ep.waiter(Wake::Agents)?;
+    let run = common::msg::run_tag(&a.node.run_id);
+    let ex = Expect { run, agents: n as u32 };
+    let mut slot = AgentSlot::new(&r, a.id);
+    let mut rep = AgentReport {
+        id: a.id,
+        ..AgentReport::default()
+    };
+    let max_len = outbound.max_len();
+
+    // Start-up: say hello until the coordinator starts the run.
+    let hello = AgentMsg {
+        header: Header {
+            run,
+            step: 0,
+            sender: a.id,
+        },
+        body: AgentBody::Hello,
+    };
+    let start = Instant::now();
+    let mut started = false;
+    let mut early = None;
+    let mut early_release = None;
+    while !started {
+        outbound.send_with(max_len, |b| hello.encode(b))?;
+        control.drain(|bytes| match ControlMsg::decode(bytes, &ex) {
+            Ok(ControlMsg {
+                command: Command::Start,
+                ..
+            }) => started = true,
+            // The release of step 0 may come in the same drain as the start: keep it.
+            Ok(ControlMsg {
+                header,
+                command: Command::Step { last },
+            }) if header.step == 0 => {
+                started = true;
+                early_release = Some(last);
+            }
+            Ok(ControlMsg {
+                command: Command::Stop { .. },
+                ..
+            }) => started = true,
+            Ok(_) | Err(_) => rep.rejected += 1,
+        })?;
+        if started {
+            break;
+        }
+        if start.elapsed() > a.node.startup_timeout() {
+            bail!("no start from the coordinator within {:?}", a.node.startup_timeout());
+        }
+        if wake.wait(std::time::Duration::from_millis(20))? == WaitOutcome::Interrupted {
+            bail!("interrupted during start-up");
+        }
+        // The plant may publish the states of step 0 right after the start: keep them.
+        states.drain(|bytes| {
+            if let Ok((h, st)) = StatesMsg::state_of(bytes, &ex, a.id) {
+                early = Some((h.step, st));
+            }
+        })?;
+        // A fast neighbour may already have broadcast in step 0: keep that too.
+        take_broadcasts(&mut inbound, &ex, a.id, 0, &mut slot, &mut rep)?;
+    }
+
+    let mut k: u64 = 0;
+    loop {
+        // Wait for the release of step k (or a stop).
+        let mut released: Option<bool> = early_release.take();
+        let mut stop = false;
+        let deadline = Instant::now() + a.node.step_timeout();
+        loop {
+            control.drain(|bytes| match ControlMsg::decode(bytes, &ex) {
+                Ok(ControlMsg {
+                    header,
+                    command: Command::Step { last },
+                }) if header.step == k => released = Some(last),
+                Ok(ControlMsg {
+                    command: Command::Stop { .. },
+                    ..
+                }) => stop = true,
+                Ok(ControlMsg {
+                    command: Command::Start,
+                    ..
+                }) => {}
+                Ok(_) | Err(_) => rep.rejected += 1,
+            })?;
+            if released.is_some() || stop {
+                break;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            match wake.wait(left)? {
+                WaitOutcome::Notified => {}
+                WaitOutcome::TimedOut => bail!(
+                    "step {k} was not released within {:?} (coordinator gone?)",
+                    a.node.step_timeout()
+                ),
+                WaitOutcome::Interrupted => bail!("interrupted at step {k}"),
+            }
+        }
+        if stop {
+            tracing::info!(step = k, "stopped by the coordinator");
+            break;
+        }
+        let last = released == Some(true);
+        let _step = tracing::debug_span!("step", k).entered();
+        // Own state of step k (published by the plant before the coordinator released k).
+        let mut own = early.take().filter(|(step, _)| *step == k).map(|(_, st)| st);
+        states.drain(|bytes| match StatesMsg::state_of(bytes, &ex, a.id) {
+            Ok((h, st)) if h.step == k => own = Some(st),
+            Ok(_) => rep.rejected += 1,
+            Err(_) => {
+                // Hello and Done samples carry no states; anything else is junk.
+                if StatesMsg::head(bytes, &ex).is_err() {
+                    rep.rejected += 1;
+                }
+            }
+        })?;
+        let Some(state) = own else {
+            bail!("no state for step {k} from the plant")
+        };
+        // Neighbours' broadcasts: held back until due (§9.1).
+        take_broadcasts(&mut inbound, &ex, a.id, k, &mut slot, &mut rep)?;
+        slot.inbox.release(k, &mut slot.neighbours);
+        let t = k as f64 * s.dt;
+        let cmd = s.commands.at(t);
+        let msg = match slot.controller.sense(k, t, &state, &cmd) {
+            Ok(b) => {
+                if !last && !b.is_empty() {
+                    outbound.send_with(max_len, |buf| AgentMsg::broadcast(run, &b).encode(buf))?;
+                    rep.broadcast_samples += 1;
+                    for c in 0..4 {
+                        rep.broadcasts[c] += ((b.mask >> c) & 1) as u64;
+                    }
+                }
+                let (u, tel) = slot.controller.act(&slot.neighbours);
+                ControlsMsg {
+                    header: Header {
+                        run,
+                        step: k,
+                        sender: a.id,
+                    },
+                    controls: u,
+                    telemetry: tel,
+                    violation: None,
+                }
+            }
+            Err(v) => ControlsMsg {
+                header: Header {
+                    run,
+                    step: k,
+                    sender: a.id,
+                },
+                controls: Default::default(),
+                telemetry: Default::default(),
+                violation: Some(v.channel),
+            },
+        };
+        controls.send_with(controls.max_len(), |buf| msg.encode(buf))?;
+        rep.controls_sent += 1;
+        plant.notify()?;
+        if last || msg.violation.is_some() {
+            break;
+        }
+        k += 1;
+    }
+    write_report(&agent_report_path(&a.node.dir, a.id), &rep)?;
+    Ok(())
+}
+
+/// Drains the broadcast topic at step `k`: neighbours' broadcasts of steps ≤ k go to the inbox
+/// (released when due), our own echoes are skipped, anything else is rejected.
+fn take_broadcasts(
+    inbound: &mut Subscriber,
+    ex: &Expect,
+    me: u32,
+    k: u64,
+    slot: &mut AgentSlot,
+    rep: &mut AgentReport,
+) -> Result<()> {
+    inbound.drain(|bytes| match AgentMsg::decode(bytes, ex) {
+        Ok(m) => {
+            if let Some(b) = m.as_broadcast().filter(|b| b.uav != me) {
+                if b.step > k {
+                    rep.rejected += 1;
+                } else if slot.neighbours.ids().contains(&b.uav) {
+                    slot.inbox.push(b);
+                }
+            }
+        }
+        Err(_) => rep.rejected += 1,
+    })?;
+    Ok(())
+}

@@ -14,6 +14,7 @@ pub mod fuzzy;
 pub mod metrics;
 pub mod model;
 pub mod msg;
+pub mod node;
 pub mod output;
 pub mod perf;
 pub mod scenario;

@@ -1,1 +1,231 @@
-fn main() {}
+//! `swarm-coordinator`: steps lockstep time. It releases each step, waits for the plant's
+//! states of the next one, and counts every broadcast it really receives (writing
+//! `triggers.csv` from them). Optional real-time pacing.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use common::msg::{AgentBody, AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
+use common::node::{coordinator_report_path, unix_s, write_report, CoordinatorReport, NodeArgs};
+use common::output::TriggerLog;
+use common::sim::RunFiles;
+use common::transport::{Endpoint, Publisher, Role, Topic, WaitOutcome, Wake};
+
+/// The coordinator of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
+#[derive(Debug, Parser)]
+#[command(name = "swarm-coordinator", version)]
+struct Args {
+    /// Pace the run at this multiple of real time (0: as fast as possible).
+    #[arg(long, default_value_t = 0.0)]
+    realtime: f64,
+    #[command(flatten)]
+    node: NodeArgs,
+}
+
+fn main() {
+    let args = Args::parse();
+    common::node::init_tracing();
+    let _g = tracing::info_span!("coordinator").entered();
+    if let Err(e) = run(&args) {
+        tracing::error!("{e:#}");
+        eprintln!("swarm-coordinator: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn send(p: &mut Publisher, run: u64, step: u64, command: Command) -> Result<()> {
+    let m = ControlMsg {
+        header: Header {
+            run,
+            step,
+            sender: COORDINATOR,
+        },
+        command,
+    };
+    p.send_with(p.max_len(), |b| m.encode(b))?;
+    Ok(())
+}
+
+fn run(a: &Args) -> Result<()> {
+    if !(a.realtime.is_finite() && a.realtime >= 0.0) {
+        bail!("--realtime must be ≥ 0 (got {})", a.realtime);
+    }
+    let r = a.node.resolve().context("scenario")?;
+    let s = &r.scenario;
+    let n = s.agents;
+    let ep = Endpoint::open(&a.node.transport(n), Role::Coordinator)?;
+    let mut control = ep.publisher(Topic::Control)?;
+    let mut states = ep.subscriber(Topic::States)?;
+    let mut broadcasts = ep.subscriber(Topic::Broadcast)?;
+    let agents = ep.notifier(Wake::Agents)?;
+    let plant = ep.notifier(Wake::Plant)?;
+    let mut wake = ep.waiter(Wake::Coordinator)?;
+    let run = common::msg::run_tag(&a.node.run_id);
+    let ex = Expect { run, agents: n as u32 };
+    let mut log = TriggerLog::create(&RunFiles::new(&a.node.dir).triggers(), n, s.dt)?;
+    let mut rep = CoordinatorReport {
+        received: vec![[0; 4]; n],
+        ..CoordinatorReport::default()
+    };
+
+    // Start-up barrier: a hello from every agent and from the plant means all ports exist.
+    let mut hello = vec![false; n];
+    let mut plant_hello = false;
+    let start = Instant::now();
+    while !(plant_hello && hello.iter().all(|&h| h)) {
+        broadcasts.drain(|bytes| match AgentMsg::decode(bytes, &ex) {
+            Ok(AgentMsg {
+                header,
+                body: AgentBody::Hello,
+            }) => hello[header.sender as usize - 1] = true,
+            Ok(_) | Err(_) => rep.rejected += 1,
+        })?;
+        states.drain(|bytes| match StatesMsg::head(bytes, &ex) {
+            Ok((_, StatesKind::Hello, _)) => plant_hello = true,
+            Ok(_) | Err(_) => rep.rejected += 1,
+        })?;
+        if start.elapsed() > a.node.startup_timeout() {
+            let missing: Vec<usize> = (0..n).filter(|&i| !hello[i]).map(|i| i + 1).collect();
+            bail!(
+                "start-up: no hello within {:?} from agent(s) {missing:?}{}",
+                a.node.startup_timeout(),
+                if plant_hello { "" } else { " and the plant" }
+            );
+        }
+        if wake.wait(Duration::from_millis(20))? == WaitOutcome::Interrupted {
+            bail!("interrupted during start-up");
+        }
+    }
+    send(&mut control, run, 0, Command::Start)?;
+    plant.notify()?;
+    agents.notify()?;
+    tracing::info!(agents = n, steps = r.steps, "all processes up; started");
+
+    let result = step_loop(
+        a,
+        &r,
+        &ex,
+        &mut control,
+        &mut states,
+        &mut broadcasts,
+        &agents,
+        &mut wake,
+        &mut log,
+        &mut rep,
+    );
+    rep.end_unix_s = unix_s();
+    // Whatever happened, tell everybody to stop (samples outlive us, so late readers see it).
+    let _ = send(
+        &mut control,
+        run,
+        rep.steps_done,
+        Command::Stop {
+            reason: result.is_err() as u8,
+        },
+    );
+    let _ = agents.notify();
+    let _ = plant.notify();
+    log.finish()?;
+    write_report(&coordinator_report_path(&a.node.dir), &rep)?;
+    result
+}
+
+#[allow(clippy::too_many_arguments)]
+fn step_loop(
+    a: &Args,
+    r: &common::scenario::Resolved,
+    ex: &Expect,
+    control: &mut Publisher,
+    states: &mut common::transport::Subscriber,
+    broadcasts: &mut common::transport::Subscriber,
+    agents: &common::transport::Notifier,
+    wake: &mut common::transport::Waiter,
+    log: &mut TriggerLog,
+    rep: &mut CoordinatorReport,
+) -> Result<()> {
+    let dt = r.scenario.dt;
+    // The plant's states of step 0 come first.
+    let mut done = false;
+    wait_states(a, ex, states, wake, 0, &mut done, rep)?;
+    rep.step0_unix_s = unix_s();
+    let t0 = Instant::now();
+    for k in 0..=r.steps {
+        let _step = tracing::debug_span!("step", k).entered();
+        if a.realtime > 0.0 {
+            let due = t0 + Duration::from_secs_f64(k as f64 * dt / a.realtime);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let last = k == r.steps;
+        send(control, ex.run, k, Command::Step { last })?;
+        agents.notify()?;
+        wait_states(a, ex, states, wake, k + 1, &mut done, rep)?;
+        // Every broadcast of step k was published before its sender's control, hence before
+        // the plant's states of k + 1: all of them are here now.
+        let mut io_err = None;
+        broadcasts.drain(|bytes| match AgentMsg::decode(bytes, ex) {
+            Ok(m) => match m.as_broadcast() {
+                Some(b) if b.step == k => {
+                    rep.broadcast_samples += 1;
+                    for c in 0..4 {
+                        if b.mask & (1 << c) != 0 {
+                            rep.received[b.uav as usize - 1][c] += 1;
+                        }
+                    }
+                    if let Err(e) = log.broadcast(&b) {
+                        io_err = Some(e);
+                    }
+                }
+                Some(_) => rep.rejected += 1,
+                None => {} // a late hello
+            },
+            Err(_) => rep.rejected += 1,
+        })?;
+        if let Some(e) = io_err {
+            return Err(e).context("triggers.csv");
+        }
+        rep.steps_done = k;
+        if done {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// Waits until the plant published the states of `step` (or says it is done).
+fn wait_states(
+    a: &Args,
+    ex: &Expect,
+    states: &mut common::transport::Subscriber,
+    wake: &mut common::transport::Waiter,
+    step: u64,
+    done: &mut bool,
+    rep: &mut CoordinatorReport,
+) -> Result<()> {
+    let deadline = Instant::now() + a.node.step_timeout();
+    loop {
+        let mut got = false;
+        states.drain(|bytes| match StatesMsg::head(bytes, ex) {
+            Ok((h, StatesKind::States, _)) if h.step == step => {
+                got = true;
+                rep.states_received += 1;
+            }
+            Ok((_, StatesKind::Done, _)) => *done = true,
+            Ok((_, StatesKind::Hello, _)) => {}
+            Ok(_) | Err(_) => rep.rejected += 1,
+        })?;
+        if got || *done {
+            return Ok(());
+        }
+        match wake.wait(deadline.saturating_duration_since(Instant::now()))? {
+            WaitOutcome::Notified => {}
+            WaitOutcome::TimedOut => bail!(
+                "no states for step {step} from the plant within {:?}",
+                a.node.step_timeout()
+            ),
+            WaitOutcome::Interrupted => bail!("interrupted at step {step}"),
+        }
+    }
+}

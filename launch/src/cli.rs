@@ -32,6 +32,9 @@ pub enum ScenarioAction {
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
+    /// Pace the multi-process run at this multiple of real time (default: as fast as possible).
+    #[arg(long, value_name = "FACTOR", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub realtime: f64,
     /// Run everything in this one process (the reference run).
     #[arg(long)]
     pub in_process: bool,

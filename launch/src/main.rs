@@ -1,6 +1,7 @@
 //! `swarm` — runs the DSTCM formation-control scenario in-process or across processes.
 
 mod cli;
+mod multi;
 mod outdir;
 mod run;
 
@@ -15,6 +16,8 @@ pub enum Failure {
     Input(String),
     /// The run itself failed or diverged: exit 1.
     Run(String),
+    /// Ctrl-C: exit 130.
+    Interrupted(String),
 }
 
 impl Failure {
@@ -22,6 +25,7 @@ impl Failure {
         match self {
             Failure::Input(_) => 2,
             Failure::Run(_) => 1,
+            Failure::Interrupted(_) => 130,
         }
     }
 }
@@ -53,7 +57,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            let (Failure::Input(m) | Failure::Run(m)) = &f;
+            let (Failure::Input(m) | Failure::Run(m) | Failure::Interrupted(m)) = &f;
             eprintln!("error: {m}");
             ExitCode::from(f.code())
         }

@@ -1,6 +1,8 @@
 //! `swarm run`.
 
 use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use common::output::Summary;
@@ -9,6 +11,7 @@ use common::sim::{self, Outcome, Recorder, RunFiles};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::RunArgs;
+use crate::multi;
 use crate::outdir;
 use crate::Failure;
 
@@ -51,9 +54,17 @@ fn progress_bar(a: &RunArgs, steps: u64) -> Option<ProgressBar> {
 pub fn run(a: &RunArgs) -> Result<(), Failure> {
     let wall = Instant::now();
     let r = resolve(a)?;
-    if !a.in_process {
+    if !(a.realtime.is_finite() && a.realtime >= 0.0) {
+        return Err(Failure::Input(format!("--realtime must be ≥ 0 (got {})", a.realtime)));
+    }
+    if a.in_process && a.realtime > 0.0 {
         return Err(Failure::Input(
-            "multi-process runs are not built yet; use --in-process".into(),
+            "--realtime paces the multi-process run; it has no effect with --in-process".into(),
+        ));
+    }
+    if !a.in_process && r.scenario.comm_delay_steps == 0 {
+        return Err(Failure::Input(
+            "comm_delay_steps = 0 needs --in-process (across processes a broadcast is used from the next step)".into(),
         ));
     }
     let target = a
@@ -62,6 +73,32 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| outdir::default_dir(&r.scenario.name, r.scenario.mechanism.name()));
     let staged = outdir::stage(&target)?;
     let files = RunFiles::new(&staged.tmp);
+    if !a.in_process {
+        let interrupted = Arc::new(AtomicBool::new(false));
+        let flag = interrupted.clone();
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+        let opt = multi::MultiOptions {
+            realtime: a.realtime,
+            step_timeout_ms: step_timeout_ms(&r, a.realtime),
+        };
+        let summary = multi::run(&r, &staged.tmp, &opt, &interrupted, wall, progress_bar(a, r.steps))?;
+        write_summary(&files, &summary)?;
+        let dir = staged.commit()?;
+        let outcome = match &summary.divergence {
+            Some(d) => Outcome::Diverged(d.clone()),
+            None => Outcome::Completed,
+        };
+        if summary.interrupted {
+            return Err(Failure::Interrupted(format!(
+                "interrupted; partial results in {}",
+                dir.display()
+            )));
+        }
+        if let Some(f) = &summary.failure {
+            return Err(Failure::Run(format!("run failed: {f}; see {}", dir.display())));
+        }
+        return report(a, &summary, &dir, &outcome);
+    }
     let mut rec = Recorder::create(&files, &r)?;
     let pb = progress_bar(a, r.steps);
     let (outcome, loop_s) = sim::run_in_process(&r, &mut rec, |k| {
@@ -76,6 +113,16 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     write_summary(&files, &summary)?;
     let dir = staged.commit()?;
     report(a, &summary, &dir, &outcome)
+}
+
+/// Deadline of a wait inside the step loop: 2 s, or 20 paced steps if that is longer.
+fn step_timeout_ms(r: &Resolved, realtime: f64) -> u64 {
+    let paced = if realtime > 0.0 {
+        20.0 * r.scenario.dt / realtime * 1000.0
+    } else {
+        0.0
+    };
+    (paced.ceil() as u64).max(2000)
 }
 
 fn write_summary(files: &RunFiles, s: &Summary) -> Result<(), Failure> {

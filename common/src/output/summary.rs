@@ -31,6 +31,9 @@ pub struct Summary {
     /// True when Ctrl-C stopped the run.
     #[serde(default)]
     pub interrupted: bool,
+    /// Why a run with status "failed" failed (names the process).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub failure: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub divergence: Option<Divergence>,
     pub uavs: Vec<UavSummary>,

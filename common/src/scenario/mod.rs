@@ -139,6 +139,11 @@ impl Scenario {
         Self::from_toml(&text, &label)
     }
 
+    /// The scenario as TOML (every field; floats round-trip exactly).
+    pub fn to_toml(&self) -> Result<String, ScenarioError> {
+        toml::to_string(self).map_err(|e| invalid("scenario", e.to_string()))
+    }
+
     /// Validates every field and builds the graph and the initial states.
     pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
         let n = self.agents;

@@ -50,7 +50,11 @@ impl AgentSlot {
 fn divergence(uav: u32, channel: usize, k: u64, dt: f64, reason: &str) -> Divergence {
     Divergence {
         uav,
-        channel: CHANNELS.get(channel).unwrap_or(&"control").to_string(),
+        channel: match channel {
+            0..=3 => CHANNELS[channel].to_string(),
+            4 => "control".to_string(),
+            _ => "state".to_string(),
+        },
         step: k,
         t: k as f64 * dt,
         reason: reason.into(),
@@ -79,31 +83,29 @@ pub fn run_in_process(
         let last = k == r.steps;
         let cmd = s.commands.at(t);
         // Phase 1: every agent senses its own state and decides its broadcasts.
+        let mut violated = None;
         for (i, a) in agents.iter_mut().enumerate() {
             a.inbox.release(k, &mut a.neighbours);
             match a.controller.sense(k, t, &plant.states()[i], &cmd) {
                 Ok(b) => broadcasts[i] = b,
                 Err(v) => {
-                    return Ok((
-                        Outcome::Diverged(divergence(
-                            i as u32 + 1,
-                            v.channel as usize,
-                            k,
-                            dt,
-                            "constraint violated: Π left (0, 1)",
-                        )),
-                        t0.elapsed().as_secs_f64(),
-                    ))
+                    broadcasts[i] = Broadcast::default();
+                    violated.get_or_insert((i, v.channel));
                 }
             }
         }
         if !last {
+            // The others' broadcasts of this step are on the wire even if one agent failed.
             deliver(&mut agents, &broadcasts, rec)?;
             if delay == 0 {
                 for a in agents.iter_mut() {
                     a.inbox.release(k, &mut a.neighbours);
                 }
             }
+        }
+        if let Some((i, c)) = violated {
+            let d = divergence(i as u32 + 1, c as usize, k, dt, "constraint violated: Π left (0, 1)");
+            return Ok((Outcome::Diverged(d), t0.elapsed().as_secs_f64()));
         }
         // Phase 2: controls from the values held now.
         for (i, a) in agents.iter_mut().enumerate() {
@@ -124,7 +126,7 @@ pub fn run_in_process(
         plant.step(k, &controls);
         if let Some(i) = plant.states().iter().position(|x| !x.is_finite()) {
             return Ok((
-                Outcome::Diverged(divergence(i as u32 + 1, 4, k + 1, dt, "non-finite state")),
+                Outcome::Diverged(divergence(i as u32 + 1, 5, k + 1, dt, "non-finite state")),
                 t0.elapsed().as_secs_f64(),
             ));
         }

@@ -257,6 +257,7 @@ pub fn compose_summary(
             ..Messages::default()
         },
         interrupted: false,
+        failure: None,
         divergence,
         uavs: report
             .uavs

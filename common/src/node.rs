@@ -1,0 +1,144 @@
+//! What the three process shells share: their command-line arguments, loading the run's
+//! scenario, the reports each writes into the run directory, and clocks.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+use crate::output::Divergence;
+use crate::scenario::{Resolved, Scenario, ScenarioError};
+use crate::sim::TrajectoryReport;
+use crate::transport::TransportConfig;
+
+/// Arguments every process of a run takes (documented in docs/protocol.md).
+#[derive(Clone, Debug, clap::Args)]
+pub struct NodeArgs {
+    /// Run id: prefix of every iceoryx2 node and service of the run.
+    #[arg(long)]
+    pub run_id: String,
+    /// The run's full scenario (the launcher writes `<dir>/scenario.toml`).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: PathBuf,
+    /// Run directory: where this process writes its files and its report.
+    #[arg(long, value_name = "DIR")]
+    pub dir: PathBuf,
+    /// Deadline of every wait inside the step loop (ms).
+    #[arg(long, default_value_t = 2000)]
+    pub step_timeout_ms: u64,
+    /// Deadline of the start-up handshake (ms).
+    #[arg(long, default_value_t = 30000)]
+    pub startup_timeout_ms: u64,
+}
+
+impl NodeArgs {
+    pub fn step_timeout(&self) -> Duration {
+        Duration::from_millis(self.step_timeout_ms)
+    }
+    pub fn startup_timeout(&self) -> Duration {
+        Duration::from_millis(self.startup_timeout_ms)
+    }
+    /// Loads and resolves the scenario; every process gets the same graph and initial states.
+    pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
+        Scenario::load(&self.scenario)?.resolve()
+    }
+    /// The transport settings of this run (identical in every process).
+    pub fn transport(&self, agents: usize) -> TransportConfig {
+        transport_config(&self.run_id, agents)
+    }
+}
+
+/// The transport settings of a run of `agents` UAVs. States carry 96 bytes per UAV.
+pub fn transport_config(run_id: &str, agents: usize) -> TransportConfig {
+    let mut cfg = TransportConfig::new(run_id, agents);
+    cfg.max_states_len = 64 + crate::msg::STATE_BYTES * agents;
+    cfg
+}
+
+/// Seconds since the Unix epoch (for timings across processes).
+pub fn unix_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+/// `agent-<id>.json`: what one agent sent.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct AgentReport {
+    pub id: u32,
+    /// Broadcast samples published (one per step with at least one trigger).
+    pub broadcast_samples: u64,
+    /// Channel values broadcast, per channel.
+    pub broadcasts: [u64; 4],
+    pub controls_sent: u64,
+    /// Received samples that failed their checks.
+    pub rejected: u64,
+}
+
+/// `plant.json`: what the plant recorded and counted.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlantReport {
+    pub trajectory: TrajectoryReport,
+    pub controls_received: u64,
+    pub states_sent: u64,
+    pub rejected: u64,
+    pub divergence: Option<Divergence>,
+}
+
+/// `coordinator.json`: what the coordinator received on the broadcast traffic, and the clock.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CoordinatorReport {
+    /// Channel values received, per UAV (index id − 1), per channel.
+    pub received: Vec<[u64; 4]>,
+    pub broadcast_samples: u64,
+    pub states_received: u64,
+    pub rejected: u64,
+    /// Unix time of the release of step 0 and of the end of the last step (s).
+    pub step0_unix_s: f64,
+    pub end_unix_s: f64,
+    /// Last step completed.
+    pub steps_done: u64,
+}
+
+impl CoordinatorReport {
+    pub fn broadcasts_received(&self) -> u64 {
+        self.received.iter().flatten().sum()
+    }
+}
+
+/// Writes a report as JSON (atomically: temporary file, then rename).
+pub fn write_report<T: Serialize>(path: &Path, report: &T) -> std::io::Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_vec_pretty(report).map_err(std::io::Error::other)?)?;
+    std::fs::rename(tmp, path)
+}
+
+/// Reads a report written by [`write_report`].
+pub fn read_report<T: DeserializeOwned>(path: &Path) -> std::io::Result<T> {
+    serde_json::from_slice(&std::fs::read(path)?).map_err(std::io::Error::other)
+}
+
+/// File names inside the run directory.
+pub fn agent_report_path(dir: &Path, id: u32) -> PathBuf {
+    dir.join(format!("agent-{id}.json"))
+}
+pub fn plant_report_path(dir: &Path) -> PathBuf {
+    dir.join("plant.json")
+}
+pub fn coordinator_report_path(dir: &Path) -> PathBuf {
+    dir.join("coordinator.json")
+}
+
+/// Installs the `tracing` subscriber of a process (stderr, `RUST_LOG`, default `info`) and
+/// forwards iceoryx2's logs into it.
+pub fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+    crate::transport::init_logging();
+}
