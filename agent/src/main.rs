@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use common::msg::{AgentBody, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesMsg};
+use common::msg::{AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesMsg};
 use common::node::{agent_report_path, write_report, AgentReport, NodeArgs};
 use common::sim::AgentSlot;
 use common::transport::{Endpoint, Role, Subscriber, Topic, WaitOutcome, Wake};
@@ -61,24 +61,14 @@ fn run(a: &Args) -> Result<()> {
     };
     let max_len = outbound.max_len();
 
-    // Start-up: say hello until the coordinator starts the run.
-    let hello = AgentMsg {
-        header: Header {
-            run,
-            step: 0,
-            sender: a.id,
-        },
-        body: AgentBody::Hello,
-    };
+    // Start-up: the waiter is our last port; once the coordinator counts it, it starts the run.
     let start = Instant::now();
     let mut started = false;
-    let mut early = None;
     let mut early_release = None;
     while !started {
-        outbound.send_with(max_len, |b| hello.encode(b))?;
         control.drain(|bytes| match ControlMsg::decode(bytes, &ex) {
             Ok(ControlMsg {
-                command: Command::Start,
+                command: Command::Start | Command::Stop { .. },
                 ..
             }) => started = true,
             // The release of step 0 may come in the same drain as the start: keep it.
@@ -89,29 +79,17 @@ fn run(a: &Args) -> Result<()> {
                 started = true;
                 early_release = Some(last);
             }
-            Ok(ControlMsg {
-                command: Command::Stop { .. },
-                ..
-            }) => started = true,
             Ok(_) | Err(_) => rep.rejected += 1,
         })?;
         if started {
             break;
         }
-        if start.elapsed() > a.node.startup_timeout() {
-            bail!("no start from the coordinator within {:?}", a.node.startup_timeout());
+        let left = a.node.startup_timeout().saturating_sub(start.elapsed());
+        match wake.wait(left)? {
+            WaitOutcome::Notified => {}
+            WaitOutcome::TimedOut => bail!("no start from the coordinator within {:?}", a.node.startup_timeout()),
+            WaitOutcome::Interrupted => bail!("interrupted during start-up"),
         }
-        if wake.wait(std::time::Duration::from_millis(20))? == WaitOutcome::Interrupted {
-            bail!("interrupted during start-up");
-        }
-        // The plant may publish the states of step 0 right after the start: keep them.
-        states.drain(|bytes| {
-            if let Ok((h, st)) = StatesMsg::state_of(bytes, &ex, a.id) {
-                early = Some((h.step, st));
-            }
-        })?;
-        // A fast neighbour may already have broadcast in step 0: keep that too.
-        take_broadcasts(&mut inbound, &ex, a.id, 0, &mut slot, &mut rep)?;
     }
 
     let mut k: u64 = 0;
@@ -156,12 +134,12 @@ fn run(a: &Args) -> Result<()> {
         let last = released == Some(true);
         let _step = tracing::debug_span!("step", k).entered();
         // Own state of step k (published by the plant before the coordinator released k).
-        let mut own = early.take().filter(|(step, _)| *step == k).map(|(_, st)| st);
+        let mut own = None;
         states.drain(|bytes| match StatesMsg::state_of(bytes, &ex, a.id) {
             Ok((h, st)) if h.step == k => own = Some(st),
             Ok(_) => rep.rejected += 1,
             Err(_) => {
-                // Hello and Done samples carry no states; anything else is junk.
+                // A Done sample carries no states; anything else is junk.
                 if StatesMsg::head(bytes, &ex).is_err() {
                     rep.rejected += 1;
                 }
@@ -231,7 +209,8 @@ fn take_broadcasts(
 ) -> Result<()> {
     inbound.drain(|bytes| match AgentMsg::decode(bytes, ex) {
         Ok(m) => {
-            if let Some(b) = m.as_broadcast().filter(|b| b.uav != me) {
+            let b = m.as_broadcast();
+            if b.uav != me {
                 if b.step > k {
                     rep.rejected += 1;
                 } else if slot.neighbours.ids().contains(&b.uav) {

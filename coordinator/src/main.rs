@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use common::msg::{AgentBody, AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
+use common::msg::{AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
 use common::node::{coordinator_report_path, unix_s, write_report, CoordinatorReport, NodeArgs};
 use common::output::TriggerLog;
 use common::sim::RunFiles;
@@ -69,31 +69,21 @@ fn run(a: &Args) -> Result<()> {
         ..CoordinatorReport::default()
     };
 
-    // Start-up barrier: a hello from every agent and from the plant means all ports exist.
-    let mut hello = vec![false; n];
-    let mut plant_hello = false;
+    // Start-up barrier: every process opens its waiter last, so N listeners on the agents'
+    // wake-up and one on the plant's mean that every port of the run exists.
     let start = Instant::now();
-    while !(plant_hello && hello.iter().all(|&h| h)) {
-        broadcasts.drain(|bytes| match AgentMsg::decode(bytes, &ex) {
-            Ok(AgentMsg {
-                header,
-                body: AgentBody::Hello,
-            }) => hello[header.sender as usize - 1] = true,
-            Ok(_) | Err(_) => rep.rejected += 1,
-        })?;
-        states.drain(|bytes| match StatesMsg::head(bytes, &ex) {
-            Ok((_, StatesKind::Hello, _)) => plant_hello = true,
-            Ok(_) | Err(_) => rep.rejected += 1,
-        })?;
+    loop {
+        let (na, np) = (agents.counts().receivers, plant.counts().receivers);
+        if na >= n && np >= 1 {
+            break;
+        }
         if start.elapsed() > a.node.startup_timeout() {
-            let missing: Vec<usize> = (0..n).filter(|&i| !hello[i]).map(|i| i + 1).collect();
             bail!(
-                "start-up: no hello within {:?} from agent(s) {missing:?}{}",
-                a.node.startup_timeout(),
-                if plant_hello { "" } else { " and the plant" }
+                "start-up: after {:?} only {na} of {n} agents and {np} of 1 plant are up",
+                a.node.startup_timeout()
             );
         }
-        if wake.wait(Duration::from_millis(20))? == WaitOutcome::Interrupted {
+        if wake.wait(Duration::from_millis(5))? == WaitOutcome::Interrupted {
             bail!("interrupted during start-up");
         }
     }
@@ -167,7 +157,7 @@ fn step_loop(
         let mut io_err = None;
         broadcasts.drain(|bytes| match AgentMsg::decode(bytes, ex) {
             Ok(m) => match m.as_broadcast() {
-                Some(b) if b.step == k => {
+                b if b.step == k => {
                     rep.broadcast_samples += 1;
                     for c in 0..4 {
                         if b.mask & (1 << c) != 0 {
@@ -178,8 +168,7 @@ fn step_loop(
                         io_err = Some(e);
                     }
                 }
-                Some(_) => rep.rejected += 1,
-                None => {} // a late hello
+                _ => rep.rejected += 1,
             },
             Err(_) => rep.rejected += 1,
         })?;
@@ -213,7 +202,6 @@ fn wait_states(
                 rep.states_received += 1;
             }
             Ok((_, StatesKind::Done, _)) => *done = true,
-            Ok((_, StatesKind::Hello, _)) => {}
             Ok(_) | Err(_) => rep.rejected += 1,
         })?;
         if got || *done {

@@ -51,26 +51,23 @@ fn run(a: &Args) -> Result<()> {
     let mut rec = TrajectoryRecorder::create(&RunFiles::new(&a.node.dir), &r)?;
     let (mut controls_received, mut states_sent, mut rejected) = (0u64, 0u64, 0u64);
 
-    // Start-up: hello until the coordinator says start.
+    // Start-up: the waiter is our last port; once the coordinator counts it, it starts the run.
     let start = Instant::now();
     let mut started = false;
     while !started {
-        states_out.send_with(max_len, |b| StatesMsg::encode(run, 0, StatesKind::Hello, &[], b))?;
-        coordinator.notify()?;
         control.drain(|bytes| match ControlMsg::decode(bytes, &ex) {
-            Ok(m) => started |= m.command == Command::Start,
+            Ok(m) => started |= matches!(m.command, Command::Start | Command::Stop { .. }),
             Err(_) => rejected += 1,
         })?;
         if started {
             break;
         }
-        if start.elapsed() > a.node.startup_timeout() {
-            bail!("no start from the coordinator within {:?}", a.node.startup_timeout());
+        let left = a.node.startup_timeout().saturating_sub(start.elapsed());
+        match wake.wait(left)? {
+            WaitOutcome::Notified => {}
+            WaitOutcome::TimedOut => bail!("no start from the coordinator within {:?}", a.node.startup_timeout()),
+            WaitOutcome::Interrupted => bail!("interrupted during start-up"),
         }
-        if wake.wait(std::time::Duration::from_millis(20))? == WaitOutcome::Interrupted {
-            bail!("interrupted during start-up");
-        }
-        inbound.drain(|_| {})?;
     }
 
     let mut controls = vec![Controls::default(); n];

@@ -81,7 +81,8 @@ fn encode<T: Serialize>(msg: &T, buf: &mut [u8]) -> Result<usize, MsgError> {
 /// Coordinator → everybody ([`crate::transport::Topic::Control`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Command {
-    /// Every process is up: the plant publishes the states of step 0.
+    /// Every process is up (the coordinator saw all their ports): the plant publishes the
+    /// states of step 0.
     Start,
     /// Step `header.step` is released. `last`: the final row (no broadcast, no integration).
     Step { last: bool },
@@ -106,19 +107,13 @@ impl ControlMsg {
     }
 }
 
-/// Agent → neighbours and coordinator ([`crate::transport::Topic::Broadcast`]).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub enum AgentBody {
-    /// Start-up: this agent's ports exist.
-    Hello,
-    /// The channels that fired at `header.step` (bit c of `mask` ⇒ `values[c]`).
-    Broadcast { mask: u8, values: [f64; 4] },
-}
-
+/// Agent → neighbours and coordinator ([`crate::transport::Topic::Broadcast`]): the channels
+/// that fired at `header.step` (bit c of `mask` ⇒ `values[c]`), sent only on a trigger.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentMsg {
     pub header: Header,
-    pub body: AgentBody,
+    pub mask: u8,
+    pub values: [f64; 4],
 }
 
 impl AgentMsg {
@@ -129,10 +124,8 @@ impl AgentMsg {
                 step: b.step,
                 sender: b.uav,
             },
-            body: AgentBody::Broadcast {
-                mask: b.mask,
-                values: b.values,
-            },
+            mask: b.mask,
+            values: b.values,
         }
     }
     pub fn encode(&self, buf: &mut [u8]) -> Result<usize, MsgError> {
@@ -141,26 +134,21 @@ impl AgentMsg {
     pub fn decode(bytes: &[u8], ex: &Expect) -> Result<Self, MsgError> {
         let (m, _): (Self, _) = decode(bytes)?;
         ex.check(&m.header, |s| ex.is_agent(s))?;
-        if let AgentBody::Broadcast { mask, values } = &m.body {
-            if *mask == 0 || *mask > 0x0f {
-                return Err(MsgError::Decode(format!("channel mask {mask:#x}")));
-            }
-            if (0..4).any(|c| mask & (1 << c) != 0 && !values[c].is_finite()) {
-                return Err(MsgError::NonFinite);
-            }
+        if m.mask == 0 || m.mask > 0x0f {
+            return Err(MsgError::Decode(format!("channel mask {:#x}", m.mask)));
+        }
+        if (0..4).any(|c| m.mask & (1 << c) != 0 && !m.values[c].is_finite()) {
+            return Err(MsgError::NonFinite);
         }
         Ok(m)
     }
-    /// The broadcast carried, if any.
-    pub fn as_broadcast(&self) -> Option<Broadcast> {
-        match self.body {
-            AgentBody::Broadcast { mask, values } => Some(Broadcast {
-                uav: self.header.sender,
-                step: self.header.step,
-                mask,
-                values,
-            }),
-            AgentBody::Hello => None,
+    /// The broadcast carried.
+    pub fn as_broadcast(&self) -> Broadcast {
+        Broadcast {
+            uav: self.header.sender,
+            step: self.header.step,
+            mask: self.mask,
+            values: self.values,
         }
     }
 }
@@ -193,8 +181,6 @@ impl ControlsMsg {
 /// What a states sample carries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum StatesKind {
-    /// Start-up: the plant's ports exist (no states).
-    Hello,
     /// The states of every UAV at `header.step`.
     States,
     /// The final row is recorded; the plant is done.
@@ -305,7 +291,7 @@ mod tests {
             values: [0.0, 1.5, 0.0, -2.0],
         };
         let n = AgentMsg::broadcast(7, &b).encode(&mut buf).unwrap();
-        assert_eq!(AgentMsg::decode(&buf[..n], &EX).unwrap().as_broadcast(), Some(b));
+        assert_eq!(AgentMsg::decode(&buf[..n], &EX).unwrap().as_broadcast(), b);
 
         let u = ControlsMsg {
             header: Header {
