@@ -27,6 +27,10 @@ fn main() {
     common::node::init_tracing();
     let span = tracing::info_span!("agent", id = args.id);
     let _g = span.enter();
+    if let Err(e) = args.node.apply_placement() {
+        eprintln!("swarm-agent: {e}");
+        std::process::exit(1);
+    }
     if let Err(e) = run(&args) {
         tracing::error!("{e:#}");
         eprintln!("swarm-agent {}: {e:#}", args.id);
@@ -52,6 +56,7 @@ fn run(a: &Args) -> Result<()> {
     let mut controls = ep.publisher(Topic::Controls)?;
     let plant = ep.notifier(Wake::Plant)?;
     let mut wake = ep.waiter(Wake::Agents)?;
+    wake.set_policy(a.node.wait_policy());
     let run = common::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
     let mut slot = AgentSlot::new(&r, a.id);
@@ -112,6 +117,11 @@ fn run(a: &Args) -> Result<()> {
                     command: Command::Start,
                     ..
                 }) => {}
+                // A neighbour died: it leaves the consensus terms from this step on.
+                Ok(ControlMsg {
+                    header,
+                    command: Command::Members { dead },
+                }) if header.step == k => slot.neighbours.remove(dead),
                 Ok(_) | Err(_) => rep.rejected += 1,
             })?;
             if released.is_some() || stop {
@@ -154,12 +164,15 @@ fn run(a: &Args) -> Result<()> {
         let t = k as f64 * s.dt;
         let cmd = s.commands.at(t);
         let msg = match slot.controller.sense(k, t, &state, &cmd) {
-            Ok(b) => {
-                if !last && !b.is_empty() {
-                    outbound.send_with(max_len, |buf| AgentMsg::broadcast(run, &b).encode(buf))?;
-                    rep.broadcast_samples += 1;
+            Ok(mut b) => {
+                if !last {
                     for c in 0..4 {
                         rep.broadcasts[c] += ((b.mask >> c) & 1) as u64;
+                    }
+                    rep.dropped += slot.drop.apply(&mut b);
+                    if !b.is_empty() {
+                        outbound.send_with(max_len, |buf| AgentMsg::broadcast(run, &b).encode(buf))?;
+                        rep.broadcast_samples += 1;
                     }
                 }
                 let (u, tel) = slot.controller.act(&slot.neighbours);

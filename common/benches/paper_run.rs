@@ -18,7 +18,7 @@ fn paper_run(c: &mut Criterion) {
         .resolve()
         .expect("paper scenario");
         g.bench_function(mech.name(), |b| {
-            b.iter(|| run_in_process(&r, &mut NullSink, |_| {}).expect("run"));
+            b.iter(|| run_in_process(&r, &[], &mut NullSink, |_| {}).expect("run"));
         });
     }
     g.finish();

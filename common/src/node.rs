@@ -29,6 +29,12 @@ pub struct NodeArgs {
     /// Deadline of the start-up handshake (ms).
     #[arg(long, default_value_t = 30000)]
     pub startup_timeout_ms: u64,
+    /// Pin this process to this CPU (the launcher's placement policy).
+    #[arg(long, value_name = "CPU")]
+    pub pin_cpu: Option<usize>,
+    /// Poll with `sched_yield` for this long before blocking in a wait (µs; 0 = block at once).
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
 }
 
 impl NodeArgs {
@@ -41,6 +47,21 @@ impl NodeArgs {
     /// Loads and resolves the scenario; every process gets the same graph and initial states.
     pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
         Scenario::load(&self.scenario)?.resolve()
+    }
+    /// Applies `--pin-cpu`.
+    pub fn apply_placement(&self) -> std::io::Result<()> {
+        match self.pin_cpu {
+            Some(cpu) => pin_to_cpu(cpu),
+            None => Ok(()),
+        }
+    }
+    /// The wait policy of `--spin-us`.
+    pub fn wait_policy(&self) -> crate::transport::WaitPolicy {
+        if self.spin_us == 0 {
+            crate::transport::WaitPolicy::Block
+        } else {
+            crate::transport::WaitPolicy::SpinThenBlock(Duration::from_micros(self.spin_us))
+        }
     }
     /// The transport settings of this run (identical in every process).
     pub fn transport(&self, agents: usize) -> TransportConfig {
@@ -72,18 +93,36 @@ pub struct AgentReport {
     /// Channel values broadcast, per channel.
     pub broadcasts: [u64; 4],
     pub controls_sent: u64,
+    /// Channel values lost at the sender (`comm_drop_prob`).
+    pub dropped: u64,
     /// Received samples that failed their checks.
     pub rejected: u64,
 }
 
 /// `plant.json`: what the plant recorded and counted.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlantReport {
     pub trajectory: TrajectoryReport,
     pub controls_received: u64,
     pub states_sent: u64,
     pub rejected: u64,
     pub divergence: Option<Divergence>,
+    /// Agents whose death the plant confirmed.
+    pub faults: Vec<DetectedFault>,
+    /// Per UAV: its agent was alive at the end.
+    pub alive: Vec<bool>,
+    /// Stopped before the end (Ctrl-C or a stop from the coordinator).
+    pub interrupted: bool,
+}
+
+/// An agent death as the plant saw it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DetectedFault {
+    pub agent: u32,
+    /// The step whose control was missing.
+    pub detected_at_step: u64,
+    /// When iceoryx2 confirmed the node dead.
+    pub detected_unix_s: f64,
 }
 
 /// `coordinator.json`: what the coordinator received on the broadcast traffic, and the clock.
@@ -141,4 +180,59 @@ pub fn init_tracing() {
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     crate::transport::init_logging();
+}
+
+/// CPUs this process may run on.
+pub fn allowed_cpus() -> std::io::Result<Vec<usize>> {
+    // SAFETY: cpu_set_t is plain data; sched_getaffinity writes at most size_of bytes into it.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    if rc != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: CPU_ISSET reads inside `set`.
+    let cpus: Vec<usize> = (0..libc::CPU_SETSIZE as usize)
+        .filter(|&c| unsafe { libc::CPU_ISSET(c, &set) })
+        .collect();
+    if cpus.is_empty() {
+        return Err(std::io::Error::other("sched_getaffinity returned no CPU"));
+    }
+    Ok(cpus)
+}
+
+/// Pins the calling process to one CPU.
+pub fn pin_to_cpu(cpu: usize) -> std::io::Result<()> {
+    // SAFETY: as above; CPU_SET only writes inside `set`.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    unsafe { libc::CPU_SET(cpu, &mut set) };
+    let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
+    if rc != 0 {
+        return Err(std::io::Error::other(format!(
+            "sched_setaffinity(cpu {cpu}): {}",
+            std::io::Error::last_os_error()
+        )));
+    }
+    Ok(())
+}
+
+/// Where the processes of a run go.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Placement {
+    /// Wherever the scheduler puts them.
+    None,
+    /// Every process on the first allowed CPU (cheap wake-ups: no cross-core IPI).
+    OneCore,
+    /// Process i on CPU i mod #CPUs.
+    Spread,
+}
+
+impl Placement {
+    /// The CPU of the process with index `i` (coordinator 0, plant 1, agent id → id + 1).
+    pub fn cpu_for(self, i: usize, cpus: &[usize]) -> Option<usize> {
+        match self {
+            Placement::None => None,
+            Placement::OneCore => cpus.first().copied(),
+            Placement::Spread => (!cpus.is_empty()).then(|| cpus[i % cpus.len()]),
+        }
+    }
 }

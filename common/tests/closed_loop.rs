@@ -16,8 +16,8 @@ fn paper(mechanism: MechanismKind) -> Resolved {
 
 fn run(r: &Resolved) -> Trace {
     let mut trace = Trace::new(r);
-    let (outcome, _) = run_in_process(r, &mut trace, |_| {}).expect("in-memory run");
-    assert_eq!(outcome, Outcome::Completed);
+    let res = run_in_process(r, &[], &mut trace, |_| {}).expect("in-memory run");
+    assert_eq!(res.outcome, Outcome::Completed);
     trace
 }
 

@@ -19,6 +19,10 @@ struct Args {
     /// Pace the run at this multiple of real time (0: as fast as possible).
     #[arg(long, default_value_t = 0.0)]
     realtime: f64,
+    /// Pause at these step boundaries (comma-separated): print `PAUSE k` on stdout and wait
+    /// for `GO` on stdin. The launcher kills agents there.
+    #[arg(long, value_delimiter = ',')]
+    pause_at: Vec<u64>,
     #[command(flatten)]
     node: NodeArgs,
 }
@@ -27,6 +31,10 @@ fn main() {
     let args = Args::parse();
     common::node::init_tracing();
     let _g = tracing::info_span!("coordinator").entered();
+    if let Err(e) = args.node.apply_placement() {
+        eprintln!("swarm-coordinator: {e}");
+        std::process::exit(1);
+    }
     if let Err(e) = run(&args) {
         tracing::error!("{e:#}");
         eprintln!("swarm-coordinator: {e:#}");
@@ -61,6 +69,7 @@ fn run(a: &Args) -> Result<()> {
     let agents = ep.notifier(Wake::Agents)?;
     let plant = ep.notifier(Wake::Plant)?;
     let mut wake = ep.waiter(Wake::Coordinator)?;
+    wake.set_policy(a.node.wait_policy());
     let run = common::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
     let mut log = TriggerLog::create(&RunFiles::new(&a.node.dir).triggers(), n, s.dt)?;
@@ -137,7 +146,8 @@ fn step_loop(
     let dt = r.scenario.dt;
     // The plant's states of step 0 come first.
     let mut done = false;
-    wait_states(a, ex, states, wake, 0, &mut done, rep)?;
+    let mut dead = Vec::new();
+    wait_states(a, ex, states, wake, 0, &mut done, &mut dead, rep)?;
     rep.step0_unix_s = unix_s();
     let t0 = Instant::now();
     for k in 0..=r.steps {
@@ -148,10 +158,18 @@ fn step_loop(
                 std::thread::sleep(wait);
             }
         }
+        // Membership changes take effect at this step boundary, before the release.
+        for d in dead.drain(..) {
+            tracing::warn!(agent = d, step = k, "agent left the swarm");
+            send(control, ex.run, k, Command::Members { dead: d })?;
+        }
+        if a.pause_at.contains(&k) {
+            pause(k)?;
+        }
         let last = k == r.steps;
         send(control, ex.run, k, Command::Step { last })?;
         agents.notify()?;
-        wait_states(a, ex, states, wake, k + 1, &mut done, rep)?;
+        wait_states(a, ex, states, wake, k + 1, &mut done, &mut dead, rep)?;
         // Every broadcast of step k was published before its sender's control, hence before
         // the plant's states of k + 1: all of them are here now.
         let mut io_err = None;
@@ -183,7 +201,24 @@ fn step_loop(
     Ok(())
 }
 
+/// Holds the run at the boundary of step `k`: tells the launcher on stdout (`PAUSE k`) and
+/// waits for its `GO` on stdin (the launcher kills agents there). EOF — the launcher is gone —
+/// ends the run.
+fn pause(k: u64) -> Result<()> {
+    use std::io::{BufRead, Write};
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "PAUSE {k}")?;
+    out.flush()?;
+    let mut line = String::new();
+    std::io::stdin().lock().read_line(&mut line)?;
+    if line.trim() != "GO" {
+        bail!("paused at step {k}: the launcher went away");
+    }
+    Ok(())
+}
+
 /// Waits until the plant published the states of `step` (or says it is done).
+#[allow(clippy::too_many_arguments)]
 fn wait_states(
     a: &Args,
     ex: &Expect,
@@ -191,15 +226,17 @@ fn wait_states(
     wake: &mut common::transport::Waiter,
     step: u64,
     done: &mut bool,
+    dead: &mut Vec<u32>,
     rep: &mut CoordinatorReport,
 ) -> Result<()> {
     let deadline = Instant::now() + a.node.step_timeout();
     loop {
         let mut got = false;
         states.drain(|bytes| match StatesMsg::head(bytes, ex) {
-            Ok((h, StatesKind::States, _)) if h.step == step => {
+            Ok((h, StatesKind::States, newly_dead)) if h.step == step => {
                 got = true;
                 rep.states_received += 1;
+                dead.extend(newly_dead.iter().copied().filter(|&d| d != 0));
             }
             Ok((_, StatesKind::Done, _)) => *done = true,
             Ok(_) | Err(_) => rep.rejected += 1,

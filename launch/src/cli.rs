@@ -35,6 +35,22 @@ pub struct RunArgs {
     /// Pace the multi-process run at this multiple of real time (default: as fast as possible).
     #[arg(long, value_name = "FACTOR", default_value_t = 0.0, allow_negative_numbers = true)]
     pub realtime: f64,
+    /// Where the processes run: auto (chosen by N and the CPUs), none, one-core, spread.
+    #[arg(long, value_name = "P", default_value = "auto")]
+    pub placement: PlacementArg,
+    /// How processes wait for each other: auto, block, or spin (poll 30 µs with sched_yield, then block).
+    #[arg(long, value_name = "W", default_value = "auto")]
+    pub wait: WaitArg,
+    /// Kill agent ID (SIGKILL) when the run reaches T seconds; repeatable. In-process: the same
+    /// fault simulated at the same step.
+    #[arg(long, value_name = "ID@T")]
+    pub kill: Vec<String>,
+    /// Lose each broadcast value at its sender with probability P (seeded by --seed).
+    #[arg(long, value_name = "P")]
+    pub drop: Option<f64>,
+    /// Delivery delay of broadcasts in steps (default 1; 0 only in-process).
+    #[arg(long, value_name = "STEPS")]
+    pub delay: Option<u64>,
     /// Run everything in this one process (the reference run).
     #[arg(long)]
     pub in_process: bool,
@@ -62,4 +78,19 @@ pub struct RunArgs {
     /// No progress bar and no result line.
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlacementArg {
+    Auto,
+    None,
+    OneCore,
+    Spread,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum WaitArg {
+    Auto,
+    Block,
+    Spin,
 }

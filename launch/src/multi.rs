@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use common::node::{self, AgentReport, CoordinatorReport, PlantReport};
 use common::output::{Summary, Timing};
 use common::scenario::Resolved;
-use common::sim::{compose_summary, TrajectoryReport};
+use common::sim::compose_summary;
 
 use crate::Failure;
 
@@ -20,6 +20,11 @@ use crate::Failure;
 pub struct MultiOptions {
     pub realtime: f64,
     pub step_timeout_ms: u64,
+    pub placement: node::Placement,
+    /// Spin budget before blocking (µs); 0 blocks at once.
+    pub spin_us: u64,
+    /// `--kill`: agents to SIGKILL at step boundaries.
+    pub kills: Vec<common::sim::Kill>,
 }
 
 /// A child process of the run.
@@ -27,6 +32,8 @@ struct Proc {
     name: String,
     child: Child,
     status: Option<std::process::ExitStatus>,
+    /// When its exit was reaped.
+    exited_unix_s: f64,
 }
 
 /// The binaries live next to `swarm`.
@@ -53,19 +60,23 @@ pub fn new_run_id() -> String {
     format!("swarm-{}-{:x}", std::process::id(), nanos & 0xff_ffff_ffff)
 }
 
-fn spawn(name: &str, bin: &Path, args: &[String], logs: &Path) -> Result<Proc, Failure> {
+fn spawn(name: &str, bin: &Path, args: &[String], logs: &Path, piped: bool) -> Result<Proc, Failure> {
     let log = File::create(logs.join(format!("{name}.log")))?;
-    let child = Command::new(bin)
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
+    let mut cmd = Command::new(bin);
+    cmd.args(args).stderr(log.try_clone()?);
+    if piped {
+        cmd.stdin(Stdio::piped()).stdout(Stdio::piped());
+    } else {
+        cmd.stdin(Stdio::null()).stdout(log);
+    }
+    let child = cmd
         .spawn()
         .map_err(|e| Failure::Run(format!("cannot start {name} ({}): {e}", bin.display())))?;
     Ok(Proc {
         name: name.into(),
         child,
         status: None,
+        exited_unix_s: 0.0,
     })
 }
 
@@ -114,22 +125,43 @@ pub fn run(
         "--step-timeout-ms".into(),
         opt.step_timeout_ms.to_string(),
     ];
+    let cpus = node::allowed_cpus().unwrap_or_else(|_| vec![0]);
+    // Process index: coordinator 0, plant 1, agent id → id + 1.
+    let place = |i: usize| -> Vec<String> {
+        let mut v = vec!["--spin-us".to_string(), opt.spin_us.to_string()];
+        if let Some(cpu) = opt.placement.cpu_for(i, &cpus) {
+            v.extend(["--pin-cpu".to_string(), cpu.to_string()]);
+        }
+        v
+    };
     let spawn_unix = node::unix_s();
     let mut procs = Vec::with_capacity(n + 2);
     let mut coord_args = vec!["--realtime".to_string(), opt.realtime.to_string()];
+    let mut pauses: Vec<u64> = opt.kills.iter().map(|k| k.step).collect();
+    pauses.sort_unstable();
+    pauses.dedup();
+    if !pauses.is_empty() {
+        coord_args.push("--pause-at".into());
+        coord_args.push(pauses.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(","));
+    }
     coord_args.extend(common_args.iter().cloned());
+    coord_args.extend(place(0));
+    let mut plant_args = common_args.clone();
+    plant_args.extend(place(1));
     let started = (|| -> Result<(), Failure> {
-        procs.push(spawn("coordinator", &coord_bin, &coord_args, &logs)?);
-        procs.push(spawn("plant", &plant_bin, &common_args, &logs)?);
+        procs.push(spawn("coordinator", &coord_bin, &coord_args, &logs, true)?);
+        procs.push(spawn("plant", &plant_bin, &plant_args, &logs, false)?);
         for id in 1..=n {
             let mut args = vec!["--id".to_string(), id.to_string()];
             args.extend(common_args.iter().cloned());
-            procs.push(spawn(&format!("agent-{id}"), &agent_bin, &args, &logs)?);
+            args.extend(place(id + 1));
+            procs.push(spawn(&format!("agent-{id}"), &agent_bin, &args, &logs, false)?);
         }
         Ok(())
     })();
+    let mut kills = KillLog::default();
     let outcome = match started {
-        Ok(()) => supervise(&mut procs, interrupted, progress.as_ref()),
+        Ok(()) => supervise(&mut procs, &opt.kills, &mut kills, interrupted, progress.as_ref()),
         Err(e) => Err(e),
     };
     // Whatever happened: nobody survives, everybody is reaped, the run's shared memory goes.
@@ -141,24 +173,83 @@ pub fn run(
         tracing::warn!("cleaning the run's iceoryx2 resources: {e}");
     }
     let first_failure = outcome?;
+    // Agents that ended by themselves before the end: when, for the detection latency.
+    for p in procs.iter().filter(|p| p.name.starts_with("agent-")) {
+        if let (Some(id), Some(st)) = (
+            p.name.strip_prefix("agent-").and_then(|x| x.parse::<u32>().ok()),
+            p.status,
+        ) {
+            if !st.success() && !kills.killed.iter().any(|(a, _, _)| *a == id) {
+                kills.died.push((id, p.exited_unix_s));
+            }
+        }
+    }
     let was_interrupted = interrupted.load(Ordering::SeqCst);
-    summarize(r, dir, spawn_unix, wall, first_failure, was_interrupted)
+    summarize(r, dir, spawn_unix, wall, first_failure, was_interrupted, &kills)
 }
 
-/// Waits for every child. Returns the first failure ("plant exited with status 1: <last log
-/// line>"), if any. On a failure or an interrupt the others get SIGTERM, then SIGKILL.
+/// What the launcher did to and saw of the agents.
+#[derive(Default)]
+struct KillLog {
+    /// `--kill`: (agent, step, unix time of the SIGKILL).
+    killed: Vec<(u32, u64, f64)>,
+    /// Agents that died otherwise: (agent, unix time their exit was reaped).
+    died: Vec<(u32, f64)>,
+}
+
+/// Waits for every child, reaping each at once (an unreaped zombie keeps its iceoryx2 lock and
+/// is never seen as dead). Serves the coordinator's pauses: kills the planned agents there,
+/// reaps them, then lets it go on. An agent's death is a fault, not a failure; the
+/// coordinator's or the plant's is a failure: the others get SIGTERM, then SIGKILL.
 fn supervise(
     procs: &mut [Proc],
+    plan: &[common::sim::Kill],
+    kills: &mut KillLog,
     interrupted: &Arc<AtomicBool>,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<Option<String>, Failure> {
     let mut failure: Option<String> = None;
     let mut stop_since: Option<Instant> = None;
+    // The coordinator's stdout carries its pauses; a thread turns lines into messages.
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let mut coord_in = procs[0].child.stdin.take();
+    if let Some(out) = procs[0].child.stdout.take() {
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+    }
     loop {
+        while let Ok(line) = rx.try_recv() {
+            let Some(step) = line.strip_prefix("PAUSE ").and_then(|k| k.trim().parse::<u64>().ok()) else {
+                continue;
+            };
+            for kill in plan.iter().filter(|k| k.step == step) {
+                if let Some(p) = procs.iter_mut().find(|p| p.name == format!("agent-{}", kill.agent)) {
+                    let at = node::unix_s();
+                    let _ = p.child.kill();
+                    p.status = p.child.wait().ok();
+                    kills.killed.push((kill.agent, step, at));
+                    tracing::info!(agent = kill.agent, step, "killed");
+                }
+            }
+            if let Some(stdin) = coord_in.as_mut() {
+                use std::io::Write;
+                let _ = stdin.write_all(b"GO\n").and_then(|_| stdin.flush());
+            }
+        }
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
             if let Some(st) = p.child.try_wait()? {
                 p.status = Some(st);
-                if !st.success() && failure.is_none() && !interrupted.load(Ordering::SeqCst) {
+                p.exited_unix_s = node::unix_s();
+                let agent = p.name.starts_with("agent-");
+                if agent && !st.success() {
+                    tracing::warn!("{} exited with {st}", p.name);
+                } else if !st.success() && failure.is_none() && !interrupted.load(Ordering::SeqCst) {
                     failure = Some(format!("{} exited with {st}", p.name));
                 }
             }
@@ -179,7 +270,7 @@ fn supervise(
         if stop_since.is_some_and(|t| t.elapsed() > Duration::from_millis(1500)) {
             procs.iter().for_each(|p| signal(p, libc::SIGKILL));
         }
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(1));
     }
 }
 
@@ -198,6 +289,7 @@ fn summarize(
     wall: Instant,
     failure: Option<String>,
     interrupted: bool,
+    kills: &KillLog,
 ) -> Result<Summary, Failure> {
     let n = r.scenario.agents;
     let plant: Option<PlantReport> = node::read_report(&node::plant_report_path(dir)).ok();
@@ -205,25 +297,34 @@ fn summarize(
     let agents: Vec<Option<AgentReport>> = (1..=n as u32)
         .map(|id| node::read_report(&node::agent_report_path(dir, id)).ok())
         .collect();
-    let traj = plant
-        .as_ref()
-        .map(|p| p.trajectory.clone())
-        .unwrap_or(TrajectoryReport {
-            sha256: String::new(),
-            rows: 0,
-            uavs: vec![],
-        });
-    let sent: u64 = agents.iter().flatten().map(|a| a.broadcasts.iter().sum::<u64>()).sum();
+    let traj = plant.as_ref().map(|p| p.trajectory.clone()).unwrap_or_default();
+    // Sent: what each agent counted; an agent killed before it could report is credited with
+    // the triggers it reported to the plant in its controls, step by step.
+    let telemetry_of = |i: usize| -> u64 { traj.uavs.get(i).map_or(0, |m| m.iter().map(|c| c.triggers).sum()) };
+    let sent: u64 = (0..n)
+        .map(|i| {
+            agents[i]
+                .as_ref()
+                .map_or_else(|| telemetry_of(i), |a| a.broadcasts.iter().sum())
+        })
+        .sum();
+    let dropped: u64 = agents.iter().flatten().map(|a| a.dropped).sum();
+    let rejected: u64 = agents.iter().flatten().map(|a| a.rejected).sum::<u64>()
+        + plant.as_ref().map_or(0, |p| p.rejected)
+        + coord.as_ref().map_or(0, |c| c.rejected);
     let timing = match &coord {
-        Some(c) if c.step0_unix_s > 0.0 => Timing {
-            startup_s: c.step0_unix_s - spawn_unix,
-            loop_s: c.end_unix_s - c.step0_unix_s,
-            us_per_step: if r.steps > 0 {
-                (c.end_unix_s - c.step0_unix_s) * 1e6 / r.steps as f64
-            } else {
-                0.0
-            },
-        },
+        Some(c) if c.step0_unix_s > 0.0 => {
+            let loop_s = c.end_unix_s - c.step0_unix_s;
+            Timing {
+                startup_s: c.step0_unix_s - spawn_unix,
+                loop_s,
+                us_per_step: if r.steps > 0 {
+                    loop_s * 1e6 / r.steps as f64
+                } else {
+                    0.0
+                },
+            }
+        }
         _ => Timing::default(),
     };
     let mut summary = compose_summary(
@@ -236,9 +337,37 @@ fn summarize(
     );
     summary.wall_s = wall.elapsed().as_secs_f64();
     summary.messages.broadcasts_received_by_coordinator = coord.as_ref().map(|c| c.broadcasts_received());
+    summary.messages.broadcasts_dropped = Some(dropped);
+    summary.messages.rejected = Some(rejected);
     summary.messages.controls = plant.as_ref().map(|p| p.controls_received);
     summary.messages.states = plant.as_ref().map(|p| p.states_sent);
     summary.interrupted = interrupted;
+    if let Some(p) = &plant {
+        for (u, &a) in summary.uavs.iter_mut().zip(p.alive.iter()) {
+            u.alive = a;
+        }
+        for f in &p.faults {
+            let killed = kills.killed.iter().find(|(a, _, _)| *a == f.agent);
+            let (kind, at_step, since) = match killed {
+                Some((_, step, at)) => ("killed", *step, *at),
+                None => {
+                    let died = kills
+                        .died
+                        .iter()
+                        .find(|(a, _)| *a == f.agent)
+                        .map_or(f.detected_unix_s, |d| d.1);
+                    ("died", f.detected_at_step, died)
+                }
+            };
+            summary.faults.push(common::sim::FaultRecord {
+                agent: f.agent,
+                kind: kind.into(),
+                at_step,
+                detected_at_step: f.detected_at_step,
+                detected_after_ms: ((f.detected_unix_s - since) * 1000.0).max(0.0),
+            });
+        }
+    }
     if interrupted {
         summary.status = "interrupted".into();
     } else if let Some(f) = failure {
@@ -249,18 +378,26 @@ fn summarize(
             None => f,
         });
     } else if summary.status == "completed" {
-        // The counts must agree: sent by the agents, received by the coordinator, rows of
-        // triggers.csv, and the triggers the agents reported in their telemetry.
+        // The counts must agree: sent by the agents (less what was dropped on purpose),
+        // received by the coordinator, rows of triggers.csv, and the triggers the agents
+        // reported in their telemetry.
         let rows = std::fs::read_to_string(dir.join("triggers.csv"))
             .map(|t| t.lines().count().saturating_sub(1) as u64)
             .unwrap_or(0);
-        let telemetry: u64 = traj.uavs.iter().flatten().map(|m| m.triggers).sum();
+        let telemetry: u64 = (0..n).map(telemetry_of).sum();
         let received = summary.messages.broadcasts_received_by_coordinator.unwrap_or(0);
-        let missing_reports = agents.iter().filter(|a| a.is_none()).count();
-        if sent != received || sent != rows || sent != telemetry || missing_reports > 0 || traj.rows == 0 {
+        let live_reports_agree = (0..n).all(|i| {
+            agents[i]
+                .as_ref()
+                .is_none_or(|a| a.broadcasts.iter().sum::<u64>() == telemetry_of(i))
+        });
+        let clean = summary.faults.is_empty();
+        let agree =
+            received == rows && live_reports_agree && (!clean || (sent == received + dropped && sent == telemetry));
+        if !agree || traj.rows == 0 || (clean && agents.iter().any(|a| a.is_none())) {
             summary.status = "failed".into();
             summary.failure = Some(format!(
-                "message counts disagree: sent {sent}, received by the coordinator {received}, triggers.csv rows {rows}, triggers in telemetry {telemetry}, missing agent reports {missing_reports}"
+                "message counts disagree: sent {sent}, dropped {dropped}, received by the coordinator {received}, triggers.csv rows {rows}, triggers in telemetry {telemetry}"
             ));
         }
     }

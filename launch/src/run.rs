@@ -10,10 +10,11 @@ use common::scenario::{Resolved, Scenario};
 use common::sim::{self, Outcome, Recorder, RunFiles};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::cli::RunArgs;
+use crate::cli::{PlacementArg, RunArgs, WaitArg};
 use crate::multi;
 use crate::outdir;
 use crate::Failure;
+use common::node;
 
 /// The scenario of a run: the file (or the paper default) with the flags applied, validated.
 pub fn resolve(a: &RunArgs) -> Result<Resolved, Failure> {
@@ -35,6 +36,12 @@ pub fn resolve(a: &RunArgs) -> Result<Resolved, Failure> {
     }
     if let Some(t) = a.t_end {
         s.t_end = t;
+    }
+    if let Some(p) = a.drop {
+        s.comm_drop_prob = p;
+    }
+    if let Some(d) = a.delay {
+        s.comm_delay_steps = d;
     }
     s.resolve().map_err(|e| Failure::Input(e.to_string()))
 }
@@ -67,6 +74,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             "comm_delay_steps = 0 needs --in-process (across processes a broadcast is used from the next step)".into(),
         ));
     }
+    let kills = parse_kills(&a.kill, &r)?;
     let target = a
         .out
         .clone()
@@ -77,9 +85,13 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         let interrupted = Arc::new(AtomicBool::new(false));
         let flag = interrupted.clone();
         let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+        let (placement, spin_us) = policy(a, r.scenario.agents);
         let opt = multi::MultiOptions {
             realtime: a.realtime,
             step_timeout_ms: step_timeout_ms(&r, a.realtime),
+            placement,
+            spin_us,
+            kills: kills.clone(),
         };
         let summary = multi::run(&r, &staged.tmp, &opt, &interrupted, wall, progress_bar(a, r.steps))?;
         write_summary(&files, &summary)?;
@@ -101,7 +113,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     }
     let mut rec = Recorder::create(&files, &r)?;
     let pb = progress_bar(a, r.steps);
-    let (outcome, loop_s) = sim::run_in_process(&r, &mut rec, |k| {
+    let res = sim::run_in_process(&r, &kills, &mut rec, |k| {
         if let Some(pb) = &pb {
             pb.set_position(k);
         }
@@ -109,10 +121,43 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     if let Some(pb) = pb {
         pb.finish_and_clear();
     }
-    let summary = sim::summarize(&r, rec, &outcome, wall.elapsed().as_secs_f64(), loop_s, "in-process")?;
+    let summary = sim::summarize(&r, rec, &res, wall.elapsed().as_secs_f64())?;
+    let outcome = res.outcome;
     write_summary(&files, &summary)?;
     let dir = staged.commit()?;
     report(a, &summary, &dir, &outcome)
+}
+
+/// `ID@T` → the agent and the step boundary `round(T / dt)`; the agent must exist and T lie
+/// inside the run.
+fn parse_kills(specs: &[String], r: &Resolved) -> Result<Vec<sim::Kill>, Failure> {
+    let s = &r.scenario;
+    let mut out = Vec::new();
+    for spec in specs {
+        let bad = |why: String| Failure::Input(format!("--kill {spec}: {why}"));
+        let (id, t) = spec
+            .split_once('@')
+            .ok_or_else(|| bad("expected ID@T, e.g. 2@12".into()))?;
+        let id: u32 = id.trim().parse().map_err(|_| bad(format!("'{id}' is not a UAV id")))?;
+        let t: f64 = t
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("'{t}' is not a time in seconds")))?;
+        if id < 1 || id as usize > s.agents {
+            return Err(bad(format!("there is no agent {id} (agents are 1..={})", s.agents)));
+        }
+        if !(t.is_finite() && t >= 0.0 && t < s.t_end) {
+            return Err(bad(format!("time {t} s is outside the run [0, {}) s", s.t_end)));
+        }
+        if out.iter().any(|k: &sim::Kill| k.agent == id) {
+            return Err(bad(format!("agent {id} is killed twice")));
+        }
+        out.push(sim::Kill {
+            agent: id,
+            step: (t / s.dt).round() as u64,
+        });
+    }
+    Ok(out)
 }
 
 /// Deadline of a wait inside the step loop: 2 s, or 20 paced steps if that is longer.
@@ -124,6 +169,29 @@ fn step_timeout_ms(r: &Resolved, realtime: f64) -> u64 {
     };
     (paced.ceil() as u64).max(2000)
 }
+
+/// The placement and waiting policy. `auto` follows the measurements in docs/BENCHMARKS.md:
+/// small swarms are fastest on one core (a wake-up within a core costs ~5 µs, across cores
+/// ~40 µs); from about 16 processes on, the work needs both cores.
+fn policy(a: &RunArgs, agents: usize) -> (node::Placement, u64) {
+    let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
+    let placement = match a.placement {
+        PlacementArg::None => node::Placement::None,
+        PlacementArg::OneCore => node::Placement::OneCore,
+        PlacementArg::Spread => node::Placement::Spread,
+        PlacementArg::Auto if agents <= AUTO_ONE_CORE_MAX_AGENTS || cpus == 1 => node::Placement::OneCore,
+        PlacementArg::Auto => node::Placement::None,
+    };
+    let spin_us = match a.wait {
+        WaitArg::Block => 0,
+        WaitArg::Spin => 30,
+        WaitArg::Auto => 0,
+    };
+    (placement, spin_us)
+}
+
+/// Largest swarm that `--placement auto` keeps on one core.
+const AUTO_ONE_CORE_MAX_AGENTS: usize = 10;
 
 fn write_summary(files: &RunFiles, s: &Summary) -> Result<(), Failure> {
     let text = serde_json::to_string_pretty(s).map_err(|e| Failure::Run(format!("cannot encode summary: {e}")))?;

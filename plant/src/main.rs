@@ -1,24 +1,29 @@
 //! `swarm-plant`: integrates every UAV's 6-DOF model. Each step it waits for the controls of
-//! every agent, records the row, integrates (`common::sim::Plant`) and publishes the states of
-//! the next step. It writes `trajectory.csv` and `plant.json`.
+//! every live agent, records the row, integrates (`common::sim::Plant`) and publishes the
+//! states of the next step. A missing control is noticed through a bounded wait and confirmed
+//! through iceoryx2's dead-node view; the orphaned UAV then flies under the failsafe. It
+//! writes `trajectory.csv` and `plant.json`.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use common::control::Telemetry;
 use common::model::Controls;
-use common::msg::{Command, ControlMsg, ControlsMsg, Expect, StatesKind, StatesMsg};
-use common::node::{plant_report_path, write_report, NodeArgs, PlantReport};
+use common::msg::{Command, ControlMsg, ControlsMsg, Expect, NewlyDead, StatesKind, StatesMsg};
+use common::node::{plant_report_path, unix_s, write_report, DetectedFault, NodeArgs, PlantReport};
 use common::output::Divergence;
-use common::sim::{Plant, RunFiles, TrajectoryRecorder};
-use common::transport::{Endpoint, Role, Topic, WaitOutcome, Wake};
+use common::sim::{failsafe_controls, orphan_telemetry, Plant, RunFiles, TrajectoryRecorder};
+use common::transport::{dead_nodes, list_dead_nodes, Endpoint, Role, Topic, WaitOutcome, Wake};
 use common::CHANNELS;
 
 /// The plant process of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
 #[command(name = "swarm-plant", version)]
 struct Args {
+    /// How long after a step's release a missing control makes the plant look for dead nodes (ms).
+    #[arg(long, default_value_t = 5)]
+    suspect_ms: u64,
     #[command(flatten)]
     node: NodeArgs,
 }
@@ -27,11 +32,34 @@ fn main() {
     let args = Args::parse();
     common::node::init_tracing();
     let _g = tracing::info_span!("plant").entered();
+    if let Err(e) = args.node.apply_placement() {
+        eprintln!("swarm-plant: {e}");
+        std::process::exit(1);
+    }
     if let Err(e) = run(&args) {
         tracing::error!("{e:#}");
         eprintln!("swarm-plant: {e:#}");
         std::process::exit(1);
     }
+}
+
+/// Which of `missing` (1-based ids) iceoryx2 reports dead; errors if the coordinator is.
+fn confirm_dead(run_id: &str, missing: &[u32]) -> Result<Vec<u32>> {
+    let dead = list_dead_nodes(run_id)?;
+    let prefix = format!("{run_id}/");
+    let mut out = vec![];
+    for name in &dead {
+        let role = name.strip_prefix(&prefix).unwrap_or(name);
+        if role == "coordinator" {
+            bail!("the coordinator died");
+        }
+        if let Some(id) = role.strip_prefix("agent-").and_then(|x| x.parse::<u32>().ok()) {
+            if missing.contains(&id) {
+                out.push(id);
+            }
+        }
+    }
+    Ok(out)
 }
 
 fn run(a: &Args) -> Result<()> {
@@ -43,27 +71,28 @@ fn run(a: &Args) -> Result<()> {
     let mut inbound = ep.subscriber(Topic::Controls)?;
     let mut states_out = ep.publisher(Topic::States)?;
     let coordinator = ep.notifier(Wake::Coordinator)?;
+    // Last port: the coordinator's start-up barrier counts it.
     let mut wake = ep.waiter(Wake::Plant)?;
+    wake.set_policy(a.node.wait_policy());
     let run = common::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
     let max_len = states_out.max_len();
     let mut plant = Plant::new(&r);
     let mut rec = TrajectoryRecorder::create(&RunFiles::new(&a.node.dir), &r)?;
-    let (mut controls_received, mut states_sent, mut rejected) = (0u64, 0u64, 0u64);
+    let mut rep = PlantReport::default();
 
-    // Start-up: the waiter is our last port; once the coordinator counts it, it starts the run.
+    // Start-up: wait for the coordinator's start.
     let start = Instant::now();
     let mut started = false;
     while !started {
         control.drain(|bytes| match ControlMsg::decode(bytes, &ex) {
             Ok(m) => started |= matches!(m.command, Command::Start | Command::Stop { .. }),
-            Err(_) => rejected += 1,
+            Err(_) => rep.rejected += 1,
         })?;
         if started {
             break;
         }
-        let left = a.node.startup_timeout().saturating_sub(start.elapsed());
-        match wake.wait(left)? {
+        match wake.wait(a.node.startup_timeout().saturating_sub(start.elapsed()))? {
             WaitOutcome::Notified => {}
             WaitOutcome::TimedOut => bail!("no start from the coordinator within {:?}", a.node.startup_timeout()),
             WaitOutcome::Interrupted => bail!("interrupted during start-up"),
@@ -72,32 +101,46 @@ fn run(a: &Args) -> Result<()> {
 
     let mut controls = vec![Controls::default(); n];
     let mut tels = vec![Telemetry::default(); n];
+    let mut alive = vec![true; n];
     let mut got = vec![false; n];
-    let mut divergence: Option<Divergence> = None;
+    let mut row = plant.states().to_vec();
     let mut interrupted = false;
+    let mut newly_dead: NewlyDead = [0; 4];
+    let suspect = Duration::from_millis(a.suspect_ms);
     states_out.send_with(max_len, |b| {
-        StatesMsg::encode(run, 0, StatesKind::States, plant.states(), b)
+        StatesMsg::encode(run, 0, StatesKind::States, plant.states(), [0; 4], b)
     })?;
-    states_sent += 1;
+    rep.states_sent += 1;
     coordinator.notify()?;
     for k in 0..=r.steps {
         let _step = tracing::debug_span!("step", k).entered();
         let last = k == r.steps;
-        got.iter_mut().for_each(|g| *g = false);
-        let mut have = 0;
+        got.iter_mut().zip(&alive).for_each(|(g, a)| *g = !a);
+        let mut have = alive.iter().filter(|a| !**a).count();
         let mut violation: Option<(u32, u8)> = None;
-        // The control topic must be drained every step (its buffer holds a few steps).
-        control.drain(|bytes| {
-            if let Ok(ControlMsg {
-                command: Command::Stop { .. },
-                ..
-            }) = ControlMsg::decode(bytes, &ex)
-            {
-                interrupted = true;
-            }
-        })?;
-        let deadline = Instant::now() + a.node.step_timeout();
-        while have < n {
+        let mut released: Option<Instant> = None;
+        let mut deadline = Instant::now() + a.node.step_timeout();
+        let mut dead_now: Vec<u32> = vec![];
+        loop {
+            // The control topic is drained every step (its buffer holds a few steps); the
+            // release of step k starts the suspicion clock.
+            control.drain(|bytes| match ControlMsg::decode(bytes, &ex) {
+                Ok(ControlMsg {
+                    command: Command::Stop { .. },
+                    ..
+                }) => interrupted = true,
+                Ok(ControlMsg {
+                    header,
+                    command: Command::Step { .. },
+                }) if header.step == k => {
+                    if released.is_none() {
+                        released = Some(Instant::now());
+                        deadline = Instant::now() + a.node.step_timeout();
+                    }
+                }
+                Ok(_) => {}
+                Err(_) => rep.rejected += 1,
+            })?;
             inbound.drain(|bytes| match ControlsMsg::decode(bytes, &ex) {
                 Ok(m) if m.header.step == k && !got[m.header.sender as usize - 1] => {
                     let i = m.header.sender as usize - 1;
@@ -112,98 +155,143 @@ fn run(a: &Args) -> Result<()> {
                         }
                     }
                 }
-                Ok(_) | Err(_) => rejected += 1,
+                Ok(_) | Err(_) => rep.rejected += 1,
             })?;
-            if have == n {
+            if have == n || interrupted {
                 break;
             }
-            control.drain(|bytes| {
-                if let Ok(ControlMsg {
-                    command: Command::Stop { .. },
-                    ..
-                }) = ControlMsg::decode(bytes, &ex)
-                {
-                    interrupted = true;
+            let now = Instant::now();
+            if released.is_some_and(|t| now.duration_since(t) >= suspect) {
+                let missing: Vec<u32> = (0..n).filter(|&i| !got[i]).map(|i| i as u32 + 1).collect();
+                let t_check = Instant::now();
+                let confirmed = confirm_dead(&a.node.run_id, &missing)?;
+                tracing::debug!(
+                    step = k,
+                    ?missing,
+                    ?confirmed,
+                    took_us = t_check.elapsed().as_micros() as u64,
+                    "dead-node check"
+                );
+                for &id in &confirmed {
+                    let i = id as usize - 1;
+                    alive[i] = false;
+                    got[i] = true;
+                    have += 1;
+                    dead_now.push(id);
+                    rep.faults.push(DetectedFault {
+                        agent: id,
+                        detected_at_step: k,
+                        detected_unix_s: unix_s(),
+                    });
+                    tracing::warn!(agent = id, step = k, "agent dead: its UAV flies under the failsafe");
                 }
-            })?;
-            if interrupted {
-                break;
-            }
-            match wake.wait(deadline.saturating_duration_since(Instant::now()))? {
-                WaitOutcome::Notified => {}
-                WaitOutcome::TimedOut => {
-                    let missing: Vec<usize> = (0..n).filter(|&i| !got[i]).map(|i| i + 1).collect();
-                    bail!(
-                        "step {k}: no controls from agent(s) {missing:?} within {:?}",
-                        a.node.step_timeout()
-                    );
+                if !confirmed.is_empty() {
+                    // Now remove what the dead left (its subscribers would fill up and block
+                    // every publisher within a few steps); slower, so after the detection.
+                    dead_nodes(&a.node.run_id)?;
                 }
-                WaitOutcome::Interrupted => {
-                    interrupted = true;
+                if have == n {
                     break;
                 }
+            }
+            if now >= deadline {
+                let missing: Vec<usize> = (0..n).filter(|&i| !got[i]).map(|i| i + 1).collect();
+                bail!(
+                    "step {k}: no controls from agent(s) {missing:?} within {:?}",
+                    a.node.step_timeout()
+                );
+            }
+            let slice = if released.is_some() {
+                suspect.min(deadline - now)
+            } else {
+                deadline - now
+            };
+            if wake.wait(slice)? == WaitOutcome::Interrupted {
+                interrupted = true;
+                break;
             }
         }
         if interrupted {
             tracing::warn!(step = k, "stopped before the end");
             break;
         }
-        controls_received += n as u64;
+        rep.controls_received += alive.iter().filter(|a| **a).count() as u64;
         let t = k as f64 * s.dt;
         if let Some((uav, c)) = violation {
-            divergence = Some(Divergence {
+            let reason = "constraint violated: Π left (0, 1)".into();
+            rep.divergence = Some(Divergence {
                 uav,
                 channel: CHANNELS[c as usize].into(),
                 step: k,
                 t,
-                reason: "constraint violated: Π left (0, 1)".into(),
+                reason,
             });
             break;
         }
+        let cmd = s.commands.at(t);
+        for i in (0..n).filter(|&i| !alive[i]) {
+            controls[i] = failsafe_controls(s.failsafe, &s.airframe, &plant.states()[i], &controls[i]);
+            tels[i] = orphan_telemetry(&plant.states()[i], &cmd);
+        }
         if let Some(i) = controls.iter().position(|u| !u.is_finite()) {
-            divergence = Some(Divergence {
+            let reason = "non-finite control".into();
+            rep.divergence = Some(Divergence {
                 uav: i as u32 + 1,
                 channel: "control".into(),
                 step: k,
                 t,
-                reason: "non-finite control".into(),
+                reason,
             });
             break;
         }
-        rec.record(k, plant.states(), &tels, &controls, last)?;
         if last {
+            rec.record(k, plant.states(), &tels, &controls, &alive, true)?;
             break;
         }
+        // Up to four deaths per step travel in the states header; more wait a step.
+        newly_dead = [0; 4];
+        for (slot, id) in newly_dead.iter_mut().zip(dead_now.iter()) {
+            *slot = *id;
+        }
+        if dead_now.len() > 4 {
+            bail!(
+                "{} agents died in one step; at most 4 can be announced per step",
+                dead_now.len()
+            );
+        }
+        row.copy_from_slice(plant.states());
         plant.step(k, &controls);
-        if let Some(i) = plant.states().iter().position(|x| !x.is_finite()) {
-            divergence = Some(Divergence {
+        let bad = plant.states().iter().position(|x| !x.is_finite());
+        if bad.is_none() {
+            states_out.send_with(max_len, |b| {
+                StatesMsg::encode(run, k + 1, StatesKind::States, plant.states(), newly_dead, b)
+            })?;
+            rep.states_sent += 1;
+            coordinator.notify()?;
+        }
+        // The row of step k is written while the agents already compute step k + 1.
+        rec.record(k, &row, &tels, &controls, &alive, false)?;
+        if let Some(i) = bad {
+            let (step, t) = (k + 1, (k + 1) as f64 * s.dt);
+            rep.divergence = Some(Divergence {
                 uav: i as u32 + 1,
                 channel: "state".into(),
-                step: k + 1,
-                t: (k + 1) as f64 * s.dt,
+                step,
+                t,
                 reason: "non-finite state".into(),
             });
             break;
         }
-        states_out.send_with(max_len, |b| {
-            StatesMsg::encode(run, k + 1, StatesKind::States, plant.states(), b)
-        })?;
-        states_sent += 1;
-        coordinator.notify()?;
     }
-    let trajectory = rec.finish()?;
-    write_report(
-        &plant_report_path(&a.node.dir),
-        &PlantReport {
-            trajectory,
-            controls_received,
-            states_sent,
-            rejected,
-            divergence,
-        },
-    )?;
+    let _ = newly_dead;
+    rep.trajectory = rec.finish()?;
+    rep.alive = alive;
+    rep.interrupted = interrupted;
+    write_report(&plant_report_path(&a.node.dir), &rep)?;
     // Tell the coordinator the record is complete (it waits for this before it finishes).
-    states_out.send_with(max_len, |b| StatesMsg::encode(run, r.steps, StatesKind::Done, &[], b))?;
+    states_out.send_with(max_len, |b| {
+        StatesMsg::encode(run, r.steps, StatesKind::Done, &[], [0; 4], b)
+    })?;
     coordinator.notify()?;
     Ok(())
 }

@@ -88,6 +88,9 @@ pub enum Command {
     Step { last: bool },
     /// Stop now (interrupted or failed); `reason` is for the logs.
     Stop { reason: u8 },
+    /// Agent `dead` has left the swarm: drop it from the consensus terms before step
+    /// `header.step` (sent just before that step's release).
+    Members { dead: u32 },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -187,11 +190,15 @@ pub enum StatesKind {
     Done,
 }
 
+/// Agents whose death the plant confirmed while waiting for one step's controls (0 = none).
+pub type NewlyDead = [u32; 4];
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 struct StatesHead {
     header: Header,
     kind: StatesKind,
     count: u32,
+    dead: NewlyDead,
 }
 
 /// Bytes of one postcard-encoded `[f64; 12]` (postcard writes f64 as 8 fixed bytes).
@@ -208,6 +215,7 @@ impl StatesMsg {
         step: u64,
         kind: StatesKind,
         states: &[UavState],
+        dead: NewlyDead,
         buf: &mut [u8],
     ) -> Result<usize, MsgError> {
         let head = StatesHead {
@@ -218,6 +226,7 @@ impl StatesMsg {
             },
             kind,
             count: states.len() as u32,
+            dead,
         };
         let mut at = encode(&head, buf)?;
         for s in states {
@@ -232,8 +241,8 @@ impl StatesMsg {
         Ok(at)
     }
 
-    /// Decodes the header: `(header, kind, count)`.
-    pub fn head(bytes: &[u8], ex: &Expect) -> Result<(Header, StatesKind, u32), MsgError> {
+    /// Decodes the header: `(header, kind, newly dead agents)`.
+    pub fn head(bytes: &[u8], ex: &Expect) -> Result<(Header, StatesKind, NewlyDead), MsgError> {
         let (h, rest): (StatesHead, _) = decode(bytes)?;
         ex.check(&h.header, |s| s == PLANT)?;
         if h.kind == StatesKind::States && (h.count != ex.agents || rest.len() != h.count as usize * STATE_BYTES) {
@@ -244,7 +253,10 @@ impl StatesMsg {
                 ex.agents
             )));
         }
-        Ok((h.header, h.kind, h.count))
+        if h.dead.iter().any(|&d| d > ex.agents) {
+            return Err(MsgError::WrongSender(h.dead.iter().copied().max().unwrap_or(0)));
+        }
+        Ok((h.header, h.kind, h.dead))
     }
 
     /// The state of UAV `uav` (1-based) from a states sample.
@@ -310,7 +322,7 @@ mod tests {
             .iter()
             .map(|i| i.state())
             .collect();
-        let n = StatesMsg::encode(7, 4, StatesKind::States, &states, &mut buf).unwrap();
+        let n = StatesMsg::encode(7, 4, StatesKind::States, &states, [0; 4], &mut buf).unwrap();
         for id in 1..=3 {
             let (h, s) = StatesMsg::state_of(&buf[..n], &EX, id).unwrap();
             assert_eq!((h.step, s), (4, states[id as usize - 1]));

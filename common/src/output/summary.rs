@@ -36,6 +36,9 @@ pub struct Summary {
     pub failure: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub divergence: Option<Divergence>,
+    /// Agent faults, in the order they were detected.
+    #[serde(default)]
+    pub faults: Vec<crate::sim::FaultRecord>,
     pub uavs: Vec<UavSummary>,
 }
 
@@ -69,8 +72,15 @@ pub struct Messages {
     pub periodic_equivalent: u64,
     /// `100 (1 − sent / periodic_equivalent)`.
     pub reduction_pct: f64,
+    /// Values lost at the sender (`--drop`); received = sent − dropped.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub broadcasts_dropped: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub broadcasts_received_by_coordinator: Option<u64>,
+    /// Received samples that failed their checks (undecodable, foreign run, wrong sender or
+    /// step, non-finite), summed over all processes.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub rejected: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub controls: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none", default)]

@@ -53,6 +53,16 @@ impl Default for MetricsParams {
     }
 }
 
+/// The plant's inputs for a UAV whose agent is dead (docs/faults.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Failsafe {
+    /// Keep the last controls the agent sent (default: a smooth continuation of the manoeuvre).
+    Hold,
+    /// Neutral surfaces and the thrust that balances drag at the current airspeed.
+    Neutral,
+}
+
 /// A complete run description. `Default` is the paper scenario of §10.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -71,6 +81,10 @@ pub struct Scenario {
     pub mechanism: MechanismKind,
     /// Delivery delay of a broadcast (steps; §9.1). Multi-process runs need ≥ 1.
     pub comm_delay_steps: u64,
+    /// Probability that a broadcast value is lost at its sender (message-fault experiments).
+    pub comm_drop_prob: f64,
+    /// What the plant applies to a UAV whose agent died.
+    pub failsafe: Failsafe,
     pub topology: Topology,
     pub airframe: FixedWingParams,
     pub controller: ControllerParams,
@@ -92,6 +106,8 @@ impl Default for Scenario {
             seed: 0,
             mechanism: MechanismKind::Dstcm,
             comm_delay_steps: 1,
+            comm_drop_prob: 0.0,
+            failsafe: Failsafe::Hold,
             topology: Topology::default(),
             airframe: FixedWingParams::default(),
             controller: ControllerParams::default(),
@@ -161,6 +177,12 @@ impl Scenario {
         let steps = (self.t_end / self.dt).round();
         if steps > 1e9 {
             return Err(invalid("t_end", format!("t_end / dt = {steps} steps is too many")));
+        }
+        if !(0.0..1.0).contains(&self.comm_drop_prob) {
+            return Err(invalid(
+                "comm_drop_prob",
+                format!("must be in [0, 1) (got {})", self.comm_drop_prob),
+            ));
         }
         validate_channel("controller.velocity", &self.controller.velocity)?;
         validate_channel("controller.attitude", &self.controller.attitude)?;

@@ -13,6 +13,8 @@ const DOCS: &[(&str, &str)] = &[
     ("seed", "seeds random graphs and generated initial conditions"),
     ("mechanism", "dstcm | detcm | setcm | periodic | none (§9)"),
     ("comm_delay_steps", "steps — a broadcast of step k is used from step k + delay (§9.1); multi-process needs ≥ 1"),
+    ("comm_drop_prob", "probability that a broadcast value is lost at its sender, seeded by `seed` (fault experiments)"),
+    ("failsafe", "hold | neutral — plant inputs of a UAV whose agent died: last controls held, or neutral surfaces with drag-balancing thrust"),
     ("topology", "communication graph (§3)"),
     ("topology.kind", "star | line | ring | complete | random | edges | matrix; star = the paper's graph for N = 3"),
     ("topology.extra_degree", "random: expected extra edges per UAV on top of a random spanning tree"),

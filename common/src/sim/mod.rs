@@ -1,8 +1,11 @@
 //! The **plant step** (all UAVs, §2, §13 step 6) and the in-process reference run, which calls
 //! the agent step and the plant step in exactly the order the processes do (§13, §9.1).
 
+mod fault;
 mod plant;
 mod record;
+
+pub use fault::{failsafe_controls, orphan_telemetry, DropFilter, FaultRecord, Kill};
 
 pub use plant::Plant;
 pub use record::{
@@ -29,6 +32,8 @@ pub struct AgentSlot {
     pub controller: AgentController,
     pub neighbours: NeighbourValues,
     pub inbox: Inbox,
+    /// Message loss at the sender (`comm_drop_prob`).
+    pub drop: DropFilter,
 }
 
 impl AgentSlot {
@@ -43,6 +48,7 @@ impl AgentSlot {
                 s.comm_delay_steps,
                 4 * (nb.len() + 1) * (s.comm_delay_steps as usize + 1),
             ),
+            drop: DropFilter::new(s.comm_drop_prob, s.seed, id),
         }
     }
 }
@@ -61,13 +67,29 @@ fn divergence(uav: u32, channel: usize, k: u64, dt: f64, reason: &str) -> Diverg
     }
 }
 
-/// Runs a resolved scenario in one process and hands every step to `rec`. `progress` is called
-/// with the step count every 100 steps.
+/// What an in-process run did besides its records.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    pub outcome: Outcome,
+    /// Wall time of the step loop (s).
+    pub loop_s: f64,
+    pub faults: Vec<FaultRecord>,
+    pub alive: Vec<bool>,
+    /// Broadcast values triggered (sent) and lost at the sender.
+    pub broadcasts_sent: u64,
+    pub broadcasts_dropped: u64,
+}
+
+/// Runs a resolved scenario in one process and hands every step to `rec`. `kills` simulates
+/// agent deaths at step boundaries exactly as the multi-process run sees them: from the kill
+/// step on the plant flies the UAV under the failsafe, and from the next step on the
+/// survivors drop it from their consensus terms. `progress` gets the step every 100 steps.
 pub fn run_in_process(
     r: &Resolved,
+    kills: &[Kill],
     rec: &mut impl StepSink,
     mut progress: impl FnMut(u64),
-) -> std::io::Result<(Outcome, f64)> {
+) -> std::io::Result<RunResult> {
     let s = &r.scenario;
     let n = s.agents;
     let dt = s.dt;
@@ -77,24 +99,62 @@ pub fn run_in_process(
     let mut broadcasts = vec![Broadcast::default(); n];
     let mut controls = vec![Controls::default(); n];
     let mut tels = vec![Telemetry::default(); n];
+    let mut alive = vec![true; n];
+    let mut res = RunResult {
+        outcome: Outcome::Completed,
+        loop_s: 0.0,
+        faults: vec![],
+        alive: vec![],
+        broadcasts_sent: 0,
+        broadcasts_dropped: 0,
+    };
+    let mut newly_dead: Vec<u32> = Vec::new();
     let t0 = Instant::now();
     for k in 0..=r.steps {
         let t = k as f64 * dt;
         let last = k == r.steps;
         let cmd = s.commands.at(t);
-        // Phase 1: every agent senses its own state and decides its broadcasts.
+        // Step boundary: the deaths noticed last step leave everybody's consensus now.
+        for &d in &newly_dead {
+            for a in agents.iter_mut() {
+                a.neighbours.remove(d);
+            }
+        }
+        newly_dead.clear();
+        for kill in kills.iter().filter(|x| x.step == k) {
+            let i = kill.agent as usize - 1;
+            if alive[i] {
+                alive[i] = false;
+                newly_dead.push(kill.agent);
+                res.faults.push(FaultRecord {
+                    agent: kill.agent,
+                    kind: "killed".into(),
+                    at_step: k,
+                    detected_at_step: k,
+                    detected_after_ms: 0.0,
+                });
+            }
+        }
+        // Phase 1: every live agent senses its own state and decides its broadcasts.
         let mut violated = None;
         for (i, a) in agents.iter_mut().enumerate() {
+            broadcasts[i] = Broadcast::default();
+            if !alive[i] {
+                continue;
+            }
             a.inbox.release(k, &mut a.neighbours);
             match a.controller.sense(k, t, &plant.states()[i], &cmd) {
                 Ok(b) => broadcasts[i] = b,
                 Err(v) => {
-                    broadcasts[i] = Broadcast::default();
                     violated.get_or_insert((i, v.channel));
                 }
             }
         }
         if !last {
+            for (i, b) in broadcasts.iter_mut().enumerate() {
+                res.broadcasts_sent += b.count() as u64;
+                res.broadcasts_dropped += agents[i].drop.apply(b);
+            }
             // The others' broadcasts of this step are on the wire even if one agent failed.
             deliver(&mut agents, &broadcasts, rec)?;
             if delay == 0 {
@@ -105,29 +165,36 @@ pub fn run_in_process(
         }
         if let Some((i, c)) = violated {
             let d = divergence(i as u32 + 1, c as usize, k, dt, "constraint violated: Π left (0, 1)");
-            return Ok((Outcome::Diverged(d), t0.elapsed().as_secs_f64()));
+            return Ok(res.finish(Outcome::Diverged(d), t0, alive));
         }
-        // Phase 2: controls from the values held now.
+        // Phase 2: controls from the values held now; the plant's failsafe for orphans.
         for (i, a) in agents.iter_mut().enumerate() {
-            let (u, tel) = a.controller.act(&a.neighbours);
-            controls[i] = u;
-            tels[i] = tel;
+            if alive[i] {
+                let (u, tel) = a.controller.act(&a.neighbours);
+                controls[i] = u;
+                tels[i] = tel;
+            } else {
+                controls[i] = failsafe_controls(s.failsafe, &s.airframe, &plant.states()[i], &controls[i]);
+                tels[i] = orphan_telemetry(&plant.states()[i], &cmd);
+            }
         }
         if let Some(i) = controls.iter().position(|u| !u.is_finite()) {
-            return Ok((
+            return Ok(res.finish(
                 Outcome::Diverged(divergence(i as u32 + 1, 4, k, dt, "non-finite control")),
-                t0.elapsed().as_secs_f64(),
+                t0,
+                alive,
             ));
         }
-        rec.step(k, plant.states(), &tels, &controls, last)?;
+        rec.step(k, plant.states(), &tels, &controls, &alive, last)?;
         if last {
             break;
         }
         plant.step(k, &controls);
         if let Some(i) = plant.states().iter().position(|x| !x.is_finite()) {
-            return Ok((
+            return Ok(res.finish(
                 Outcome::Diverged(divergence(i as u32 + 1, 5, k + 1, dt, "non-finite state")),
-                t0.elapsed().as_secs_f64(),
+                t0,
+                alive,
             ));
         }
         if k % 100 == 0 {
@@ -135,7 +202,16 @@ pub fn run_in_process(
         }
     }
     progress(r.steps);
-    Ok((Outcome::Completed, t0.elapsed().as_secs_f64()))
+    Ok(res.finish(Outcome::Completed, t0, alive))
+}
+
+impl RunResult {
+    fn finish(mut self, outcome: Outcome, t0: Instant, alive: Vec<bool>) -> Self {
+        self.outcome = outcome;
+        self.loop_s = t0.elapsed().as_secs_f64();
+        self.alive = alive;
+        self
+    }
 }
 
 /// Hands each broadcast to the sender's neighbours' inboxes and logs it.
@@ -153,13 +229,23 @@ fn deliver(agents: &mut [AgentSlot], broadcasts: &[Broadcast], rec: &mut impl St
 }
 
 /// Builds the summary of a finished in-process run.
-pub fn summarize(
-    r: &Resolved,
-    rec: Recorder,
-    outcome: &Outcome,
-    wall_s: f64,
-    loop_s: f64,
-    mode: &str,
-) -> std::io::Result<Summary> {
-    rec.finish(r, outcome, wall_s, loop_s, mode)
+pub fn summarize(r: &Resolved, rec: Recorder, res: &RunResult, wall_s: f64) -> std::io::Result<Summary> {
+    let mut s = rec.finish(r, &res.outcome, wall_s, res.loop_s, "in-process")?;
+    s.messages.broadcasts_sent = res.broadcasts_sent;
+    s.messages.broadcasts_dropped = Some(res.broadcasts_dropped);
+    s.messages.reduction_pct = reduction(res.broadcasts_sent, s.messages.periodic_equivalent);
+    s.faults = res.faults.clone();
+    for (u, &a) in s.uavs.iter_mut().zip(res.alive.iter()) {
+        u.alive = a;
+    }
+    Ok(s)
+}
+
+/// `100 (1 − sent / periodic)`.
+pub fn reduction(sent: u64, periodic: u64) -> f64 {
+    if periodic > 0 {
+        100.0 * (1.0 - sent as f64 / periodic as f64)
+    } else {
+        0.0
+    }
 }

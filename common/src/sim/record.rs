@@ -40,6 +40,7 @@ pub trait StepSink {
         states: &[UavState],
         tels: &[Telemetry],
         controls: &[Controls],
+        alive: &[bool],
         last: bool,
     ) -> std::io::Result<()>;
     /// A broadcast, as it leaves its sender.
@@ -51,7 +52,15 @@ pub trait StepSink {
 pub struct NullSink;
 
 impl StepSink for NullSink {
-    fn step(&mut self, _: u64, _: &[UavState], _: &[Telemetry], _: &[Controls], _: bool) -> std::io::Result<()> {
+    fn step(
+        &mut self,
+        _: u64,
+        _: &[UavState],
+        _: &[Telemetry],
+        _: &[Controls],
+        _: &[bool],
+        _: bool,
+    ) -> std::io::Result<()> {
         Ok(())
     }
     fn broadcast(&mut self, _: &Broadcast) -> std::io::Result<()> {
@@ -84,11 +93,12 @@ impl StepSink for Trace {
         states: &[UavState],
         tels: &[Telemetry],
         _: &[Controls],
+        alive: &[bool],
         last: bool,
     ) -> std::io::Result<()> {
         for (i, tel) in tels.iter().enumerate() {
             self.rows.push((k, i as u32 + 1, states[i], *tel));
-            if !last {
+            if !last && alive[i] {
                 self.metrics.add(i as u32 + 1, k, tel);
             }
         }
@@ -107,7 +117,7 @@ pub struct TrajectoryRecorder {
 }
 
 /// What a [`TrajectoryRecorder`] found: the file's hash and row count, per-UAV metrics.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TrajectoryReport {
     pub sha256: String,
     pub rows: u64,
@@ -131,11 +141,12 @@ impl TrajectoryRecorder {
         states: &[UavState],
         tels: &[Telemetry],
         controls: &[Controls],
+        alive: &[bool],
         last: bool,
     ) -> std::io::Result<()> {
         for (i, s) in states.iter().enumerate() {
             self.traj.row(k, i as u32 + 1, s, &tels[i], &controls[i])?;
-            if !last {
+            if !last && alive[i] {
                 self.metrics.add(i as u32 + 1, k, &tels[i]);
             }
         }
@@ -199,9 +210,10 @@ impl StepSink for Recorder {
         states: &[UavState],
         tels: &[Telemetry],
         controls: &[Controls],
+        alive: &[bool],
         last: bool,
     ) -> std::io::Result<()> {
-        self.traj.record(k, states, tels, controls, last)
+        self.traj.record(k, states, tels, controls, alive, last)
     }
 
     fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()> {
@@ -258,6 +270,7 @@ pub fn compose_summary(
         },
         interrupted: false,
         failure: None,
+        faults: vec![],
         divergence,
         uavs: report
             .uavs

@@ -20,6 +20,7 @@ const CLEANUP_WAIT: Duration = Duration::from_millis(500);
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Mode {
     ListAlive,
+    ListDead,
     RemoveDeadTry,
     RemoveDeadBlocking,
 }
@@ -39,16 +40,17 @@ fn scan(run_id: &str, mode: Mode) -> Result<Vec<String>, TransportError> {
             }
             NodeState::Dead(view) if mode != Mode::ListAlive => {
                 if let Some(n) = of_run(view.details().as_ref().map(|d| d.name().as_str())) {
-                    let result = if mode == Mode::RemoveDeadTry {
-                        view.try_remove_stale_resources()
-                    } else {
-                        view.blocking_remove_stale_resources(CLEANUP_WAIT)
+                    let result = match mode {
+                        Mode::RemoveDeadTry => Some(view.try_remove_stale_resources()),
+                        Mode::RemoveDeadBlocking => Some(view.blocking_remove_stale_resources(CLEANUP_WAIT)),
+                        _ => None,
                     };
                     match result {
-                        Ok(()) => tracing::info!(node = %n, "removed stale resources of dead node"),
-                        Err(e) => {
+                        Some(Ok(())) => tracing::info!(node = %n, "removed stale resources of dead node"),
+                        Some(Err(e)) => {
                             tracing::warn!(node = %n, "could not remove dead node's resources: {e:?}")
                         }
+                        None => {}
                     }
                     names.push(n);
                 }
@@ -77,7 +79,46 @@ pub fn dead_nodes(run_id: &str) -> Result<Vec<String>, TransportError> {
 /// launcher after a run or after killing children — reap them first: an unreaped zombie still
 /// holds its lock and is not seen as dead.
 pub fn cleanup_run(run_id: &str) -> Result<usize, TransportError> {
-    scan(run_id, Mode::RemoveDeadBlocking).map(|v| v.len())
+    let n = scan(run_id, Mode::RemoveDeadBlocking).map(|v| v.len())?;
+    sweep_orphan_node_dirs(Duration::from_secs(60));
+    Ok(n)
+}
+
+/// Removes node directories that hold neither a node monitor nor node details — what an
+/// interrupted stale-resource cleanup leaves behind (orphaned port tags that iceoryx2 0.10 never
+/// removes and that slow down every later node listing) — once they are `min_age` old.
+fn sweep_orphan_node_dirs(min_age: Duration) {
+    let c = iox_config();
+    use iceoryx2::prelude::SemanticString;
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    let root =
+        std::path::PathBuf::from(text(c.global.root_path().as_bytes())).join(text(c.global.node.directory.as_bytes()));
+    let Ok(entries) = std::fs::read_dir(&root) else { return };
+    for dir in entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()) {
+        let Ok(files) = std::fs::read_dir(&dir) else { continue };
+        let names: Vec<String> = files
+            .flatten()
+            .map(|f| f.file_name().to_string_lossy().into_owned())
+            .collect();
+        let orphan = !names.is_empty() && names.iter().all(|n| n.ends_with(".port_tag"));
+        let old = std::fs::metadata(&dir)
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|a| a >= min_age);
+        if orphan && old {
+            for n in &names {
+                let _ = std::fs::remove_file(dir.join(n));
+            }
+            let _ = std::fs::remove_dir(&dir);
+        }
+    }
+}
+
+/// Names of the dead nodes of `run_id`, without touching their resources (fast: for
+/// confirming a death inside the step loop; the launcher cleans up after the run).
+pub fn list_dead_nodes(run_id: &str) -> Result<Vec<String>, TransportError> {
+    scan(run_id, Mode::ListDead)
 }
 
 /// Names of the live nodes of `run_id`, sorted.

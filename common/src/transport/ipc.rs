@@ -31,7 +31,16 @@ type IoxListener = iceoryx2::port::listener::Listener<ipc::Service>;
 /// (root `/tmp/iceoryx2/`, prefix `iox2_`); every service sets its limits explicitly.
 pub(crate) fn iox_config() -> &'static Config {
     static CONFIG: OnceLock<Config> = OnceLock::new();
-    CONFIG.get_or_init(Config::default)
+    CONFIG.get_or_init(|| {
+        let mut c = Config::default();
+        // Every node creation would otherwise scan and try to clean every dead node on the
+        // machine; with 100 processes starting at once over a few hundred stale entries that
+        // contention stalls start-up for seconds. We clean our own run's dead nodes explicitly
+        // (`dead_nodes`, `cleanup_run`).
+        c.global.node.cleanup_dead_nodes_on_creation = false;
+        c.global.node.cleanup_dead_nodes_on_destruction = false;
+        c
+    })
 }
 
 fn signal_mode(cfg: &TransportConfig) -> SignalHandlingMode {

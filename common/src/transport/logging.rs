@@ -55,6 +55,10 @@ pub fn init_logging() {
         if !iceoryx2::prelude::set_logger(&FORWARDER) {
             tracing::debug!("iceoryx2 logger was already initialised; logs stay on the console");
         }
+        // Some iceoryx2 builders consult the global config, which warns once that no config
+        // file exists. We configure everything in code, so load it quietly up front.
+        iceoryx2::prelude::set_log_level(LogLevel::Error);
+        let _ = iceoryx2::config::Config::global_config();
         iceoryx2::prelude::set_log_level(level);
     });
 }

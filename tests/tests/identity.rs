@@ -1,0 +1,198 @@
+//! The multi-process run is the in-process run, bit for bit: same trajectory hash, same
+//! broadcasts, and its message counters agree with each other and with its own files.
+//!
+//! Each test runs one scenario both ways and checks every property, reporting all that fail.
+
+use swarm_tests::*;
+
+/// Runs `args` multi-process and in-process and checks:
+/// 1. modes and status; `trajectory_sha256` equal in both modes;
+/// 2. broadcasts_sent == broadcasts_received_by_coordinator == rows of triggers.csv ==
+///    in-process broadcasts_sent == sum of per-UAV per-channel triggers; controls ==
+///    (steps+1)*agents; states == steps+1; triggers.csv equal as a multiset of rows;
+/// 3. `trajectory_sha256` recomputed from trajectory.csv equals the summary's.
+fn check_identity(tag: &str, args: &[&str], agents: u64) {
+    require_binaries();
+    let dir = Scratch::new(tag);
+    let mp = swarm_run(&dir.join("multi"), args);
+    let mut ip_args = vec!["--in-process"];
+    ip_args.extend_from_slice(args);
+    let ip = swarm_run(&dir.join("in"), &ip_args);
+    let (m, i) = (&mp.summary, &ip.summary);
+    let mut fails: Vec<String> = Vec::new();
+    let mut check = |ok: bool, what: String| {
+        if !ok {
+            fails.push(what);
+        }
+    };
+
+    // 1. Modes, status, bit-identity.
+    check(
+        str_field(m, "mode") == "multi-process",
+        format!("multi-process mode field is {:?}", m["mode"]),
+    );
+    check(
+        str_field(i, "mode") == "in-process",
+        format!("in-process mode field is {:?}", i["mode"]),
+    );
+    check(
+        str_field(m, "status") == "completed",
+        format!("multi-process status is {:?}", m["status"]),
+    );
+    check(
+        str_field(i, "status") == "completed",
+        format!("in-process status is {:?}", i["status"]),
+    );
+    let m_sha = str_field(m, "trajectory_sha256");
+    let i_sha = str_field(i, "trajectory_sha256");
+    check(
+        m_sha == i_sha,
+        format!("trajectory_sha256 differs: multi-process {m_sha} vs in-process {i_sha}"),
+    );
+    check(
+        u64_field(m, "agents") == agents,
+        format!("multi-process agents = {}, expected {agents}", m["agents"]),
+    );
+    check(
+        m["steps"] == i["steps"],
+        format!(
+            "steps differ: multi-process {} vs in-process {}",
+            m["steps"], i["steps"]
+        ),
+    );
+    check(
+        m["constraints_held"] == i["constraints_held"],
+        format!(
+            "constraints_held differs: {} vs {}",
+            m["constraints_held"], i["constraints_held"]
+        ),
+    );
+    check(
+        m["uavs"] == i["uavs"],
+        "per-UAV summaries (alive, channel counts and metrics) differ between the modes".to_string(),
+    );
+
+    // 2. Counts agree three ways and with the in-process run.
+    let steps = u64_field(m, "steps");
+    let sent = u64_field(m, "messages/broadcasts_sent");
+    let received = u64_field(m, "messages/broadcasts_received_by_coordinator");
+    let (m_header, m_rows) = trigger_rows(&mp.triggers());
+    let (i_header, i_rows) = trigger_rows(&ip.triggers());
+    let ip_sent = u64_field(i, "messages/broadcasts_sent");
+    let per_uav = per_uav_trigger_sum(m);
+    check(
+        m_header == "step,t,uav,channel,value",
+        format!("multi-process triggers.csv header is {m_header:?}"),
+    );
+    check(
+        m_header == i_header,
+        format!("triggers.csv headers differ: {m_header:?} vs {i_header:?}"),
+    );
+    check(
+        sent == received && sent == m_rows.len() as u64 && sent == ip_sent && sent == per_uav,
+        format!(
+            "broadcast counts disagree: broadcasts_sent {sent}, broadcasts_received_by_coordinator {received}, \
+             triggers.csv rows {}, in-process broadcasts_sent {ip_sent}, sum of per-UAV triggers {per_uav}",
+            m_rows.len()
+        ),
+    );
+    check(
+        i_rows.len() as u64 == ip_sent,
+        format!(
+            "in-process triggers.csv has {} rows but broadcasts_sent is {ip_sent}",
+            i_rows.len()
+        ),
+    );
+    let controls = u64_field(m, "messages/controls");
+    check(
+        controls == (steps + 1) * agents,
+        format!(
+            "controls = {controls}, expected (steps+1)*agents = {}",
+            (steps + 1) * agents
+        ),
+    );
+    let states = u64_field(m, "messages/states");
+    check(
+        states == steps + 1,
+        format!("states = {states}, expected steps+1 = {}", steps + 1),
+    );
+    let (ms, is) = (multiset(&m_rows), multiset(&i_rows));
+    if ms != is {
+        check(
+            false,
+            format!(
+                "triggers.csv rows differ between the modes; only multi-process: {:?}; only in-process: {:?}",
+                multiset_minus(&ms, &is, 5),
+                multiset_minus(&is, &ms, 5)
+            ),
+        );
+    }
+    check(
+        m["messages"]["periodic_equivalent"] == i["messages"]["periodic_equivalent"],
+        format!(
+            "periodic_equivalent differs: {} vs {}",
+            m["messages"]["periodic_equivalent"], i["messages"]["periodic_equivalent"]
+        ),
+    );
+
+    // 3. The hash is the hash of the file.
+    let (csv_sha, rows) = trajectory_hash(&mp.trajectory());
+    check(
+        csv_sha == m_sha,
+        format!("trajectory_sha256 {m_sha} but trajectory.csv hashes to {csv_sha}"),
+    );
+    check(
+        rows as u64 == (steps + 1) * agents,
+        format!(
+            "trajectory.csv has {rows} rows, expected (steps+1)*agents = {}",
+            (steps + 1) * agents
+        ),
+    );
+
+    assert!(
+        fails.is_empty(),
+        "{} check(s) failed:\n - {}\n{}",
+        fails.len(),
+        fails.join("\n - "),
+        mp.context()
+    );
+}
+
+#[test]
+fn paper_dstcm_multi_process_equals_in_process() {
+    check_identity("id-dstcm", &["--mechanism", "dstcm"], 3);
+}
+
+#[test]
+fn paper_detcm_multi_process_equals_in_process() {
+    check_identity("id-detcm", &["--mechanism", "detcm"], 3);
+}
+
+#[test]
+fn paper_setcm_multi_process_equals_in_process() {
+    check_identity("id-setcm", &["--mechanism", "setcm"], 3);
+}
+
+#[test]
+fn paper_periodic_multi_process_equals_in_process() {
+    check_identity("id-periodic", &["--mechanism", "periodic"], 3);
+}
+
+#[test]
+fn paper_none_multi_process_equals_in_process() {
+    check_identity("id-none", &["--mechanism", "none"], 3);
+}
+
+#[test]
+fn ring10_multi_process_equals_in_process() {
+    check_identity("id-ring10", &["--agents", "10", "--topology", "ring"], 10);
+}
+
+#[test]
+fn random30_multi_process_equals_in_process() {
+    check_identity(
+        "id-random30",
+        &["--agents", "30", "--topology", "random", "--seed", "1"],
+        30,
+    );
+}
