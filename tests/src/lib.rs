@@ -287,14 +287,36 @@ impl Proc {
         }
     }
 
-    /// SIGKILLs the process and every `swarm-*` process it started, and reaps it.
+    /// Stops the process and every `swarm-*` process it started, and reaps it: first SIGINT,
+    /// so the launcher can stop its children and remove the run's iceoryx2 resources (a
+    /// SIGKILLed run leaves them behind), then, after 5 s, SIGKILL for all of them.
     pub fn kill_tree(&mut self) {
         if self.try_wait().is_some() {
             return;
         }
-        let kids = children_of(self.pid());
-        let _ = self.child.kill();
-        self.status = self.child.wait().ok();
+        // SAFETY: kill(2) on our own child, not yet reaped (try_wait above saw it running).
+        unsafe {
+            libc::kill(self.pid(), libc::SIGINT);
+        }
+        let end = Instant::now() + Duration::from_secs(5);
+        let mut kids = children_of(self.pid());
+        while Instant::now() < end {
+            if self.try_wait().is_some() {
+                break;
+            }
+            for k in children_of(self.pid()) {
+                if !kids.contains(&k) {
+                    kids.push(k);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if self.status.is_none() {
+            let _ = self.child.kill();
+        }
+        if self.status.is_none() {
+            self.status = self.child.wait().ok();
+        }
         for k in kids {
             if still_running(&k) && k.comm.starts_with("swarm") {
                 // SAFETY: plain kill(2) on a pid we verified is still our (reparented) child
