@@ -11,7 +11,15 @@ fn documented_flags_exist() {
     let o = Command::new(BIN).arg("--help").output().unwrap();
     assert!(o.status.success());
     let help = String::from_utf8_lossy(&o.stdout);
-    for flag in ["--run-id", "--scenario", "--dir", "--step-timeout-ms", "--startup-timeout-ms", "--pin-cpu", "--spin-us"] {
+    for flag in [
+        "--run-id",
+        "--scenario",
+        "--dir",
+        "--step-timeout-ms",
+        "--startup-timeout-ms",
+        "--pin-cpu",
+        "--spin-us",
+    ] {
         assert!(help.contains(flag), "{flag} missing from --help");
     }
 }
@@ -22,7 +30,11 @@ fn missing_scenario_is_a_clear_error() {
     let o = Command::new(BIN)
         .args(["--run-id", "cli-test", "--scenario", "/nonexistent/s.toml", "--dir"])
         .arg(&dir)
-        .args(if "coordinator" == "agent" { vec!["--id", "1"] } else { vec![] })
+        .args(if "coordinator" == "agent" {
+            vec!["--id", "1"]
+        } else {
+            vec![]
+        })
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));

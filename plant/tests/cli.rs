@@ -11,7 +11,15 @@ fn documented_flags_exist() {
     let o = Command::new(BIN).arg("--help").output().unwrap();
     assert!(o.status.success());
     let help = String::from_utf8_lossy(&o.stdout);
-    for flag in ["--run-id", "--scenario", "--dir", "--step-timeout-ms", "--startup-timeout-ms", "--pin-cpu", "--spin-us"] {
+    for flag in [
+        "--run-id",
+        "--scenario",
+        "--dir",
+        "--step-timeout-ms",
+        "--startup-timeout-ms",
+        "--pin-cpu",
+        "--spin-us",
+    ] {
         assert!(help.contains(flag), "{flag} missing from --help");
     }
 }
