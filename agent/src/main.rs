@@ -144,19 +144,32 @@ fn run(a: &Args) -> Result<()> {
         let last = released == Some(true);
         let _step = tracing::debug_span!("step", k).entered();
         // Own state of step k (published by the plant before the coordinator released k).
+        // The plant may still be inside the send that already reached the coordinator (one
+        // sample goes to every subscriber in turn), so the state can trail the release by a
+        // few µs: poll briefly, sleeping, within the step deadline.
         let mut own = None;
-        states.drain(|bytes| match StatesMsg::state_of(bytes, &ex, a.id) {
-            Ok((h, st)) if h.step == k => own = Some(st),
-            Ok(_) => rep.rejected += 1,
-            Err(_) => {
-                // A Done sample carries no states; anything else is junk.
-                if StatesMsg::head(bytes, &ex).is_err() {
-                    rep.rejected += 1;
+        let wait_state = Instant::now() + a.node.step_timeout();
+        loop {
+            states.drain(|bytes| match StatesMsg::state_of(bytes, &ex, a.id) {
+                Ok((h, st)) if h.step == k => own = Some(st),
+                Ok(_) => rep.rejected += 1,
+                Err(_) => {
+                    // A Done sample carries no states; anything else is junk.
+                    if StatesMsg::head(bytes, &ex).is_err() {
+                        rep.rejected += 1;
+                    }
                 }
+            })?;
+            if own.is_some() || Instant::now() >= wait_state {
+                break;
             }
-        })?;
+            std::thread::sleep(std::time::Duration::from_micros(20));
+        }
         let Some(state) = own else {
-            bail!("no state for step {k} from the plant")
+            bail!(
+                "no state for step {k} from the plant within {:?}",
+                a.node.step_timeout()
+            )
         };
         // Neighbours' broadcasts: held back until due (§9.1).
         take_broadcasts(&mut inbound, &ex, a.id, k, &mut slot, &mut rep)?;

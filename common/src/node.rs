@@ -48,8 +48,13 @@ impl NodeArgs {
     pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
         Scenario::load(&self.scenario)?.resolve()
     }
-    /// Applies `--pin-cpu`.
+    /// Prepares the process: dies with its parent (SIGTERM on the parent's death, so a killed
+    /// launcher leaves no orphans), then applies `--pin-cpu`.
     pub fn apply_placement(&self) -> std::io::Result<()> {
+        // SAFETY: prctl(PR_SET_PDEATHSIG) only sets a flag of this process.
+        unsafe {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+        }
         match self.pin_cpu {
             Some(cpu) => pin_to_cpu(cpu),
             None => Ok(()),

@@ -63,6 +63,9 @@ pub fn new_run_id() -> String {
 fn spawn(name: &str, bin: &Path, args: &[String], logs: &Path, piped: bool) -> Result<Proc, Failure> {
     let log = File::create(logs.join(format!("{name}.log")))?;
     let mut cmd = Command::new(bin);
+    // Own process group: a terminal's Ctrl-C reaches only the launcher, which then stops the
+    // children with SIGTERM (handled by iceoryx2, so they leave nothing behind).
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
     cmd.args(args).stderr(log.try_clone()?);
     if piped {
         cmd.stdin(Stdio::piped()).stdout(Stdio::piped());
@@ -367,6 +370,9 @@ fn summarize(
                 detected_after_ms: ((f.detected_unix_s - since) * 1000.0).max(0.0),
             });
         }
+    }
+    if traj.rows == 0 {
+        summary.constraints_held = false;
     }
     if interrupted {
         summary.status = "interrupted".into();

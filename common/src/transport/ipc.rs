@@ -127,43 +127,41 @@ impl Endpoint {
     fn open_pubsub(&self, topic: Topic) -> Result<(String, PubSubFactory), TransportError> {
         let name = topic.service_name(&self.cfg.run_id);
         let l = self.cfg.pubsub_limits(topic);
-        let factory = self
-            .node
-            .service_builder(&self.service_name(&name)?)
-            .publish_subscribe::<[u8]>()
-            .user_header::<u64>()
-            .max_publishers(l.max_publishers)
-            .max_subscribers(l.max_subscribers)
-            .max_nodes(l.max_nodes)
-            .subscriber_max_buffer_size(l.buffer_size)
-            .subscriber_max_borrowed_samples(l.max_borrowed)
-            .history_size(l.history)
-            // A full buffer is never overwritten: overflow is made impossible by sizing, and if
-            // it happens anyway (a stuck reader) the sender learns it (see `publisher`).
-            .enable_safe_overflow(false)
-            .open_or_create()
-            .map_err(|e| TransportError::ServiceOpen {
-                service: name.clone(),
-                detail: format!("{e:?}"),
-            })?;
+        let service = self.service_name(&name)?;
+        let factory = retry_while_in_creation(&name, || {
+            self.node
+                .service_builder(&service)
+                .publish_subscribe::<[u8]>()
+                .user_header::<u64>()
+                .max_publishers(l.max_publishers)
+                .max_subscribers(l.max_subscribers)
+                .max_nodes(l.max_nodes)
+                .subscriber_max_buffer_size(l.buffer_size)
+                .subscriber_max_borrowed_samples(l.max_borrowed)
+                .history_size(l.history)
+                // A full buffer is never overwritten: overflow is made impossible by sizing,
+                // and if it happens anyway (a stuck reader) the sender learns it.
+                .enable_safe_overflow(false)
+                .open_or_create()
+                .map_err(|e| format!("{e:?}"))
+        })?;
         Ok((name, factory))
     }
 
     fn open_event(&self, wake: Wake) -> Result<(String, EventFactory), TransportError> {
         let name = wake.service_name(&self.cfg.run_id);
         let l = self.cfg.event_limits(wake);
-        let factory = self
-            .node
-            .service_builder(&self.service_name(&name)?)
-            .event()
-            .max_listeners(l.max_listeners)
-            .max_notifiers(l.max_notifiers)
-            .max_nodes(l.max_nodes)
-            .open_or_create()
-            .map_err(|e| TransportError::ServiceOpen {
-                service: name.clone(),
-                detail: format!("{e:?}"),
-            })?;
+        let service = self.service_name(&name)?;
+        let factory = retry_while_in_creation(&name, || {
+            self.node
+                .service_builder(&service)
+                .event()
+                .max_listeners(l.max_listeners)
+                .max_notifiers(l.max_notifiers)
+                .max_nodes(l.max_nodes)
+                .open_or_create()
+                .map_err(|e| format!("{e:?}"))
+        })?;
         Ok((name, factory))
     }
 
@@ -566,6 +564,30 @@ impl Waiter {
             }
             if fired && self.drain()? > 0 {
                 return Ok(WaitOutcome::Notified);
+            }
+        }
+    }
+}
+
+/// Runs `open` until it succeeds, retrying for up to 5 s while another process is still
+/// creating the service (`HangsInCreation`, `IsBeingCreatedByAnotherInstance`: under load,
+/// 100 processes open the same services at once and `open_or_create` gives up early).
+fn retry_while_in_creation<T>(name: &str, mut open: impl FnMut() -> Result<T, String>) -> Result<T, TransportError> {
+    let start = std::time::Instant::now();
+    loop {
+        match open() {
+            Ok(f) => return Ok(f),
+            Err(e)
+                if (e.contains("InCreation") || e.contains("BeingCreated") || e.contains("IsMarkedForDestruction"))
+                    && start.elapsed() < Duration::from_secs(5) =>
+            {
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            Err(detail) => {
+                return Err(TransportError::ServiceOpen {
+                    service: name.to_string(),
+                    detail,
+                })
             }
         }
     }
