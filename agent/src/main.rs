@@ -51,8 +51,13 @@ fn run(a: &Args) -> Result<()> {
     let ep = Endpoint::open(&a.node.transport(n), Role::Agent(a.id))?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
-    let mut inbound = ep.subscriber(Topic::Broadcast)?;
-    let mut outbound = ep.publisher(Topic::Broadcast)?;
+    // Only the neighbours' broadcast services: a drain costs O(degree).
+    let neighbour_ids: Vec<u32> = r.graph.neighbours[a.id as usize - 1].iter().map(|n| n.0).collect();
+    let mut inbound = neighbour_ids
+        .iter()
+        .map(|&j| ep.subscriber(Topic::BroadcastFrom(j)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut outbound = ep.publisher(Topic::BroadcastFrom(a.id))?;
     let mut controls = ep.publisher(Topic::Controls)?;
     let plant = ep.notifier(Wake::Plant)?;
     let mut wake = ep.waiter(Wake::Agents)?;
@@ -163,7 +168,12 @@ fn run(a: &Args) -> Result<()> {
             if own.is_some() || Instant::now() >= wait_state {
                 break;
             }
-            std::thread::sleep(std::time::Duration::from_micros(20));
+            // Yield first (the plant is the one to run), then back off to sleeping.
+            if wait_state - Instant::now() > a.node.step_timeout() - std::time::Duration::from_micros(200) {
+                std::thread::yield_now();
+            } else {
+                std::thread::sleep(std::time::Duration::from_micros(50));
+            }
         }
         let Some(state) = own else {
             bail!(
@@ -172,7 +182,7 @@ fn run(a: &Args) -> Result<()> {
             )
         };
         // Neighbours' broadcasts: held back until due (§9.1).
-        take_broadcasts(&mut inbound, &ex, a.id, k, &mut slot, &mut rep)?;
+        take_broadcasts(&mut inbound, &neighbour_ids, &ex, a.id, k, &mut slot, &mut rep)?;
         slot.inbox.release(k, &mut slot.neighbours);
         let t = k as f64 * s.dt;
         let cmd = s.commands.at(t);
@@ -226,25 +236,27 @@ fn run(a: &Args) -> Result<()> {
 /// Drains the broadcast topic at step `k`: neighbours' broadcasts of steps ≤ k go to the inbox
 /// (released when due), our own echoes are skipped, anything else is rejected.
 fn take_broadcasts(
-    inbound: &mut Subscriber,
+    inbound: &mut [Subscriber],
+    from: &[u32],
     ex: &Expect,
     me: u32,
     k: u64,
     slot: &mut AgentSlot,
     rep: &mut AgentReport,
 ) -> Result<()> {
-    inbound.drain(|bytes| match AgentMsg::decode(bytes, ex) {
-        Ok(m) => {
-            let b = m.as_broadcast();
-            if b.uav != me {
-                if b.step > k {
+    for (sub, &j) in inbound.iter_mut().zip(from) {
+        sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
+            Ok(m) => {
+                let b = m.as_broadcast();
+                // A sample on neighbour j's service must come from j, and not from the future.
+                if b.uav != j || b.uav == me || b.step > k {
                     rep.rejected += 1;
                 } else if slot.neighbours.ids().contains(&b.uav) {
                     slot.inbox.push(b);
                 }
             }
-        }
-        Err(_) => rep.rejected += 1,
-    })?;
+            Err(_) => rep.rejected += 1,
+        })?;
+    }
     Ok(())
 }

@@ -65,7 +65,9 @@ fn run(a: &Args) -> Result<()> {
     let ep = Endpoint::open(&a.node.transport(n), Role::Coordinator)?;
     let mut control = ep.publisher(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
-    let mut broadcasts = ep.subscriber(Topic::Broadcast)?;
+    let mut broadcasts = (1..=n as u32)
+        .map(|id| ep.subscriber(Topic::BroadcastFrom(id)))
+        .collect::<Result<Vec<_>, _>>()?;
     let agents = ep.notifier(Wake::Agents)?;
     let plant = ep.notifier(Wake::Plant)?;
     let mut wake = ep.waiter(Wake::Coordinator)?;
@@ -137,7 +139,7 @@ fn step_loop(
     ex: &Expect,
     control: &mut Publisher,
     states: &mut common::transport::Subscriber,
-    broadcasts: &mut common::transport::Subscriber,
+    broadcasts: &mut [common::transport::Subscriber],
     agents: &common::transport::Notifier,
     wake: &mut common::transport::Waiter,
     log: &mut TriggerLog,
@@ -173,23 +175,26 @@ fn step_loop(
         // Every broadcast of step k was published before its sender's control, hence before
         // the plant's states of k + 1: all of them are here now.
         let mut io_err = None;
-        broadcasts.drain(|bytes| match AgentMsg::decode(bytes, ex) {
-            Ok(m) => match m.as_broadcast() {
-                b if b.step == k => {
-                    rep.broadcast_samples += 1;
-                    for c in 0..4 {
-                        if b.mask & (1 << c) != 0 {
-                            rep.received[b.uav as usize - 1][c] += 1;
+        for (i, sub) in broadcasts.iter_mut().enumerate() {
+            sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
+                Ok(m) => match m.as_broadcast() {
+                    // A sample on agent j's service must come from j and be of this step.
+                    b if b.step == k && b.uav as usize == i + 1 => {
+                        rep.broadcast_samples += 1;
+                        for c in 0..4 {
+                            if b.mask & (1 << c) != 0 {
+                                rep.received[b.uav as usize - 1][c] += 1;
+                            }
+                        }
+                        if let Err(e) = log.broadcast(&b) {
+                            io_err = Some(e);
                         }
                     }
-                    if let Err(e) = log.broadcast(&b) {
-                        io_err = Some(e);
-                    }
-                }
-                _ => rep.rejected += 1,
-            },
-            Err(_) => rep.rejected += 1,
-        })?;
+                    _ => rep.rejected += 1,
+                },
+                Err(_) => rep.rejected += 1,
+            })?;
+        }
         if let Some(e) = io_err {
             return Err(e).context("triggers.csv");
         }

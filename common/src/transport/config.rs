@@ -110,7 +110,7 @@ impl TransportConfig {
             // readers: every agent and the coordinator
             Topic::States => (n + 1 + spare, 1, self.max_states_len, 0),
             // readers: every agent, the coordinator and the plant
-            Topic::Broadcast => (n + 2 + spare, 1, self.max_broadcast_len, 0),
+            Topic::Broadcast | Topic::BroadcastFrom(_) => (n + 2 + spare, 1, self.max_broadcast_len, 0),
             // readers: the plant and the coordinator
             Topic::Controls => (2 + spare, 1, self.max_message_len, 0),
         };

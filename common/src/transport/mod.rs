@@ -104,6 +104,9 @@ pub enum Topic {
     States,
     /// agents → agents + coordinator: one sample per agent per step, only on a trigger.
     Broadcast,
+    /// The broadcasts of one agent (1-based id) only, `<run-id>/broadcast/<id>`: each agent
+    /// subscribes to its neighbours' alone, so a drain costs O(degree), not O(N).
+    BroadcastFrom(u32),
     /// agents → plant: one control sample per agent per step.
     Controls,
 }
@@ -116,14 +119,17 @@ impl Topic {
         match self {
             Topic::Control => "control",
             Topic::States => "states",
-            Topic::Broadcast => "broadcast",
+            Topic::Broadcast | Topic::BroadcastFrom(_) => "broadcast",
             Topic::Controls => "controls",
         }
     }
 
     /// `<run-id>/<suffix>`.
     pub fn service_name(self, run_id: &str) -> String {
-        format!("{run_id}/{}", self.suffix())
+        match self {
+            Topic::BroadcastFrom(id) => format!("{run_id}/broadcast/{id}"),
+            _ => format!("{run_id}/{}", self.suffix()),
+        }
     }
 }
 
