@@ -24,18 +24,8 @@ struct Args {
 
 fn main() {
     let args = Args::parse();
-    common::node::init_tracing();
-    let span = tracing::info_span!("agent", id = args.id);
-    let _g = span.enter();
-    if let Err(e) = args.node.apply_placement() {
-        eprintln!("swarm-agent: {e}");
-        std::process::exit(1);
-    }
-    if let Err(e) = run(&args) {
-        tracing::error!("{e:#}");
-        eprintln!("swarm-agent {}: {e:#}", args.id);
-        std::process::exit(1);
-    }
+    let name = format!("swarm-agent {}", args.id);
+    common::node::process_main(&name, &args.node, || run(&args))
 }
 
 fn run(a: &Args) -> Result<()> {

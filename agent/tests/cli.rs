@@ -1,39 +1,6 @@
-//! The process can be started by hand: its documented flags exist, and bad input is a clear
-//! one-line error, not a panic. (This test also makes cargo build the binary for the
-//! end-to-end tests in `tests/`.)
-
-use std::process::Command;
+//! `swarm-agent` started by hand (see tests/shared/bin_cli.rs).
 
 const BIN: &str = env!("CARGO_BIN_EXE_swarm-agent");
+const EXTRA: &[&str] = &["--id", "1"];
 
-#[test]
-fn documented_flags_exist() {
-    let o = Command::new(BIN).arg("--help").output().unwrap();
-    assert!(o.status.success());
-    let help = String::from_utf8_lossy(&o.stdout);
-    for flag in [
-        "--run-id",
-        "--scenario",
-        "--dir",
-        "--step-timeout-ms",
-        "--startup-timeout-ms",
-        "--pin-cpu",
-        "--spin-us",
-    ] {
-        assert!(help.contains(flag), "{flag} missing from --help");
-    }
-}
-
-#[test]
-fn missing_scenario_is_a_clear_error() {
-    let dir = std::env::temp_dir();
-    let o = Command::new(BIN)
-        .args(["--run-id", "cli-test", "--scenario", "/nonexistent/s.toml", "--dir"])
-        .arg(&dir)
-        .args(if "agent" == "agent" { vec!["--id", "1"] } else { vec![] })
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("s.toml") && !err.contains("panicked"), "{err}");
-}
+include!("../../tests/shared/bin_cli.rs");

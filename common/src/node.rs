@@ -241,3 +241,25 @@ impl Placement {
         }
     }
 }
+
+/// The `main` of a process shell: installs tracing, prepares the process (placement, death
+/// with the parent), runs `run` inside a span named `name`, and turns an error into one line
+/// on stderr and exit status 1. `run` returns before the exit, so its iceoryx2 node is dropped
+/// (and its shared memory removed) first.
+pub fn process_main<E: std::fmt::Display>(name: &str, args: &NodeArgs, run: impl FnOnce() -> Result<(), E>) -> ! {
+    init_tracing();
+    let span = tracing::info_span!("process", name);
+    let _g = span.enter();
+    if let Err(e) = args.apply_placement() {
+        eprintln!("{name}: {e}");
+        std::process::exit(1);
+    }
+    match run() {
+        Ok(()) => std::process::exit(0),
+        Err(e) => {
+            tracing::error!("{e:#}");
+            eprintln!("{name}: {e:#}");
+            std::process::exit(1);
+        }
+    }
+}

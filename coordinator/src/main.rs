@@ -29,17 +29,7 @@ struct Args {
 
 fn main() {
     let args = Args::parse();
-    common::node::init_tracing();
-    let _g = tracing::info_span!("coordinator").entered();
-    if let Err(e) = args.node.apply_placement() {
-        eprintln!("swarm-coordinator: {e}");
-        std::process::exit(1);
-    }
-    if let Err(e) = run(&args) {
-        tracing::error!("{e:#}");
-        eprintln!("swarm-coordinator: {e:#}");
-        std::process::exit(1);
-    }
+    common::node::process_main("swarm-coordinator", &args.node, || run(&args))
 }
 
 fn send(p: &mut Publisher, run: u64, step: u64, command: Command) -> Result<()> {

@@ -171,27 +171,29 @@ fn step_timeout_ms(r: &Resolved, realtime: f64) -> u64 {
 }
 
 /// The placement and waiting policy. `auto` follows the measurements in docs/BENCHMARKS.md:
-/// small swarms are fastest on one core (a wake-up within a core costs ~5 µs, across cores
-/// ~40 µs); from about 16 processes on, the work needs both cores.
-fn policy(a: &RunArgs, agents: usize) -> (node::Placement, u64) {
+/// with two or more CPUs, processes spread over the CPUs and a 30 µs `sched_yield` poll before
+/// blocking was the fastest at every N measured (3 to 100; e.g. 43 µs per step at N = 3 against
+/// 148 µs unpinned and blocking); with one CPU, everything shares it and blocks at once.
+fn policy(a: &RunArgs, _agents: usize) -> (node::Placement, u64) {
     let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
     let placement = match a.placement {
         PlacementArg::None => node::Placement::None,
         PlacementArg::OneCore => node::Placement::OneCore,
         PlacementArg::Spread => node::Placement::Spread,
-        PlacementArg::Auto if agents <= AUTO_ONE_CORE_MAX_AGENTS || cpus == 1 => node::Placement::OneCore,
-        PlacementArg::Auto => node::Placement::None,
+        PlacementArg::Auto if cpus < 2 => node::Placement::OneCore,
+        PlacementArg::Auto => node::Placement::Spread,
     };
     let spin_us = match a.wait {
         WaitArg::Block => 0,
-        WaitArg::Spin => 30,
-        WaitArg::Auto => 0,
+        WaitArg::Spin => SPIN_US,
+        WaitArg::Auto if cpus < 2 => 0,
+        WaitArg::Auto => SPIN_US,
     };
     (placement, spin_us)
 }
 
-/// Largest swarm that `--placement auto` keeps on one core.
-const AUTO_ONE_CORE_MAX_AGENTS: usize = 10;
+/// Poll budget of `--wait spin` (µs).
+const SPIN_US: u64 = 30;
 
 fn write_summary(files: &RunFiles, s: &Summary) -> Result<(), Failure> {
     let text = serde_json::to_string_pretty(s).map_err(|e| Failure::Run(format!("cannot encode summary: {e}")))?;

@@ -30,17 +30,7 @@ struct Args {
 
 fn main() {
     let args = Args::parse();
-    common::node::init_tracing();
-    let _g = tracing::info_span!("plant").entered();
-    if let Err(e) = args.node.apply_placement() {
-        eprintln!("swarm-plant: {e}");
-        std::process::exit(1);
-    }
-    if let Err(e) = run(&args) {
-        tracing::error!("{e:#}");
-        eprintln!("swarm-plant: {e:#}");
-        std::process::exit(1);
-    }
+    common::node::process_main("swarm-plant", &args.node, || run(&args))
 }
 
 /// Which of `missing` (1-based ids) iceoryx2 reports dead; errors if the coordinator is.
