@@ -175,6 +175,9 @@ pub fn run(
     if let Err(e) = common::transport::cleanup_run(&run_id) {
         tracing::warn!("cleaning the run's iceoryx2 resources: {e}");
     }
+    // Every child is reaped: whatever their nodes left behind can go.
+    let pids: Vec<u32> = procs.iter().map(|p| p.child.id()).collect();
+    common::transport::sweep_nodes_of(&pids);
     let first_failure = outcome?;
     // Agents that ended by themselves before the end: when, for the detection latency.
     for p in procs.iter().filter(|p| p.name.starts_with("agent-")) {

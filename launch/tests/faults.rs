@@ -379,3 +379,48 @@ fn bad_kill_specs_are_refused() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// 20 seeded random kills in a 10-UAV ring: every run completes with its fault recorded at the
+/// planned step, detected within two steps.
+#[test]
+fn twenty_random_kills_in_a_ring_all_complete() {
+    let d = scratch("random");
+    let mut x: u64 = 0x5eed_0001;
+    let mut next = || {
+        x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        x >> 33
+    };
+    for run in 0..20 {
+        let agent = 1 + next() % 10;
+        let t = 0.5 + (next() % 400) as f64 * 0.01; // 0.5 .. 4.5 s of a 5 s run
+        let out = d.join(format!("r{run}"));
+        let spec = format!("{agent}@{t}");
+        let o = swarm(&[
+            "run",
+            "--agents",
+            "10",
+            "--topology",
+            "ring",
+            "--t-end",
+            "5",
+            "--kill",
+            &spec,
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            o.status.success(),
+            "run {run} (--kill {spec}): {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let s = summary(&out);
+        let f = &s["faults"][0];
+        assert_eq!(f["agent"].as_u64(), Some(agent), "run {run}: {f}");
+        let at = (t / 0.005_f64).round() as u64;
+        assert_eq!(f["at_step"].as_u64(), Some(at), "run {run}");
+        assert!(f["detected_at_step"].as_u64().unwrap() - at <= 2, "run {run}: {f}");
+        assert_eq!(s["uavs"][(agent - 1) as usize]["alive"], false);
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

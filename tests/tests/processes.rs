@@ -404,7 +404,6 @@ fn ctrl_c_stops_the_whole_run_and_keeps_partial_results() {
 /// shared-memory `open_impl` waiting forever), so every later run fails or hangs at start-up.
 /// Run it alone with `cargo test --release -p swarm-tests --test processes -- --ignored`.
 #[test]
-#[ignore = "SIGINT during start-up leaks iceoryx2 resources that break every later run on the machine"]
 fn ctrl_c_during_start_up_stops_everything() {
     // 100 UAVs take a while to come up; SIGINT once about half the agents are running.
     let args = [

@@ -84,6 +84,53 @@ pub fn cleanup_run(run_id: &str) -> Result<usize, TransportError> {
     Ok(n)
 }
 
+/// Removes what is left of the nodes created by `pids` — processes of one run that have all
+/// exited and been reaped. iceoryx2 names a node's directory after its `UniqueSystemId`
+/// (a decimal u128 with the creator's pid in bits 64..96); a run interrupted during start-up
+/// can leave such directories holding only port tags, which no cleanup removes.
+pub fn sweep_nodes_of(pids: &[u32]) -> usize {
+    let c = iox_config();
+    use iceoryx2::prelude::SemanticString;
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    let root =
+        std::path::PathBuf::from(text(c.global.root_path().as_bytes())).join(text(c.global.node.directory.as_bytes()));
+    let Ok(entries) = std::fs::read_dir(&root) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        // `<id>/` (node directory) or `iox2_<id>.node_monitor*` (its monitor files).
+        let digits = name
+            .strip_prefix("iox2_")
+            .unwrap_or(&name)
+            .split('.')
+            .next()
+            .unwrap_or("")
+            .to_string();
+        let Ok(id) = digits.parse::<u128>() else { continue };
+        let pid = ((id >> 64) & 0xffff_ffff) as u32;
+        if !pids.contains(&pid) {
+            continue;
+        }
+        if !e.path().is_dir() {
+            if name.contains(".node_monitor") && std::fs::remove_file(e.path()).is_ok() {
+                removed += 1;
+            }
+            continue;
+        }
+        if let Ok(files) = std::fs::read_dir(e.path()) {
+            for f in files.flatten() {
+                let _ = std::fs::remove_file(f.path());
+            }
+        }
+        if std::fs::remove_dir(e.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Removes node directories that hold neither a node monitor nor node details — what an
 /// interrupted stale-resource cleanup leaves behind (orphaned port tags that iceoryx2 0.10 never
 /// removes and that slow down every later node listing) — once they are `min_age` old.
