@@ -214,13 +214,36 @@ fn report(a: &RunArgs, s: &Summary, dir: &std::path::Path, outcome: &Outcome) ->
         )));
     }
     if !a.quiet {
+        // Mean RMSE over the UAVs whose agent lived to the end (m/s, deg): what `--drop`,
+        // `--delay` or a kill did to accuracy.
+        let live: Vec<_> = s.uavs.iter().filter(|u| u.alive).collect();
+        if !live.is_empty() {
+            let mean = |c: usize| live.iter().map(|u| u.channels.get(c).rmse).sum::<f64>() / live.len() as f64;
+            println!(
+                "RMSE (mean of {} live UAVs): velocity {:.4} m/s, roll {:.4}°, pitch {:.4}°, yaw {:.4}°",
+                live.len(),
+                mean(0),
+                mean(1),
+                mean(2),
+                mean(3)
+            );
+        }
         println!(
-            "{}: {} UAVs, {} steps, {} broadcasts ({:.2}% fewer than periodic), constraints {}, {:.3} s → {}",
+            "{}: {} UAVs, {} steps, {} broadcasts ({:.2}% fewer than periodic){}{}, constraints {}, {:.3} s → {}",
             s.status,
             s.agents,
             s.steps,
             s.messages.broadcasts_sent,
             s.messages.reduction_pct,
+            match s.messages.broadcasts_dropped {
+                Some(d) if d > 0 => format!(", {d} lost at the sender"),
+                _ => String::new(),
+            },
+            if s.faults.is_empty() {
+                String::new()
+            } else {
+                format!(", {} agent fault(s)", s.faults.len())
+            },
             if s.constraints_held { "held" } else { "VIOLATED" },
             s.wall_s,
             dir.display()

@@ -397,12 +397,9 @@ fn ctrl_c_stops_the_whole_run_and_keeps_partial_results() {
     });
 }
 
-/// Ignored until start-up interrupts are fixed: on HEAD b1e5ba5 this test fails, and the run it
-/// interrupts leaves half-created iceoryx2 resources behind (e.g. a 0-byte `/dev/shm/iox2_*.connection`
-/// of a SIGKILLed child) on which every later node creation on the machine blocks
-/// (`NodeBuilder::create` → `blocking_cleanup_dead_nodes` → `Connection::remove_port` →
-/// shared-memory `open_impl` waiting forever), so every later run fails or hangs at start-up.
-/// Run it alone with `cargo test --release -p swarm-tests --test processes -- --ignored`.
+/// SIGINT while a 100-UAV run is still starting: everything stops, and nothing the run's
+/// processes created in iceoryx2's directories survives (a half-created node left behind used
+/// to block every later node creation on the machine).
 #[test]
 fn ctrl_c_during_start_up_stops_everything() {
     // 100 UAVs take a while to come up; SIGINT once about half the agents are running.
