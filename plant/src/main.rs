@@ -12,10 +12,8 @@ use common::control::Telemetry;
 use common::model::Controls;
 use common::msg::{Command, ControlMsg, ControlsMsg, Expect, NewlyDead, StatesKind, StatesMsg};
 use common::node::{plant_report_path, unix_s, write_report, DetectedFault, NodeArgs, PlantReport};
-use common::output::Divergence;
-use common::sim::{failsafe_controls, orphan_telemetry, Plant, RunFiles, TrajectoryRecorder};
+use common::sim::{breakdown, Breakdown, Plant, RunFiles, TrajectoryRecorder};
 use common::transport::{dead_nodes, list_dead_nodes, Endpoint, Role, Topic, WaitOutcome, Wake};
-use common::CHANNELS;
 
 /// The plant process of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -208,30 +206,15 @@ fn run(a: &Args) -> Result<()> {
         rep.controls_received += alive.iter().filter(|a| **a).count() as u64;
         let t = k as f64 * s.dt;
         if let Some((uav, c)) = violation {
-            let reason = "constraint violated: Π left (0, 1)".into();
-            rep.divergence = Some(Divergence {
-                uav,
-                channel: CHANNELS[c as usize].into(),
-                step: k,
-                t,
-                reason,
-            });
+            rep.divergence = Some(breakdown(uav, Breakdown::Constraint(c), k, s.dt));
             break;
         }
         let cmd = s.commands.at(t);
         for i in (0..n).filter(|&i| !alive[i]) {
-            controls[i] = failsafe_controls(s.failsafe, &s.airframe, &plant.states()[i], &controls[i]);
-            tels[i] = orphan_telemetry(&plant.states()[i], &cmd);
+            (controls[i], tels[i]) = plant.orphan(i, s.failsafe, &cmd, &controls[i]);
         }
         if let Some(i) = controls.iter().position(|u| !u.is_finite()) {
-            let reason = "non-finite control".into();
-            rep.divergence = Some(Divergence {
-                uav: i as u32 + 1,
-                channel: "control".into(),
-                step: k,
-                t,
-                reason,
-            });
+            rep.divergence = Some(breakdown(i as u32 + 1, Breakdown::Control, k, s.dt));
             break;
         }
         if last {
@@ -262,14 +245,7 @@ fn run(a: &Args) -> Result<()> {
         // The row of step k is written while the agents already compute step k + 1.
         rec.record(k, &row, &tels, &controls, &alive, false)?;
         if let Some(i) = bad {
-            let (step, t) = (k + 1, (k + 1) as f64 * s.dt);
-            rep.divergence = Some(Divergence {
-                uav: i as u32 + 1,
-                channel: "state".into(),
-                step,
-                t,
-                reason: "non-finite state".into(),
-            });
+            rep.divergence = Some(breakdown(i as u32 + 1, Breakdown::State, k + 1, s.dt));
             break;
         }
     }

@@ -53,6 +53,26 @@ impl AgentSlot {
     }
 }
 
+/// What broke down (§5.4), shared by both run modes so they report it alike.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Breakdown {
+    /// `Π ∉ (0,1)` on this channel (index into [`CHANNELS`]).
+    Constraint(u8),
+    /// A non-finite control.
+    Control,
+    /// A non-finite state after integration.
+    State,
+}
+
+/// The divergence record of UAV `uav` at step `k`.
+pub fn breakdown(uav: u32, what: Breakdown, k: u64, dt: f64) -> Divergence {
+    match what {
+        Breakdown::Constraint(c) => divergence(uav, c as usize, k, dt, "constraint violated: Π left (0, 1)"),
+        Breakdown::Control => divergence(uav, 4, k, dt, "non-finite control"),
+        Breakdown::State => divergence(uav, 5, k, dt, "non-finite state"),
+    }
+}
+
 fn divergence(uav: u32, channel: usize, k: u64, dt: f64, reason: &str) -> Divergence {
     Divergence {
         uav,
@@ -164,7 +184,7 @@ pub fn run_in_process(
             }
         }
         if let Some((i, c)) = violated {
-            let d = divergence(i as u32 + 1, c as usize, k, dt, "constraint violated: Π left (0, 1)");
+            let d = breakdown(i as u32 + 1, Breakdown::Constraint(c), k, dt);
             return Ok(res.finish(Outcome::Diverged(d), t0, alive));
         }
         // Phase 2: controls from the values held now; the plant's failsafe for orphans.
@@ -174,13 +194,12 @@ pub fn run_in_process(
                 controls[i] = u;
                 tels[i] = tel;
             } else {
-                controls[i] = failsafe_controls(s.failsafe, &s.airframe, &plant.states()[i], &controls[i]);
-                tels[i] = orphan_telemetry(&plant.states()[i], &cmd);
+                (controls[i], tels[i]) = plant.orphan(i, s.failsafe, &cmd, &controls[i]);
             }
         }
         if let Some(i) = controls.iter().position(|u| !u.is_finite()) {
             return Ok(res.finish(
-                Outcome::Diverged(divergence(i as u32 + 1, 4, k, dt, "non-finite control")),
+                Outcome::Diverged(breakdown(i as u32 + 1, Breakdown::Control, k, dt)),
                 t0,
                 alive,
             ));
@@ -192,7 +211,7 @@ pub fn run_in_process(
         plant.step(k, &controls);
         if let Some(i) = plant.states().iter().position(|x| !x.is_finite()) {
             return Ok(res.finish(
-                Outcome::Diverged(divergence(i as u32 + 1, 5, k + 1, dt, "non-finite state")),
+                Outcome::Diverged(breakdown(i as u32 + 1, Breakdown::State, k + 1, dt)),
                 t0,
                 alive,
             ));

@@ -39,6 +39,21 @@ impl Plant {
         &self.states
     }
 
+    /// Flies UAV `i`, whose agent is dead, under the failsafe: its controls and row telemetry.
+    pub fn orphan(
+        &self,
+        i: usize,
+        kind: crate::scenario::Failsafe,
+        cmd: &crate::control::Commands,
+        last: &Controls,
+    ) -> (Controls, crate::control::Telemetry) {
+        let s = &self.states[i];
+        (
+            super::failsafe_controls(kind, &self.airframe, s, last),
+            super::orphan_telemetry(s, cmd),
+        )
+    }
+
     /// Advances every UAV from `t_k = k·dt` to `t_{k+1}` under `controls[i]`.
     pub fn step(&mut self, k: u64, controls: &[Controls]) {
         let t = k as f64 * self.dt;
