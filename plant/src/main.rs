@@ -93,7 +93,6 @@ fn run(a: &Args) -> Result<()> {
     let mut got = vec![false; n];
     let mut row = plant.states().to_vec();
     let mut interrupted = false;
-    let mut newly_dead: NewlyDead = [0; 4];
     let suspect = Duration::from_millis(a.suspect_ms);
     states_out.send_with(max_len, |b| {
         StatesMsg::encode(run, 0, StatesKind::States, plant.states(), [0; 4], b)
@@ -222,7 +221,7 @@ fn run(a: &Args) -> Result<()> {
             break;
         }
         // Up to four deaths per step travel in the states header; more wait a step.
-        newly_dead = [0; 4];
+        let mut newly_dead: NewlyDead = [0; 4];
         for (slot, id) in newly_dead.iter_mut().zip(dead_now.iter()) {
             *slot = *id;
         }
@@ -249,7 +248,6 @@ fn run(a: &Args) -> Result<()> {
             break;
         }
     }
-    let _ = newly_dead;
     rep.trajectory = rec.finish()?;
     rep.alive = alive;
     rep.interrupted = interrupted;
