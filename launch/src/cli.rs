@@ -17,6 +17,13 @@ pub struct Cli {
 pub enum Command {
     /// Run a scenario (the paper scenario by default) and write a run directory.
     Run(RunArgs),
+    /// Run every mechanism across processes and regenerate the paper's Tables 2–3 and Figures 4–10
+    /// (report.md, tables.json, figures/).
+    Compare(crate::compare::CompareArgs),
+    /// Render the figures of one run directory from its CSV files.
+    Report(ReportArgs),
+    /// Measure µs per step in-process, across processes and on the bare IPC floor, side by side.
+    Bench(crate::bench::BenchArgs),
     /// Scenario files.
     Scenario {
         #[command(subcommand)]
@@ -78,6 +85,18 @@ pub struct RunArgs {
     /// No progress bar and no result line.
     #[arg(long)]
     pub quiet: bool,
+    /// Render the run's figures into <run dir>/figures/ at the end (as `swarm report`).
+    #[arg(long)]
+    pub plots: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A run directory written by `swarm run`.
+    pub run_dir: PathBuf,
+    /// Where to write the figures (default: RUN_DIR/figures/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

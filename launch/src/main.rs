@@ -1,6 +1,9 @@
 //! `swarm` — runs the DSTCM formation-control scenario in-process or across processes.
 
+mod bench;
 mod cli;
+mod compare;
+mod figures;
 mod multi;
 mod outdir;
 mod run;
@@ -47,6 +50,9 @@ fn main() -> ExitCode {
         .init();
     let result = match args.command {
         cli::Command::Run(r) => run::run(&r),
+        cli::Command::Compare(c) => compare::run(&c),
+        cli::Command::Report(r) => figures::report_command(&r.run_dir, r.out.as_deref()),
+        cli::Command::Bench(b) => bench::run(&b),
         cli::Command::Scenario {
             action: cli::ScenarioAction::Print,
         } => {

@@ -10,6 +10,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::node::{self, AgentReport, CoordinatorReport, PlantReport};
+use common::output::ProcessUsage;
 use common::output::{Summary, Timing};
 use common::scenario::Resolved;
 use common::sim::compose_summary;
@@ -34,6 +35,49 @@ struct Proc {
     status: Option<std::process::ExitStatus>,
     /// When its exit was reaped.
     exited_unix_s: f64,
+    /// Resource use reported by wait4(2) when it was reaped.
+    usage: Option<ProcessUsage>,
+}
+
+impl Proc {
+    /// Reaps the child if it has exited (or waits for it with `block`), recording its resource
+    /// use. Uses wait4(2) directly: std's `try_wait` does not return the rusage.
+    fn reap(&mut self, block: bool) -> std::io::Result<Option<std::process::ExitStatus>> {
+        if self.status.is_some() {
+            return Ok(self.status);
+        }
+        let mut raw = 0i32;
+        // SAFETY: zeroed rusage is a valid value; wait4 on our own unreaped child pid.
+        let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+        let flags = if block { 0 } else { libc::WNOHANG };
+        let pid = unsafe { libc::wait4(self.child.id() as i32, &mut raw, flags, &mut ru) };
+        if pid < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        if pid == 0 {
+            return Ok(None);
+        }
+        let st = <std::process::ExitStatus as std::os::unix::process::ExitStatusExt>::from_raw(raw);
+        let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        self.usage = Some(ProcessUsage {
+            name: self.name.clone(),
+            pid: self.child.id(),
+            peak_rss_kib: ru.ru_maxrss as u64,
+            user_s: secs(ru.ru_utime),
+            sys_s: secs(ru.ru_stime),
+        });
+        self.status = Some(st);
+        self.exited_unix_s = node::unix_s();
+        Ok(Some(st))
+    }
+
+    /// SIGKILL and reap.
+    fn kill_and_reap(&mut self) {
+        if self.status.is_none() {
+            signal(self, libc::SIGKILL);
+            let _ = self.reap(true);
+        }
+    }
 }
 
 /// The binaries live next to `swarm`.
@@ -80,6 +124,7 @@ fn spawn(name: &str, bin: &Path, args: &[String], logs: &Path, piped: bool) -> R
         child,
         status: None,
         exited_unix_s: 0.0,
+        usage: None,
     })
 }
 
@@ -168,9 +213,8 @@ pub fn run(
         Err(e) => Err(e),
     };
     // Whatever happened: nobody survives, everybody is reaped, the run's shared memory goes.
-    for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-        let _ = p.child.kill();
-        p.status = p.child.wait().ok();
+    for p in procs.iter_mut() {
+        p.kill_and_reap();
     }
     if let Err(e) = common::transport::cleanup_run(&run_id) {
         tracing::warn!("cleaning the run's iceoryx2 resources: {e}");
@@ -191,7 +235,9 @@ pub fn run(
         }
     }
     let was_interrupted = interrupted.load(Ordering::SeqCst);
-    summarize(r, dir, spawn_unix, wall, first_failure, was_interrupted, &kills)
+    let mut summary = summarize(r, dir, spawn_unix, wall, first_failure, was_interrupted, &kills)?;
+    summary.processes = procs.iter().filter_map(|p| p.usage.clone()).collect();
+    Ok(summary)
 }
 
 /// What the launcher did to and saw of the agents.
@@ -237,8 +283,7 @@ fn supervise(
             for kill in plan.iter().filter(|k| k.step == step) {
                 if let Some(p) = procs.iter_mut().find(|p| p.name == format!("agent-{}", kill.agent)) {
                     let at = node::unix_s();
-                    let _ = p.child.kill();
-                    p.status = p.child.wait().ok();
+                    p.kill_and_reap();
                     kills.killed.push((kill.agent, step, at));
                     tracing::info!(agent = kill.agent, step, "killed");
                 }
@@ -249,9 +294,7 @@ fn supervise(
             }
         }
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-            if let Some(st) = p.child.try_wait()? {
-                p.status = Some(st);
-                p.exited_unix_s = node::unix_s();
+            if let Some(st) = p.reap(false)? {
                 let agent = p.name.starts_with("agent-");
                 if agent && !st.success() {
                     tracing::warn!("{} exited with {st}", p.name);

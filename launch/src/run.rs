@@ -95,6 +95,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         };
         let summary = multi::run(&r, &staged.tmp, &opt, &interrupted, wall, progress_bar(a, r.steps))?;
         write_summary(&files, &summary)?;
+        plots(a, &staged.tmp)?;
         let dir = staged.commit()?;
         let outcome = match &summary.divergence {
             Some(d) => Outcome::Diverged(d.clone()),
@@ -124,8 +125,21 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     let summary = sim::summarize(&r, rec, &res, wall.elapsed().as_secs_f64())?;
     let outcome = res.outcome;
     write_summary(&files, &summary)?;
+    std::fs::write(
+        staged.tmp.join("scenario.toml"),
+        r.scenario.to_toml().map_err(|e| Failure::Run(e.to_string()))?,
+    )?;
+    plots(a, &staged.tmp)?;
     let dir = staged.commit()?;
     report(a, &summary, &dir, &outcome)
+}
+
+/// `--plots`: figures rendered into the staged directory, so a failure leaves no run directory.
+fn plots(a: &RunArgs, dir: &std::path::Path) -> Result<(), Failure> {
+    if a.plots {
+        crate::figures::render_run(dir, &dir.join("figures"))?;
+    }
+    Ok(())
 }
 
 /// `ID@T` → the agent and the step boundary `round(T / dt)`; the agent must exist and T lie

@@ -39,7 +39,23 @@ pub struct Summary {
     /// Agent faults, in the order they were detected.
     #[serde(default)]
     pub faults: Vec<crate::sim::FaultRecord>,
+    /// Multi-process runs: each child's resource use as wait4(2) reported it when reaped.
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub processes: Vec<ProcessUsage>,
     pub uavs: Vec<UavSummary>,
+}
+
+/// One process of a multi-process run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProcessUsage {
+    /// "coordinator", "plant" or "agent-<id>".
+    pub name: String,
+    pub pid: u32,
+    /// Peak resident set size (KiB, `ru_maxrss`).
+    pub peak_rss_kib: u64,
+    /// CPU time in user and kernel mode (s).
+    pub user_s: f64,
+    pub sys_s: f64,
 }
 
 /// Where the wall time went (s, µs).

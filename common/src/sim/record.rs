@@ -271,6 +271,7 @@ pub fn compose_summary(
         interrupted: false,
         failure: None,
         faults: vec![],
+        processes: vec![],
         divergence,
         uavs: report
             .uavs
