@@ -18,6 +18,13 @@ struct Args {
     /// This agent's UAV id (1-based).
     #[arg(long)]
     id: u32,
+    /// Restarted agent: take the UAV back at this step boundary (no start-up handshake; the
+    /// transforms start there, with that time as their origin).
+    #[arg(long, value_name = "STEP")]
+    rejoin_at: Option<u64>,
+    /// With --rejoin-at: the agents that have left the swarm at that boundary (not neighbours).
+    #[arg(long, value_delimiter = ',', value_name = "IDS")]
+    dead: Vec<u32>,
     #[command(flatten)]
     node: NodeArgs,
 }
@@ -55,6 +62,10 @@ fn run(a: &Args) -> Result<()> {
     let run = common::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
     let mut slot = AgentSlot::new(&r, a.id);
+    let graph = &r.graph.neighbours[a.id as usize - 1];
+    for &d in &a.dead {
+        slot.neighbours.remove(d);
+    }
     let mut rep = AgentReport {
         id: a.id,
         ..AgentReport::default()
@@ -63,7 +74,8 @@ fn run(a: &Args) -> Result<()> {
 
     // Start-up: the waiter is our last port; once the coordinator counts it, it starts the run.
     let start = Instant::now();
-    let mut started = false;
+    // A restarted agent joins a running swarm: no start, its first step is the rejoin step.
+    let mut started = a.rejoin_at.is_some();
     let mut early_release = None;
     while !started {
         control.drain(|bytes| match ControlMsg::decode(bytes, &ex) {
@@ -92,7 +104,7 @@ fn run(a: &Args) -> Result<()> {
         }
     }
 
-    let mut k: u64 = 0;
+    let mut k: u64 = a.rejoin_at.unwrap_or(0);
     loop {
         // Wait for the release of step k (or a stop).
         let mut released: Option<bool> = early_release.take();
@@ -117,6 +129,15 @@ fn run(a: &Args) -> Result<()> {
                     header,
                     command: Command::Members { dead },
                 }) if header.step == k => slot.neighbours.remove(dead),
+                // A restarted neighbour is back (held values 0 until it broadcasts).
+                Ok(ControlMsg {
+                    header,
+                    command: Command::Joined { id },
+                }) if header.step == k => {
+                    if id != a.id {
+                        slot.neighbours.restore(id, graph)
+                    }
+                }
                 Ok(_) | Err(_) => rep.rejected += 1,
             })?;
             if released.is_some() || stop {

@@ -116,6 +116,9 @@ pub struct PlantReport {
     pub faults: Vec<DetectedFault>,
     /// Per UAV: its agent was alive at the end.
     pub alive: Vec<bool>,
+    /// Restarted agents that took their UAV back: (agent, step).
+    #[serde(default)]
+    pub rejoined: Vec<(u32, u64)>,
     /// Stopped before the end (Ctrl-C or a stop from the coordinator).
     pub interrupted: bool,
 }

@@ -23,6 +23,11 @@ struct Args {
     /// for `GO` on stdin. The launcher kills agents there.
     #[arg(long, value_delimiter = ',')]
     pause_at: Vec<u64>,
+    /// Restarted agents rejoin at these step boundaries (comma-separated `STEP:ID`): after the
+    /// pause there, wait for the new process's ports, announce `Joined`, and wait for the
+    /// plant's re-published states before the release.
+    #[arg(long, value_delimiter = ',', value_parser = parse_rejoin)]
+    rejoin_at: Vec<(u64, u32)>,
     #[command(flatten)]
     node: NodeArgs,
 }
@@ -30,6 +35,14 @@ struct Args {
 fn main() {
     let args = Args::parse();
     common::node::process_main("swarm-coordinator", &args.node, || run(&args))
+}
+
+fn parse_rejoin(s: &str) -> Result<(u64, u32), String> {
+    let (k, id) = s.split_once(':').ok_or_else(|| format!("{s}: expected STEP:ID"))?;
+    Ok((
+        k.parse().map_err(|e| format!("{s}: step: {e}"))?,
+        id.parse().map_err(|e| format!("{s}: id: {e}"))?,
+    ))
 }
 
 fn send(p: &mut Publisher, run: u64, step: u64, command: Command) -> Result<()> {
@@ -101,6 +114,7 @@ fn run(a: &Args) -> Result<()> {
         &mut states,
         &mut broadcasts,
         &agents,
+        &plant,
         &mut wake,
         &mut log,
         &mut rep,
@@ -131,6 +145,7 @@ fn step_loop(
     states: &mut common::transport::Subscriber,
     broadcasts: &mut [common::transport::Subscriber],
     agents: &common::transport::Notifier,
+    plant: &common::transport::Notifier,
     wake: &mut common::transport::Waiter,
     log: &mut TriggerLog,
     rep: &mut CoordinatorReport,
@@ -139,6 +154,9 @@ fn step_loop(
     // The plant's states of step 0 come first.
     let mut done = false;
     let mut dead = Vec::new();
+    // Agents announced dead and not rejoined: the membership a restarted agent starts from.
+    let mut gone: Vec<u32> = Vec::new();
+    let n = r.scenario.agents;
     wait_states(a, ex, states, wake, 0, &mut done, &mut dead, rep)?;
     rep.step0_unix_s = unix_s();
     let t0 = Instant::now();
@@ -154,9 +172,17 @@ fn step_loop(
         for d in dead.drain(..) {
             tracing::warn!(agent = d, step = k, "agent left the swarm");
             send(control, ex.run, k, Command::Members { dead: d })?;
+            gone.push(d);
         }
-        if a.pause_at.contains(&k) {
-            pause(k)?;
+        let mut rejoining: Vec<u32> = a.rejoin_at.iter().filter(|x| x.0 == k).map(|x| x.1).collect();
+        rejoining.sort_unstable();
+        if a.pause_at.contains(&k) || !rejoining.is_empty() {
+            pause(k, &gone)?;
+        }
+        if !rejoining.is_empty() {
+            rejoin(
+                a, ex, control, states, agents, plant, wake, k, n, &rejoining, &mut gone, &mut done, &mut dead, rep,
+            )?;
         }
         let last = k == r.steps;
         send(control, ex.run, k, Command::Step { last })?;
@@ -199,10 +225,16 @@ fn step_loop(
 /// Holds the run at the boundary of step `k`: tells the launcher on stdout (`PAUSE k`) and
 /// waits for its `GO` on stdin (the launcher kills agents there). EOF — the launcher is gone —
 /// ends the run.
-fn pause(k: u64) -> Result<()> {
+fn pause(k: u64, gone: &[u32]) -> Result<()> {
     use std::io::{BufRead, Write};
     let mut out = std::io::stdout().lock();
-    writeln!(out, "PAUSE {k}")?;
+    let gone: Vec<String> = gone.iter().map(|g| g.to_string()).collect();
+    // The launcher starts restarted agents from this membership (`--dead`).
+    writeln!(
+        out,
+        "PAUSE {k} DEAD {}",
+        if gone.is_empty() { "-".into() } else { gone.join(",") }
+    )?;
     out.flush()?;
     let mut line = String::new();
     std::io::stdin().lock().read_line(&mut line)?;
@@ -210,6 +242,59 @@ fn pause(k: u64) -> Result<()> {
         bail!("paused at step {k}: the launcher went away");
     }
     Ok(())
+}
+
+/// Takes restarted agents back at the boundary of step `k`: waits (bounded by the start-up
+/// timeout) until every live agent's waiter exists — the new processes open theirs last —
+/// then announces each rejoin and waits for the plant's re-published states of `k`, which
+/// the new processes did not exist to receive.
+#[allow(clippy::too_many_arguments)]
+fn rejoin(
+    a: &Args,
+    ex: &Expect,
+    control: &mut Publisher,
+    states: &mut common::transport::Subscriber,
+    agents: &common::transport::Notifier,
+    plant: &common::transport::Notifier,
+    wake: &mut common::transport::Waiter,
+    k: u64,
+    n: usize,
+    ids: &[u32],
+    gone: &mut Vec<u32>,
+    done: &mut bool,
+    dead: &mut Vec<u32>,
+    rep: &mut CoordinatorReport,
+) -> Result<()> {
+    for id in ids {
+        if !gone.contains(id) {
+            bail!("step {k}: agent {id} cannot rejoin: it has not left the swarm");
+        }
+    }
+    gone.retain(|g| !ids.contains(g));
+    let live = n - gone.len();
+    let start = Instant::now();
+    loop {
+        let na = agents.counts().receivers;
+        if na >= live {
+            break;
+        }
+        if start.elapsed() > a.node.startup_timeout() {
+            bail!(
+                "step {k}: restarted agent(s) {ids:?} not up after {:?} ({na} of {live} agents)",
+                a.node.startup_timeout()
+            );
+        }
+        if wake.wait(Duration::from_millis(2))? == WaitOutcome::Interrupted {
+            bail!("interrupted while agents {ids:?} rejoin");
+        }
+    }
+    for &id in ids {
+        tracing::warn!(agent = id, step = k, "agent rejoined the swarm");
+        send(control, ex.run, k, Command::Joined { id })?;
+    }
+    plant.notify()?;
+    // The plant answers with the states of step k (bounded by the step timeout).
+    wait_states(a, ex, states, wake, k, done, dead, rep)
 }
 
 /// Waits until the plant published the states of `step` (or says it is done).

@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// fault simulated at the same step.
     #[arg(long, value_name = "ID@T")]
     pub kill: Vec<String>,
+    /// Start a killed agent again at T seconds: a new process takes the UAV back from the
+    /// plant's current state, its transforms re-initialised with T as their origin; repeatable.
+    #[arg(long, value_name = "ID@T")]
+    pub restart: Vec<String>,
     /// Lose each broadcast value at its sender with probability P (seeded by --seed).
     #[arg(long, value_name = "P")]
     pub drop: Option<f64>,

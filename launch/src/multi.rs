@@ -26,6 +26,17 @@ pub struct MultiOptions {
     pub spin_us: u64,
     /// `--kill`: agents to SIGKILL at step boundaries.
     pub kills: Vec<common::sim::Kill>,
+    /// `--restart`: agents to start again at step boundaries (each after a kill of it).
+    pub restarts: Vec<common::sim::Restart>,
+}
+
+/// How to start an agent process again at a `--restart` (everything but its id and step).
+struct Respawn {
+    bin: PathBuf,
+    /// Arguments after `--id ID --rejoin-at K --dead …`; the placement is appended per id.
+    common: Vec<String>,
+    place: Box<dyn Fn(usize) -> Vec<String>>,
+    logs: PathBuf,
 }
 
 /// A child process of the run.
@@ -105,7 +116,18 @@ pub fn new_run_id() -> String {
 }
 
 fn spawn(name: &str, bin: &Path, args: &[String], logs: &Path, piped: bool) -> Result<Proc, Failure> {
-    let log = File::create(logs.join(format!("{name}.log")))?;
+    spawn_logged(name, name, bin, args, logs, piped)
+}
+
+fn spawn_logged(
+    name: &str,
+    log_name: &str,
+    bin: &Path,
+    args: &[String],
+    logs: &Path,
+    piped: bool,
+) -> Result<Proc, Failure> {
+    let log = File::create(logs.join(format!("{log_name}.log")))?;
     let mut cmd = Command::new(bin);
     // Own process group: a terminal's Ctrl-C reaches only the launcher, which then stops the
     // children with SIGTERM (handled by iceoryx2, so they leave nothing behind).
@@ -175,9 +197,10 @@ pub fn run(
     ];
     let cpus = node::allowed_cpus().unwrap_or_else(|_| vec![0]);
     // Process index: coordinator 0, plant 1, agent id → id + 1.
-    let place = |i: usize| -> Vec<String> {
-        let mut v = vec!["--spin-us".to_string(), opt.spin_us.to_string()];
-        if let Some(cpu) = opt.placement.cpu_for(i, &cpus) {
+    let (placement, spin_us) = (opt.placement, opt.spin_us);
+    let place = move |i: usize| -> Vec<String> {
+        let mut v = vec!["--spin-us".to_string(), spin_us.to_string()];
+        if let Some(cpu) = placement.cpu_for(i, &cpus) {
             v.extend(["--pin-cpu".to_string(), cpu.to_string()]);
         }
         v
@@ -191,6 +214,16 @@ pub fn run(
     if !pauses.is_empty() {
         coord_args.push("--pause-at".into());
         coord_args.push(pauses.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(","));
+    }
+    if !opt.restarts.is_empty() {
+        coord_args.push("--rejoin-at".into());
+        coord_args.push(
+            opt.restarts
+                .iter()
+                .map(|x| format!("{}:{}", x.step, x.agent))
+                .collect::<Vec<_>>()
+                .join(","),
+        );
     }
     coord_args.extend(common_args.iter().cloned());
     coord_args.extend(place(0));
@@ -208,8 +241,22 @@ pub fn run(
         Ok(())
     })();
     let mut kills = KillLog::default();
+    let respawn = Respawn {
+        bin: agent_bin.clone(),
+        common: common_args.clone(),
+        place: Box::new(place),
+        logs: logs.clone(),
+    };
     let outcome = match started {
-        Ok(()) => supervise(&mut procs, &opt.kills, &mut kills, interrupted, progress.as_ref()),
+        Ok(()) => supervise(
+            &mut procs,
+            &opt.kills,
+            &opt.restarts,
+            &respawn,
+            &mut kills,
+            interrupted,
+            progress.as_ref(),
+        ),
         Err(e) => Err(e),
     };
     // Whatever happened: nobody survives, everybody is reaped, the run's shared memory goes.
@@ -253,9 +300,12 @@ struct KillLog {
 /// is never seen as dead). Serves the coordinator's pauses: kills the planned agents there,
 /// reaps them, then lets it go on. An agent's death is a fault, not a failure; the
 /// coordinator's or the plant's is a failure: the others get SIGTERM, then SIGKILL.
+#[allow(clippy::too_many_arguments)]
 fn supervise(
-    procs: &mut [Proc],
+    procs: &mut Vec<Proc>,
     plan: &[common::sim::Kill],
+    restarts: &[common::sim::Restart],
+    respawn: &Respawn,
     kills: &mut KillLog,
     interrupted: &Arc<AtomicBool>,
     progress: Option<&indicatif::ProgressBar>,
@@ -277,16 +327,41 @@ fn supervise(
     }
     loop {
         while let Ok(line) = rx.try_recv() {
-            let Some(step) = line.strip_prefix("PAUSE ").and_then(|k| k.trim().parse::<u64>().ok()) else {
+            // `PAUSE k DEAD a,b|-`: the step boundary and the agents that have left by then.
+            let mut words = line.split_whitespace();
+            let (Some("PAUSE"), Some(Ok(step))) = (words.next(), words.next().map(str::parse::<u64>)) else {
                 continue;
             };
+            let gone = match (words.next(), words.next()) {
+                (Some("DEAD"), Some(list)) if list != "-" => list.to_string(),
+                _ => String::new(),
+            };
             for kill in plan.iter().filter(|k| k.step == step) {
-                if let Some(p) = procs.iter_mut().find(|p| p.name == format!("agent-{}", kill.agent)) {
+                let name = format!("agent-{}", kill.agent);
+                if let Some(p) = procs.iter_mut().find(|p| p.name == name && p.status.is_none()) {
                     let at = node::unix_s();
                     p.kill_and_reap();
                     kills.killed.push((kill.agent, step, at));
                     tracing::info!(agent = kill.agent, step, "killed");
                 }
+            }
+            for x in restarts.iter().filter(|x| x.step == step) {
+                let mut args = vec![
+                    "--id".to_string(),
+                    x.agent.to_string(),
+                    "--rejoin-at".into(),
+                    step.to_string(),
+                ];
+                if !gone.is_empty() {
+                    args.extend(["--dead".to_string(), gone.clone()]);
+                }
+                args.extend(respawn.common.iter().cloned());
+                args.extend((respawn.place)(x.agent as usize + 1));
+                let name = format!("agent-{}", x.agent);
+                let log = format!("agent-{}.restart-{step}", x.agent);
+                // A failed spawn stops the run like a dead plant would: reported, not hidden.
+                procs.push(spawn_logged(&name, &log, &respawn.bin, &args, &respawn.logs, false)?);
+                tracing::info!(agent = x.agent, step, "restarted");
             }
             if let Some(stdin) = coord_in.as_mut() {
                 use std::io::Write;
@@ -350,11 +425,17 @@ fn summarize(
     // Sent: what each agent counted; an agent killed before it could report is credited with
     // the triggers it reported to the plant in its controls, step by step.
     let telemetry_of = |i: usize| -> u64 { traj.uavs.get(i).map_or(0, |m| m.iter().map(|c| c.triggers).sum()) };
+    // An agent with a fault (killed, maybe restarted) has no report of its whole life: the
+    // plant's telemetry is its record.
+    let faulted = |i: usize| {
+        plant
+            .as_ref()
+            .is_some_and(|p| p.faults.iter().any(|f| f.agent as usize == i + 1))
+    };
     let sent: u64 = (0..n)
-        .map(|i| {
-            agents[i]
-                .as_ref()
-                .map_or_else(|| telemetry_of(i), |a| a.broadcasts.iter().sum())
+        .map(|i| match &agents[i] {
+            Some(a) if !faulted(i) => a.broadcasts.iter().sum(),
+            _ => telemetry_of(i),
         })
         .sum();
     let dropped: u64 = agents.iter().flatten().map(|a| a.dropped).sum();
@@ -395,8 +476,11 @@ fn summarize(
         for (u, &a) in summary.uavs.iter_mut().zip(p.alive.iter()) {
             u.alive = a;
         }
-        for f in &p.faults {
-            let killed = kills.killed.iter().find(|(a, _, _)| *a == f.agent);
+        for (nth, f) in p.faults.iter().enumerate() {
+            // The n-th fault of an agent matches its n-th kill (an agent can be killed,
+            // restarted and killed again).
+            let nth_of_agent = p.faults[..nth].iter().filter(|g| g.agent == f.agent).count();
+            let killed = kills.killed.iter().filter(|(a, _, _)| *a == f.agent).nth(nth_of_agent);
             let (kind, at_step, since) = match killed {
                 Some((_, step, at)) => ("killed", *step, *at),
                 None => {
@@ -414,6 +498,11 @@ fn summarize(
                 at_step,
                 detected_at_step: f.detected_at_step,
                 detected_after_ms: ((f.detected_unix_s - since) * 1000.0).max(0.0),
+                rejoined_at_step: p
+                    .rejoined
+                    .iter()
+                    .find(|(a, k)| *a == f.agent && *k > f.detected_at_step)
+                    .map(|r| r.1),
             });
         }
     }
@@ -439,9 +528,10 @@ fn summarize(
         let telemetry: u64 = (0..n).map(telemetry_of).sum();
         let received = summary.messages.broadcasts_received_by_coordinator.unwrap_or(0);
         let live_reports_agree = (0..n).all(|i| {
-            agents[i]
-                .as_ref()
-                .is_none_or(|a| a.broadcasts.iter().sum::<u64>() == telemetry_of(i))
+            faulted(i)
+                || agents[i]
+                    .as_ref()
+                    .is_none_or(|a| a.broadcasts.iter().sum::<u64>() == telemetry_of(i))
         });
         let clean = summary.faults.is_empty();
         let agree =

@@ -108,6 +108,7 @@ fn run(a: &Args) -> Result<()> {
         let mut released: Option<Instant> = None;
         let mut deadline = Instant::now() + a.node.step_timeout();
         let mut dead_now: Vec<u32> = vec![];
+        let mut joined: Vec<u32> = vec![];
         loop {
             // The control topic is drained every step (its buffer holds a few steps); the
             // release of step k starts the suspicion clock.
@@ -125,9 +126,31 @@ fn run(a: &Args) -> Result<()> {
                         deadline = Instant::now() + a.node.step_timeout();
                     }
                 }
+                Ok(ControlMsg {
+                    header,
+                    command: Command::Joined { id },
+                }) if header.step == k => joined.push(id),
                 Ok(_) => {}
                 Err(_) => rep.rejected += 1,
             })?;
+            // A restarted agent takes its UAV back from this step: it needs the states of this
+            // step, published before it existed, so they go out again (the coordinator waits
+            // for them before the release).
+            for id in joined.drain(..) {
+                let i = id as usize - 1;
+                if !alive[i] {
+                    alive[i] = true;
+                    got[i] = false;
+                    have -= 1;
+                    rep.rejoined.push((id, k));
+                }
+                states_out.send_with(max_len, |b| {
+                    StatesMsg::encode(run, k, StatesKind::States, plant.states(), [0; 4], b)
+                })?;
+                rep.states_sent += 1;
+                coordinator.notify()?;
+                tracing::warn!(agent = id, step = k, "agent rejoined: its UAV is controlled again");
+            }
             inbound.drain(|bytes| match ControlsMsg::decode(bytes, &ex) {
                 Ok(m) if m.header.step == k && !got[m.header.sender as usize - 1] => {
                     let i = m.header.sender as usize - 1;

@@ -67,6 +67,27 @@ impl NeighbourValues {
         }
     }
 
+    /// Takes neighbour `id` back (it rejoined), at its place in `graph` (the full neighbour list
+    /// `(j, a_ij)` this agent started with) so the summation order is that of the graph. Its
+    /// held values start at 0, as at t = 0. No-op if `id` is no neighbour in `graph` or present.
+    pub fn restore(&mut self, id: u32, graph: &[(u32, f64)]) {
+        if self.ids.contains(&id) {
+            return;
+        }
+        let Some(g) = graph.iter().position(|n| n.0 == id) else {
+            return;
+        };
+        // Insert before the first present neighbour that comes after `id` in the graph.
+        let at = self
+            .ids
+            .iter()
+            .position(|j| graph.iter().position(|n| n.0 == *j).is_some_and(|p| p > g))
+            .unwrap_or(self.ids.len());
+        self.ids.insert(at, id);
+        self.weights.insert(at, graph[g].1);
+        self.held.insert(at, [0.0; 4]);
+    }
+
     /// Consensus terms `Σ_j a_ij (own_c − x̂_j,c)` for the four channels (§6.3, §7.2).
     #[inline]
     pub fn consensus(&self, own: &[f64; 4]) -> [f64; 4] {
@@ -111,6 +132,34 @@ impl Inbox {
             } else {
                 true
             }
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn restore_puts_a_neighbour_back_in_graph_order() {
+        let graph = [(1, 1.0), (3, 0.5), (4, 2.0)];
+        let mut nb = NeighbourValues::new(&graph);
+        nb.apply(&Broadcast {
+            uav: 4,
+            step: 0,
+            mask: 0b1111,
+            values: [1.0; 4],
+        });
+        nb.remove(3);
+        nb.remove(1);
+        nb.restore(3, &graph);
+        nb.restore(1, &graph);
+        nb.restore(1, &graph);
+        nb.restore(9, &graph);
+        assert_eq!(nb, {
+            let mut fresh = NeighbourValues::new(&graph);
+            fresh.held[2] = [1.0; 4];
+            fresh
         });
     }
 }

@@ -91,6 +91,9 @@ pub enum Command {
     /// Agent `dead` has left the swarm: drop it from the consensus terms before step
     /// `header.step` (sent just before that step's release).
     Members { dead: u32 },
+    /// Agent `id` rejoins (restarted) at step `header.step`: its neighbours take it back into
+    /// their consensus terms, and the plant re-publishes the states of that step for it.
+    Joined { id: u32 },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -106,6 +109,12 @@ impl ControlMsg {
     pub fn decode(bytes: &[u8], ex: &Expect) -> Result<Self, MsgError> {
         let (m, _): (Self, _) = decode(bytes)?;
         ex.check(&m.header, |s| s == COORDINATOR)?;
+        // Membership messages must name a UAV of this run.
+        if let Command::Members { dead: id } | Command::Joined { id } = m.command {
+            if !ex.is_agent(id) {
+                return Err(MsgError::WrongSender(id));
+            }
+        }
         Ok(m)
     }
 }

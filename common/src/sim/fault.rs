@@ -22,11 +22,22 @@ pub struct FaultRecord {
     pub detected_at_step: u64,
     /// Wall time from the death (or the kill) to its confirmation (ms).
     pub detected_after_ms: f64,
+    /// `--restart`: the step boundary at which a new agent process took the UAV back.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub rejoined_at_step: Option<u64>,
 }
 
 /// `--kill ID@T`: agent `agent` is killed at the boundary of step `step`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Kill {
+    pub agent: u32,
+    pub step: u64,
+}
+
+/// `--restart ID@T`: a new agent for UAV `agent` rejoins at the boundary of step `step`, its
+/// transforms re-initialised with `t = step·Δt` as their origin (docs/faults.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Restart {
     pub agent: u32,
     pub step: u64,
 }

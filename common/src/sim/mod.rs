@@ -5,7 +5,7 @@ mod fault;
 mod plant;
 mod record;
 
-pub use fault::{failsafe_controls, orphan_telemetry, DropFilter, FaultRecord, Kill};
+pub use fault::{failsafe_controls, orphan_telemetry, DropFilter, FaultRecord, Kill, Restart};
 
 pub use plant::Plant;
 pub use record::{
@@ -108,6 +108,20 @@ pub fn run_in_process(
     r: &Resolved,
     kills: &[Kill],
     rec: &mut impl StepSink,
+    progress: impl FnMut(u64),
+) -> std::io::Result<RunResult> {
+    run_with_faults(r, kills, &[], rec, progress)
+}
+
+/// [`run_in_process`] with restarts: at the boundary of a restart's step a fresh controller
+/// takes the UAV back (its transforms start there, its neighbours are the graph's minus the
+/// agents that have left), and every other agent takes it back into its consensus terms with
+/// held values 0 — exactly what the restarted process and its neighbours do.
+pub fn run_with_faults(
+    r: &Resolved,
+    kills: &[Kill],
+    restarts: &[Restart],
+    rec: &mut impl StepSink,
     mut progress: impl FnMut(u64),
 ) -> std::io::Result<RunResult> {
     let s = &r.scenario;
@@ -129,6 +143,9 @@ pub fn run_in_process(
         broadcasts_dropped: 0,
     };
     let mut newly_dead: Vec<u32> = Vec::new();
+    // Left the consensus terms (announced) and not back yet.
+    let mut gone = vec![false; n];
+    let mut rejoining: Vec<u32> = Vec::new();
     let t0 = Instant::now();
     for k in 0..=r.steps {
         let t = k as f64 * dt;
@@ -136,11 +153,35 @@ pub fn run_in_process(
         let cmd = s.commands.at(t);
         // Step boundary: the deaths noticed last step leave everybody's consensus now.
         for &d in &newly_dead {
+            gone[d as usize - 1] = true;
             for a in agents.iter_mut() {
                 a.neighbours.remove(d);
             }
         }
         newly_dead.clear();
+        // Restarts: every new controller is built from the membership before this boundary's
+        // rejoins, then each rejoin is announced to everybody in id order (the coordinator's).
+        rejoining.clear();
+        rejoining.extend(restarts.iter().filter(|x| x.step == k).map(|x| x.agent));
+        rejoining.sort_unstable();
+        for &id in &rejoining {
+            let i = id as usize - 1;
+            agents[i] = AgentSlot::new(r, id);
+            for (j, _) in gone.iter().enumerate().filter(|(_, g)| **g) {
+                agents[i].neighbours.remove(j as u32 + 1);
+            }
+        }
+        for &id in &rejoining {
+            let i = id as usize - 1;
+            gone[i] = false;
+            alive[i] = true;
+            for (j, a) in agents.iter_mut().enumerate().filter(|(j, _)| *j != i) {
+                a.neighbours.restore(id, &r.graph.neighbours[j]);
+            }
+            if let Some(f) = res.faults.iter_mut().rev().find(|f| f.agent == id) {
+                f.rejoined_at_step = Some(k);
+            }
+        }
         for kill in kills.iter().filter(|x| x.step == k) {
             let i = kill.agent as usize - 1;
             if alive[i] {
@@ -152,6 +193,7 @@ pub fn run_in_process(
                     at_step: k,
                     detected_at_step: k,
                     detected_after_ms: 0.0,
+                    rejoined_at_step: None,
                 });
             }
         }

@@ -1,0 +1,210 @@
+//! `--restart ID@T` end to end: a killed agent's new process takes its UAV back at a step
+//! boundary, identically in the multi-process and the in-process run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("swarm-restart-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn swarm(args: &[&str]) -> Output {
+    Command::new(SWARM)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("spawn swarm")
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Runs `args` in both modes into `d/in` and `d/mp`; asserts success and identical
+/// trajectories; returns the multi-process summary.
+fn both_modes(d: &Path, args: &[&str]) -> serde_json::Value {
+    let (a, b) = (d.join("in"), d.join("mp"));
+    let mut inp = vec!["run", "--in-process", "--quiet", "--out", a.to_str().unwrap()];
+    inp.extend_from_slice(args);
+    let o = swarm(&inp);
+    assert!(o.status.success(), "in-process: {}", String::from_utf8_lossy(&o.stderr));
+    let mut mp = vec!["run", "--quiet", "--out", b.to_str().unwrap()];
+    mp.extend_from_slice(args);
+    let o = swarm(&mp);
+    assert!(
+        o.status.success(),
+        "multi-process: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let (si, sm) = (summary(&a), summary(&b));
+    assert_eq!(
+        si["trajectory_sha256"], sm["trajectory_sha256"],
+        "multi-process and in-process trajectories differ"
+    );
+    assert_eq!(si["messages"]["broadcasts_sent"], sm["messages"]["broadcasts_sent"]);
+    assert_eq!(
+        si["faults"].as_array().unwrap().len(),
+        sm["faults"].as_array().unwrap().len()
+    );
+    for (fi, fm) in si["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(sm["faults"].as_array().unwrap())
+    {
+        for key in ["agent", "kind", "at_step", "rejoined_at_step"] {
+            assert_eq!(fi[key], fm[key], "{key}");
+        }
+    }
+    assert_eq!(sm["status"], "completed");
+    assert_eq!(
+        sm["messages"]["broadcasts_sent"], sm["messages"]["broadcasts_received_by_coordinator"],
+        "every broadcast sent was received"
+    );
+    sm
+}
+
+fn alive(s: &serde_json::Value) -> Vec<bool> {
+    s["uavs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|u| u["alive"].as_bool().unwrap())
+        .collect()
+}
+
+#[test]
+fn restarted_agent_rejoins_and_reconverges_identically_in_both_modes() {
+    let d = scratch("paper");
+    let s = both_modes(&d, &["--kill", "2@12", "--restart", "2@15"]);
+    let f = &s["faults"][0];
+    assert_eq!(
+        (
+            f["agent"].as_u64(),
+            f["at_step"].as_u64(),
+            f["rejoined_at_step"].as_u64()
+        ),
+        (Some(2), Some(2400), Some(3000))
+    );
+    assert_eq!(alive(&s), [true, true, true]);
+    assert_eq!(s["constraints_held"], true);
+
+    // UAV 2's rows: no transform while dead, a fresh one from the rejoin (E at the envelope
+    // midpoint, inside L < E < U), converged again one prescribed time after the rejoin.
+    let text = std::fs::read_to_string(d.join("mp/trajectory.csv")).unwrap();
+    let mut lines = text.lines();
+    let h: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| h.iter().position(|c| *c == n).unwrap();
+    let mut seen_rejoin = false;
+    for line in lines {
+        let r: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        if r[col("uav")] != 2.0 {
+            continue;
+        }
+        let (k, t) = (r[col("step")] as u64, r[col("t")]);
+        for (ch, tf) in [("velocity", 7.0), ("roll", 5.0), ("pitch", 5.0), ("yaw", 5.0)] {
+            let (e, l, u) = (
+                r[col(&format!("E_{ch}"))],
+                r[col(&format!("L_{ch}"))],
+                r[col(&format!("U_{ch}"))],
+            );
+            if (2400..3000).contains(&k) {
+                assert!(e.is_nan(), "step {k}: the dead agent's transform is recorded");
+                continue;
+            }
+            assert!(l < e && e < u, "step {k} {ch}: {l} < {e} < {u} fails");
+            if k == 3000 {
+                seen_rejoin = true;
+                assert!((e - 0.5 * (l + u)).abs() < 1e-9, "{ch}: E starts at the midpoint");
+            }
+            if t >= 15.0 + tf + 0.5 {
+                assert!(r[col(&format!("e_{ch}"))].abs() < 0.5, "UAV 2 {ch} at {t} s");
+            }
+        }
+    }
+    assert!(seen_rejoin);
+    // The new agent broadcasts every channel at its origin, and nothing while dead.
+    let trig = std::fs::read_to_string(d.join("mp/triggers.csv")).unwrap();
+    let uav2: Vec<u64> = trig
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[2] == "2").then(|| f[0].parse().unwrap())
+        })
+        .collect();
+    assert_eq!(uav2.iter().filter(|&&k| k == 3000).count(), 4);
+    assert!(!uav2.iter().any(|&k| (2400..3000).contains(&k)));
+    assert!(d.join("mp/logs/agent-2.restart-3000.log").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn two_restarts_at_one_boundary_and_a_second_kill_in_a_ring() {
+    let d = scratch("ring");
+    let s = both_modes(
+        &d,
+        &[
+            "--agents",
+            "10",
+            "--topology",
+            "ring",
+            "--t-end",
+            "6",
+            "--kill",
+            "3@1",
+            "--kill",
+            "4@1",
+            "--restart",
+            "3@2",
+            "--restart",
+            "4@2",
+            "--kill",
+            "3@4",
+        ],
+    );
+    let faults = s["faults"].as_array().unwrap();
+    let got: Vec<(u64, u64, Option<u64>)> = faults
+        .iter()
+        .map(|f| {
+            (
+                f["agent"].as_u64().unwrap(),
+                f["at_step"].as_u64().unwrap(),
+                f["rejoined_at_step"].as_u64(),
+            )
+        })
+        .collect();
+    assert_eq!(got, [(3, 200, Some(400)), (4, 200, Some(400)), (3, 800, None)]);
+    let a = alive(&s);
+    assert!(!a[2] && a[3] && a.iter().filter(|x| **x).count() == 9);
+    assert_eq!(s["constraints_held"], true);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_restart_plans_are_refused() {
+    let d = scratch("bad");
+    for args in [
+        &["--restart", "2@15"][..],
+        &["--kill", "2@12", "--restart", "2@12.005"],
+        &["--kill", "2@12", "--kill", "2@13"],
+        &["--kill", "2@12", "--restart", "2@15", "--restart", "2@20"],
+        &["--kill", "2@12", "--restart", "2@40"],
+    ] {
+        let out = d.join("o");
+        let mut a = vec!["run", "--quiet", "--out", out.to_str().unwrap()];
+        a.extend_from_slice(args);
+        let o = swarm(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(!out.exists());
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
