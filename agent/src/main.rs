@@ -6,10 +6,11 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use common::model::UavState;
 use common::msg::{AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesMsg};
 use common::node::{agent_report_path, write_report, AgentReport, NodeArgs};
 use common::sim::AgentSlot;
-use common::transport::{Endpoint, Role, Subscriber, Topic, WaitOutcome, Wake};
+use common::transport::{Endpoint, Publisher, Role, Subscriber, Topic, WaitOutcome, Wake};
 
 /// One UAV agent of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -18,6 +19,10 @@ struct Args {
     /// This agent's UAV id (1-based).
     #[arg(long)]
     id: u32,
+    /// Host this many agents in this process: UAVs id, id+1, …, each with its own node and
+    /// ports (`swarm run --agents-per-process`).
+    #[arg(long, default_value_t = 1)]
+    count: usize,
     /// Restarted agent: take the UAV back at this step boundary (no start-up handshake; the
     /// transforms start there, with that time as their origin).
     #[arg(long, value_name = "STEP")]
@@ -35,46 +40,91 @@ fn main() {
     common::node::process_main(&name, &args.node, || run(&args))
 }
 
+/// One hosted agent: its controller, its own node and ports (its iceoryx2 identity), its
+/// report.
+struct Hosted {
+    id: u32,
+    slot: AgentSlot,
+    /// The full neighbour list `(j, a_ij)` of the graph (for `Joined`).
+    graph: Vec<(u32, f64)>,
+    neighbour_ids: Vec<u32>,
+    inbound: Vec<Subscriber>,
+    outbound: Publisher,
+    rep: AgentReport,
+    /// Keeps the node (and so every port above) alive.
+    _ep: Endpoint,
+}
+
 fn run(a: &Args) -> Result<()> {
     let r = a.node.resolve().context("scenario")?;
     let s = &r.scenario;
     let n = s.agents;
-    if a.id < 1 || a.id as usize > n {
-        bail!("--id {} is not a UAV of this run (1..={n})", a.id);
+    let count = a.count.max(1) as u32;
+    let last_id = a.id.saturating_add(count - 1);
+    if a.id < 1 || last_id as usize > n {
+        bail!("--id {} --count {count} names UAVs outside this run (1..={n})", a.id);
     }
     if s.comm_delay_steps == 0 {
         bail!("comm_delay_steps = 0 needs the in-process run (a broadcast cannot be used in the step that sends it)");
     }
-    let ep = Endpoint::open(&a.node.transport(n), Role::Agent(a.id))?;
+    let cfg = a.node.transport(&r);
+    let start_ports = Instant::now();
+    // The process's shared ports live on the first hosted agent's node.
+    let ep = Endpoint::open(&cfg, Role::Agent(a.id))?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
-    // Only the neighbours' broadcast services: a drain costs O(degree).
-    let neighbour_ids: Vec<u32> = r.graph.neighbours[a.id as usize - 1].iter().map(|n| n.0).collect();
-    let mut inbound = neighbour_ids
-        .iter()
-        .map(|&j| ep.subscriber(Topic::BroadcastFrom(j)))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut outbound = ep.publisher(Topic::BroadcastFrom(a.id))?;
+    // One controls publisher for the process (sized for `count` samples per step).
     let mut controls = ep.publisher(Topic::Controls)?;
-    let plant = ep.notifier(Wake::Plant)?;
-    let mut wake = ep.waiter(Wake::Agents)?;
+    let mut hosted = Vec::with_capacity(count as usize);
+    let mut first_ep = Some(ep);
+    for id in a.id..=last_id {
+        let ep = match first_ep.take() {
+            Some(ep) => ep,
+            None => Endpoint::open(&cfg, Role::Agent(id))?,
+        };
+        let graph = r.graph.neighbours[id as usize - 1].clone();
+        // Only the neighbours' broadcast services: a drain costs O(degree).
+        let neighbour_ids: Vec<u32> = graph.iter().map(|n| n.0).collect();
+        let inbound = neighbour_ids
+            .iter()
+            .map(|&j| ep.subscriber(Topic::BroadcastFrom(j)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let outbound = ep.publisher(Topic::BroadcastFrom(id))?;
+        let mut slot = AgentSlot::new(&r, id);
+        for &d in &a.dead {
+            slot.neighbours.remove(d);
+        }
+        hosted.push(Hosted {
+            id,
+            slot,
+            graph,
+            neighbour_ids,
+            inbound,
+            outbound,
+            rep: AgentReport {
+                id,
+                ..AgentReport::default()
+            },
+            _ep: ep,
+        });
+    }
+    let plant = hosted[0]._ep.notifier(Wake::Plant)?;
+    // Last port: the coordinator's start-up barrier counts one waiter per agent process.
+    let mut wake = hosted[0]._ep.waiter(Wake::Agents)?;
     wake.set_policy(a.node.wait_policy());
+    tracing::info!(
+        agents = hosted.len(),
+        took_ms = start_ports.elapsed().as_millis() as u64,
+        "nodes and ports open"
+    );
     let run = common::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
-    let mut slot = AgentSlot::new(&r, a.id);
-    let graph = &r.graph.neighbours[a.id as usize - 1];
-    for &d in &a.dead {
-        slot.neighbours.remove(d);
-    }
-    let mut rep = AgentReport {
-        id: a.id,
-        ..AgentReport::default()
-    };
-    let max_len = outbound.max_len();
+    // Samples of the shared subscriptions that failed their checks (reported by the first).
+    let mut rejected = 0u64;
 
     // Start-up: the waiter is our last port; once the coordinator counts it, it starts the run.
-    let start = Instant::now();
     // A restarted agent joins a running swarm: no start, its first step is the rejoin step.
+    let start = Instant::now();
     let mut started = a.rejoin_at.is_some();
     let mut early_release = None;
     while !started {
@@ -91,7 +141,7 @@ fn run(a: &Args) -> Result<()> {
                 started = true;
                 early_release = Some(last);
             }
-            Ok(_) | Err(_) => rep.rejected += 1,
+            Ok(_) | Err(_) => rejected += 1,
         })?;
         if started {
             break;
@@ -104,6 +154,7 @@ fn run(a: &Args) -> Result<()> {
         }
     }
 
+    let mut own: Vec<Option<UavState>> = vec![None; hosted.len()];
     let mut k: u64 = a.rejoin_at.unwrap_or(0);
     loop {
         // Wait for the release of step k (or a stop).
@@ -128,17 +179,17 @@ fn run(a: &Args) -> Result<()> {
                 Ok(ControlMsg {
                     header,
                     command: Command::Members { dead },
-                }) if header.step == k => slot.neighbours.remove(dead),
+                }) if header.step == k => hosted.iter_mut().for_each(|h| h.slot.neighbours.remove(dead)),
                 // A restarted neighbour is back (held values 0 until it broadcasts).
                 Ok(ControlMsg {
                     header,
                     command: Command::Joined { id },
                 }) if header.step == k => {
-                    if id != a.id {
-                        slot.neighbours.restore(id, graph)
+                    for h in hosted.iter_mut().filter(|h| h.id != id) {
+                        h.slot.neighbours.restore(id, &h.graph);
                     }
                 }
-                Ok(_) | Err(_) => rep.rejected += 1,
+                Ok(_) | Err(_) => rejected += 1,
             })?;
             if released.is_some() || stop {
                 break;
@@ -159,24 +210,33 @@ fn run(a: &Args) -> Result<()> {
         }
         let last = released == Some(true);
         let _step = tracing::debug_span!("step", k).entered();
-        // Own state of step k (published by the plant before the coordinator released k).
+        // Own states of step k (published by the plant before the coordinator released k).
         // The plant may still be inside the send that already reached the coordinator (one
         // sample goes to every subscriber in turn), so the state can trail the release by a
         // few µs: poll briefly, sleeping, within the step deadline.
-        let mut own = None;
+        own.iter_mut().for_each(|o| *o = None);
         let wait_state = Instant::now() + a.node.step_timeout();
         loop {
-            states.drain(|bytes| match StatesMsg::state_of(bytes, &ex, a.id) {
-                Ok((h, st)) if h.step == k => own = Some(st),
-                Ok(_) => rep.rejected += 1,
-                Err(_) => {
-                    // A Done sample carries no states; anything else is junk.
-                    if StatesMsg::head(bytes, &ex).is_err() {
-                        rep.rejected += 1;
+            states.drain(|bytes| {
+                let Ok((h, _, _)) = StatesMsg::head(bytes, &ex) else {
+                    rejected += 1;
+                    return;
+                };
+                match StatesMsg::state_of(bytes, &ex, a.id) {
+                    Ok(_) if h.step == k => {
+                        for (o, hd) in own.iter_mut().zip(&hosted) {
+                            match StatesMsg::state_of(bytes, &ex, hd.id) {
+                                Ok((_, st)) => *o = Some(st),
+                                Err(_) => rejected += 1,
+                            }
+                        }
                     }
+                    Ok(_) => rejected += 1,
+                    // A Done sample carries no states.
+                    Err(_) => {}
                 }
             })?;
-            if own.is_some() || Instant::now() >= wait_state {
+            if own.iter().all(Option::is_some) || Instant::now() >= wait_state {
                 break;
             }
             // Yield first (the plant is the one to run), then back off to sleeping.
@@ -186,62 +246,87 @@ fn run(a: &Args) -> Result<()> {
                 std::thread::sleep(std::time::Duration::from_micros(50));
             }
         }
-        let Some(state) = own else {
+        if own.iter().any(Option::is_none) {
             bail!(
                 "no state for step {k} from the plant within {:?}",
                 a.node.step_timeout()
             )
-        };
-        // Neighbours' broadcasts: held back until due (§9.1).
-        take_broadcasts(&mut inbound, &neighbour_ids, &ex, a.id, k, &mut slot, &mut rep)?;
-        slot.inbox.release(k, &mut slot.neighbours);
+        }
         let t = k as f64 * s.dt;
         let cmd = s.commands.at(t);
-        let msg = match slot.controller.sense(k, t, &state, &cmd) {
-            Ok(mut b) => {
-                if !last {
-                    for c in 0..4 {
-                        rep.broadcasts[c] += ((b.mask >> c) & 1) as u64;
-                    }
-                    rep.dropped += slot.drop.apply(&mut b);
-                    if !b.is_empty() {
-                        outbound.send_with(max_len, |buf| AgentMsg::broadcast(run, &b).encode(buf))?;
-                        rep.broadcast_samples += 1;
-                    }
-                }
-                let (u, tel) = slot.controller.act(&slot.neighbours);
-                ControlsMsg {
-                    header: Header {
-                        run,
-                        step: k,
-                        sender: a.id,
-                    },
-                    controls: u,
-                    telemetry: tel,
-                    violation: None,
-                }
-            }
-            Err(v) => ControlsMsg {
-                header: Header {
-                    run,
-                    step: k,
-                    sender: a.id,
-                },
-                controls: Default::default(),
-                telemetry: Default::default(),
-                violation: Some(v.channel),
-            },
-        };
-        controls.send_with(controls.max_len(), |buf| msg.encode(buf))?;
-        rep.controls_sent += 1;
+        let mut violated = false;
+        for (h, state) in hosted.iter_mut().zip(&own) {
+            let Some(state) = state else { continue };
+            violated |= agent_step(h, &mut controls, &ex, run, k, t, &cmd, state, last)?;
+        }
         plant.notify()?;
-        if last || msg.violation.is_some() {
+        if last || violated {
             break;
         }
         k += 1;
     }
-    write_report(&agent_report_path(&a.node.dir, a.id), &rep)?;
+    hosted[0].rep.rejected += rejected;
+    for h in &hosted {
+        write_report(&agent_report_path(&a.node.dir, h.id), &h.rep)?;
+    }
     Ok(())
+}
+
+/// One hosted agent's step `k`: neighbours' broadcasts, sense, broadcast on trigger, act,
+/// controls to the plant. Returns true on a constraint violation (reported to the plant).
+#[allow(clippy::too_many_arguments)]
+fn agent_step(
+    h: &mut Hosted,
+    controls: &mut Publisher,
+    ex: &Expect,
+    run: u64,
+    k: u64,
+    t: f64,
+    cmd: &common::control::Commands,
+    state: &UavState,
+    last: bool,
+) -> Result<bool> {
+    // Neighbours' broadcasts: held back until due (§9.1).
+    take_broadcasts(&mut h.inbound, &h.neighbour_ids, ex, h.id, k, &mut h.slot, &mut h.rep)?;
+    h.slot.inbox.release(k, &mut h.slot.neighbours);
+    let header = Header {
+        run,
+        step: k,
+        sender: h.id,
+    };
+    let msg = match h.slot.controller.sense(k, t, state, cmd) {
+        Ok(mut b) => {
+            if !last {
+                for c in 0..4 {
+                    h.rep.broadcasts[c] += ((b.mask >> c) & 1) as u64;
+                }
+                h.rep.dropped += h.slot.drop.apply(&mut b);
+                if !b.is_empty() {
+                    let max_len = h.outbound.max_len();
+                    h.outbound
+                        .send_with(max_len, |buf| AgentMsg::broadcast(run, &b).encode(buf))?;
+                    h.rep.broadcast_samples += 1;
+                }
+            }
+            let (u, tel) = h.slot.controller.act(&h.slot.neighbours);
+            ControlsMsg {
+                header,
+                controls: u,
+                telemetry: tel,
+                violation: None,
+            }
+        }
+        Err(v) => ControlsMsg {
+            header,
+            controls: Default::default(),
+            telemetry: Default::default(),
+            violation: Some(v.channel),
+        },
+    };
+    let max_len = controls.max_len();
+    controls.send_with(max_len, |buf| msg.encode(buf))?;
+    h.rep.controls_sent += 1;
+    Ok(msg.violation.is_some())
 }
 
 /// Drains the broadcast topic at step `k`: neighbours' broadcasts of steps ≤ k go to the inbox

@@ -35,6 +35,9 @@ pub struct NodeArgs {
     /// Poll with `sched_yield` for this long before blocking in a wait (µs; 0 = block at once).
     #[arg(long, default_value_t = 0)]
     pub spin_us: u64,
+    /// Agent controllers hosted per agent process (`swarm run --agents-per-process`).
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    pub agents_per_process: usize,
 }
 
 impl NodeArgs {
@@ -69,15 +72,34 @@ impl NodeArgs {
         }
     }
     /// The transport settings of this run (identical in every process).
-    pub fn transport(&self, agents: usize) -> TransportConfig {
-        transport_config(&self.run_id, agents)
+    pub fn transport(&self, r: &Resolved) -> TransportConfig {
+        transport_config(&self.run_id, r, self.agents_per_process)
+    }
+    /// Number of agent processes: `⌈N / K⌉`.
+    pub fn agent_processes(&self, agents: usize) -> usize {
+        agents.div_ceil(self.agents_per_process.max(1))
     }
 }
 
-/// The transport settings of a run of `agents` UAVs. States carry 96 bytes per UAV.
-pub fn transport_config(run_id: &str, agents: usize) -> TransportConfig {
-    let mut cfg = TransportConfig::new(run_id, agents);
-    cfg.max_states_len = 64 + crate::msg::STATE_BYTES * agents;
+/// The transport settings of a run: states carry 96 bytes per UAV; the readers of each topic
+/// follow from the graph's degree and the agents per process.
+pub fn transport_config(run_id: &str, r: &Resolved, agents_per_process: usize) -> TransportConfig {
+    let n = r.scenario.agents;
+    let mut cfg = TransportConfig::new(run_id, n);
+    cfg.max_states_len = 64 + crate::msg::STATE_BYTES * n;
+    let k = agents_per_process.clamp(1, n.max(1));
+    cfg.agent_processes = n.div_ceil(k);
+    // One controls publisher per agent process: the plant's receive scans every publisher's
+    // connection, so N publishers made each receive O(N) at N = 1000.
+    cfg.controls_per_step = k;
+    cfg.max_degree = r
+        .graph
+        .neighbours
+        .iter()
+        .map(Vec::len)
+        .max()
+        .unwrap_or(0)
+        .min(n.saturating_sub(1));
     cfg
 }
 

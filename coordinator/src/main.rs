@@ -65,7 +65,7 @@ fn run(a: &Args) -> Result<()> {
     let r = a.node.resolve().context("scenario")?;
     let s = &r.scenario;
     let n = s.agents;
-    let ep = Endpoint::open(&a.node.transport(n), Role::Coordinator)?;
+    let ep = Endpoint::open(&a.node.transport(&r), Role::Coordinator)?;
     let mut control = ep.publisher(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut broadcasts = (1..=n as u32)
@@ -85,15 +85,17 @@ fn run(a: &Args) -> Result<()> {
 
     // Start-up barrier: every process opens its waiter last, so N listeners on the agents'
     // wake-up and one on the plant's mean that every port of the run exists.
+    // With --agents-per-process K, one waiter per agent process.
     let start = Instant::now();
+    let procs = a.node.agent_processes(n);
     loop {
         let (na, np) = (agents.counts().receivers, plant.counts().receivers);
-        if na >= n && np >= 1 {
+        if na >= procs && np >= 1 {
             break;
         }
         if start.elapsed() > a.node.startup_timeout() {
             bail!(
-                "start-up: after {:?} only {na} of {n} agents and {np} of 1 plant are up",
+                "start-up: after {:?} only {na} of {procs} agent processes and {np} of 1 plant are up",
                 a.node.startup_timeout()
             );
         }

@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// fault simulated at the same step.
     #[arg(long, value_name = "ID@T")]
     pub kill: Vec<String>,
+    /// Agent controllers per agent process: a number, or auto (1 up to 128 UAVs, then about
+    /// 2 processes per CPU). Each hosted agent keeps its own iceoryx2 node and ports.
+    #[arg(long, value_name = "K", default_value = "auto")]
+    pub agents_per_process: String,
     /// Start a killed agent again at T seconds: a new process takes the UAV back from the
     /// plant's current state, its transforms re-initialised with T as their origin; repeatable.
     #[arg(long, value_name = "ID@T")]

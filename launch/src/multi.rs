@@ -28,6 +28,8 @@ pub struct MultiOptions {
     pub kills: Vec<common::sim::Kill>,
     /// `--restart`: agents to start again at step boundaries (each after a kill of it).
     pub restarts: Vec<common::sim::Restart>,
+    /// `--agents-per-process K`: agent controllers hosted per agent process.
+    pub agents_per_process: usize,
 }
 
 /// How to start an agent process again at a `--restart` (everything but its id and step).
@@ -194,6 +196,11 @@ pub fn run(
         dir.display().to_string(),
         "--step-timeout-ms".into(),
         opt.step_timeout_ms.to_string(),
+        "--agents-per-process".into(),
+        opt.agents_per_process.max(1).to_string(),
+        // Start-up opens O(N·degree) services: 30 s, plus 60 ms per UAV beyond 100.
+        "--startup-timeout-ms".into(),
+        (30_000 + 60 * n.saturating_sub(100) as u64).to_string(),
     ];
     let cpus = node::allowed_cpus().unwrap_or_else(|_| vec![0]);
     // Process index: coordinator 0, plant 1, agent id → id + 1.
@@ -232,11 +239,24 @@ pub fn run(
     let started = (|| -> Result<(), Failure> {
         procs.push(spawn("coordinator", &coord_bin, &coord_args, &logs, true)?);
         procs.push(spawn("plant", &plant_bin, &plant_args, &logs, false)?);
-        for id in 1..=n {
-            let mut args = vec!["--id".to_string(), id.to_string()];
+        // One process per agent, or K agents per process (`--agents-per-process`).
+        let k_per = opt.agents_per_process.max(1);
+        for (g, first) in (1..=n).step_by(k_per).enumerate() {
+            let count = k_per.min(n + 1 - first);
+            let mut args = vec![
+                "--id".to_string(),
+                first.to_string(),
+                "--count".into(),
+                count.to_string(),
+            ];
             args.extend(common_args.iter().cloned());
-            args.extend(place(id + 1));
-            procs.push(spawn(&format!("agent-{id}"), &agent_bin, &args, &logs, false)?);
+            args.extend(place(if k_per == 1 { first + 1 } else { g + 2 }));
+            let name = if k_per == 1 {
+                format!("agent-{first}")
+            } else {
+                format!("agents-{first}-{}", first + count - 1)
+            };
+            procs.push(spawn(&name, &agent_bin, &args, &logs, false)?);
         }
         Ok(())
     })();
@@ -271,13 +291,13 @@ pub fn run(
     common::transport::sweep_nodes_of(&pids);
     let first_failure = outcome?;
     // Agents that ended by themselves before the end: when, for the detection latency.
-    for p in procs.iter().filter(|p| p.name.starts_with("agent-")) {
-        if let (Some(id), Some(st)) = (
-            p.name.strip_prefix("agent-").and_then(|x| x.parse::<u32>().ok()),
-            p.status,
-        ) {
-            if !st.success() && !kills.killed.iter().any(|(a, _, _)| *a == id) {
-                kills.died.push((id, p.exited_unix_s));
+    for p in procs.iter() {
+        let Some(ids) = hosted_ids(&p.name) else { continue };
+        if let Some(st) = p.status {
+            for id in ids {
+                if !st.success() && !kills.killed.iter().any(|(a, _, _)| *a == id) {
+                    kills.died.push((id, p.exited_unix_s));
+                }
             }
         }
     }
@@ -285,6 +305,15 @@ pub fn run(
     let mut summary = summarize(r, dir, spawn_unix, wall, first_failure, was_interrupted, &kills)?;
     summary.processes = procs.iter().filter_map(|p| p.usage.clone()).collect();
     Ok(summary)
+}
+
+/// The UAVs an agent process hosts, from its name: `agent-<id>` or `agents-<first>-<last>`.
+fn hosted_ids(name: &str) -> Option<std::ops::RangeInclusive<u32>> {
+    if let Some(id) = name.strip_prefix("agent-").and_then(|x| x.parse::<u32>().ok()) {
+        return Some(id..=id);
+    }
+    let (a, b) = name.strip_prefix("agents-")?.split_once('-')?;
+    Some(a.parse().ok()?..=b.parse().ok()?)
 }
 
 /// What the launcher did to and saw of the agents.
@@ -370,7 +399,7 @@ fn supervise(
         }
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
             if let Some(st) = p.reap(false)? {
-                let agent = p.name.starts_with("agent-");
+                let agent = hosted_ids(&p.name).is_some();
                 if agent && !st.success() {
                     tracing::warn!("{} exited with {st}", p.name);
                 } else if !st.success() && failure.is_none() && !interrupted.load(Ordering::SeqCst) {

@@ -91,6 +91,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             step_timeout_ms: step_timeout_ms(&r, a.realtime),
             placement,
             spin_us,
+            agents_per_process: agents_per_process(a, r.scenario.agents, !kills.is_empty())?,
             kills: kills.clone(),
             restarts: restarts.clone(),
         };
@@ -258,6 +259,38 @@ fn policy(a: &RunArgs, _agents: usize) -> (node::Placement, u64) {
     };
     (placement, spin_us)
 }
+
+/// `--agents-per-process`: a number in 1..=N, or auto — one process per agent up to
+/// [`AUTO_GROUP_ABOVE`] UAVs (and whenever agents are killed: a kill targets one process), else
+/// about two agent processes per CPU (docs/BENCHMARKS.md). Killing or restarting one agent
+/// needs one agent per process.
+fn agents_per_process(a: &RunArgs, n: usize, faults: bool) -> Result<usize, Failure> {
+    let spec = a.agents_per_process.trim();
+    if spec == "auto" {
+        if faults || n <= AUTO_GROUP_ABOVE {
+            return Ok(1);
+        }
+        let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1).max(1);
+        return Ok(n.div_ceil(2 * cpus));
+    }
+    let k: usize = spec
+        .parse()
+        .map_err(|_| Failure::Input(format!("--agents-per-process {spec}: expected a number or auto")))?;
+    if k == 0 || k > n {
+        return Err(Failure::Input(format!(
+            "--agents-per-process {k}: must be in 1..={n} (the number of UAVs)"
+        )));
+    }
+    if k > 1 && faults {
+        return Err(Failure::Input(format!(
+            "--agents-per-process {k}: --kill and --restart need one agent per process (use 1)"
+        )));
+    }
+    Ok(k)
+}
+
+/// `--agents-per-process auto` hosts one agent per process up to this many UAVs.
+const AUTO_GROUP_ABOVE: usize = 128;
 
 /// Poll budget of `--wait spin` (µs).
 const SPIN_US: u64 = 30;

@@ -26,6 +26,9 @@ struct Args {
     node: NodeArgs,
 }
 
+/// Longest interval between two dead-node checks while a control is missing.
+const MAX_BACKOFF: Duration = Duration::from_millis(160);
+
 fn main() {
     let args = Args::parse();
     common::node::process_main("swarm-plant", &args.node, || run(&args))
@@ -54,7 +57,7 @@ fn run(a: &Args) -> Result<()> {
     let r = a.node.resolve().context("scenario")?;
     let s = &r.scenario;
     let n = s.agents;
-    let ep = Endpoint::open(&a.node.transport(n), Role::Plant)?;
+    let ep = Endpoint::open(&a.node.transport(&r), Role::Plant)?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut inbound = ep.subscriber(Topic::Controls)?;
     let mut states_out = ep.publisher(Topic::States)?;
@@ -109,6 +112,8 @@ fn run(a: &Args) -> Result<()> {
         let mut deadline = Instant::now() + a.node.step_timeout();
         let mut dead_now: Vec<u32> = vec![];
         let mut joined: Vec<u32> = vec![];
+        let mut next_check: Option<Instant> = None;
+        let mut backoff = suspect;
         loop {
             // The control topic is drained every step (its buffer holds a few steps); the
             // release of step k starts the suspicion clock.
@@ -171,7 +176,16 @@ fn run(a: &Args) -> Result<()> {
                 break;
             }
             let now = Instant::now();
-            if released.is_some_and(|t| now.duration_since(t) >= suspect) {
+            let due = match (released, next_check) {
+                (Some(t), None) => t + suspect,
+                (_, Some(c)) => c,
+                (None, None) => deadline,
+            };
+            if released.is_some() && now >= due {
+                // Back off: a check lists every node of the run (O(N) files), and a slow but
+                // live agent (large N, loaded machine) must not turn the plant into a scanner.
+                backoff = (backoff * 2).min(MAX_BACKOFF);
+                next_check = Some(now + backoff);
                 let missing: Vec<u32> = (0..n).filter(|&i| !got[i]).map(|i| i as u32 + 1).collect();
                 let t_check = Instant::now();
                 let confirmed = confirm_dead(&a.node.run_id, &missing)?;
@@ -211,10 +225,10 @@ fn run(a: &Args) -> Result<()> {
                     a.node.step_timeout()
                 );
             }
-            let slice = if released.is_some() {
-                suspect.min(deadline - now)
-            } else {
-                deadline - now
+            let slice = match (released, next_check) {
+                (Some(t), None) => (t + suspect).saturating_duration_since(now).min(deadline - now),
+                (_, Some(c)) => c.saturating_duration_since(now).min(deadline - now),
+                (None, None) => deadline - now,
             };
             if wake.wait(slice)? == WaitOutcome::Interrupted {
                 interrupted = true;

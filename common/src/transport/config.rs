@@ -30,6 +30,15 @@ pub struct TransportConfig {
     /// How many steps of traffic a subscriber may lag behind before its buffer is full.
     /// Lockstep readers lag by at most one step; the default is 4.
     pub slack_steps: usize,
+    /// Processes hosting the agents (`--agents-per-process`): the readers of the control and
+    /// states topics. Default `agents`.
+    pub agent_processes: usize,
+    /// Largest number of neighbours of any agent: the readers of one agent's broadcast
+    /// service are its neighbours and the coordinator. Default `agents − 1`.
+    pub max_degree: usize,
+    /// Samples one [`Topic::Controls`] publisher sends per step: the agents its process hosts.
+    /// Default 1.
+    pub controls_per_step: usize,
     /// Upper bound of [`Topic::Control`] samples the coordinator sends in one step (step
     /// release, membership, stop, ...). Default 4.
     pub control_msgs_per_step: usize,
@@ -59,6 +68,9 @@ impl TransportConfig {
             // postcard: 12 f64 (8 B each) plus id/header per agent, plus an envelope.
             max_states_len: 1024 + 128 * agents,
             slack_steps: 4,
+            agent_processes: agents,
+            controls_per_step: 1,
+            max_degree: agents.saturating_sub(1),
             control_msgs_per_step: 4,
             control_history: 0,
             spare_ports: 4,
@@ -79,6 +91,9 @@ impl TransportConfig {
         }
         if self.max_message_len == 0 || self.max_broadcast_len == 0 || self.max_states_len == 0 {
             return Err(bad("message lengths must be at least 1 byte"));
+        }
+        if self.agent_processes == 0 || self.agent_processes > self.agents || self.max_degree >= self.agents.max(2) {
+            return Err(bad("agent_processes must be in 1..=agents and max_degree below agents"));
         }
         if self.slack_steps == 0 || self.control_msgs_per_step == 0 {
             return Err(bad("slack_steps and control_msgs_per_step must be at least 1"));
@@ -102,22 +117,34 @@ impl TransportConfig {
         let (max_subscribers, per_step, max_slice_len, history) = match topic {
             // readers: every agent and the plant (coordinator/launcher may listen too)
             Topic::Control => (
-                n + 3 + spare,
+                self.agent_processes + 3 + spare,
                 self.control_msgs_per_step,
                 self.max_message_len,
                 self.control_history,
             ),
             // readers: every agent and the coordinator
-            Topic::States => (n + 1 + spare, 1, self.max_states_len, 0),
+            Topic::States => (self.agent_processes + 1 + spare, 1, self.max_states_len, 0),
             // readers: every agent, the coordinator and the plant
-            Topic::Broadcast | Topic::BroadcastFrom(_) => (n + 2 + spare, 1, self.max_broadcast_len, 0),
+            Topic::Broadcast => (n + 2 + spare, 1, self.max_broadcast_len, 0),
+            // readers: the sender's neighbours, the coordinator (and the plant); sized by the
+            // degree, since N services × N readers would not fit in memory at N = 1000
+            Topic::BroadcastFrom(_) => (self.max_degree + 2 + spare, 1, self.max_broadcast_len, 0),
             // readers: the plant and the coordinator
-            Topic::Controls => (2 + spare, 1, self.max_message_len, 0),
+            Topic::Controls => (2 + spare, self.controls_per_step.max(1), self.max_message_len, 0),
+        };
+        // Writers and the nodes that open the service, per topic: every limit is preallocated
+        // (and touched) by iceoryx2 in each service's dynamic config, so N services sized for
+        // N participants each cost O(N²) memory and start-up time at N = 1000.
+        let procs = self.agent_processes;
+        let (max_publishers, max_nodes) = match topic {
+            Topic::Control | Topic::States => (1 + spare, procs + 3 + spare),
+            Topic::BroadcastFrom(_) => (1 + spare, self.max_degree + 3 + spare),
+            Topic::Broadcast | Topic::Controls => (self.participants(), self.participants()),
         };
         PubSubLimits {
-            max_publishers: self.participants(),
+            max_publishers,
             max_subscribers,
-            max_nodes: self.participants(),
+            max_nodes,
             buffer_size: (slack * per_step).max(history).max(1),
             history,
             max_borrowed: 2,
@@ -127,11 +154,19 @@ impl TransportConfig {
     }
 
     /// The limits every process uses when it opens the event service `wake`.
-    pub(crate) fn event_limits(&self, _wake: Wake) -> EventLimits {
+    pub(crate) fn event_limits(&self, wake: Wake) -> EventLimits {
+        let (spare, procs) = (self.spare_ports, self.agent_processes);
+        // Agents: the coordinator wakes every agent process. Plant: every agent process and
+        // the coordinator wake the plant. Coordinator: the plant wakes it.
+        let (max_listeners, max_notifiers) = match wake {
+            Wake::Agents => (procs + 1 + spare, 1 + spare),
+            Wake::Plant => (1 + spare, procs + 1 + spare),
+            Wake::Coordinator => (1 + spare, 1 + spare),
+        };
         EventLimits {
-            max_listeners: self.participants(),
-            max_notifiers: self.participants(),
-            max_nodes: self.participants(),
+            max_listeners,
+            max_notifiers,
+            max_nodes: procs + 3 + spare,
         }
     }
 

@@ -91,7 +91,8 @@ fn limits_above_the_iceoryx2_defaults() {
     let ep = Endpoint::open(&cfg, Role::Coordinator).expect("ep");
     let mut subs: Vec<_> = (0..n).map(|_| ep.subscriber(Topic::Broadcast).expect("sub")).collect();
     let mut pubs: Vec<_> = (0..n).map(|_| ep.publisher(Topic::Broadcast).expect("pub")).collect();
-    let waiters: Vec<_> = (0..20).map(|_| ep.waiter(Wake::Agents).expect("waiter")).collect();
+    // one per agent process, plus spare: above the default 16
+    let waiters: Vec<_> = (0..18).map(|_| ep.waiter(Wake::Agents).expect("waiter")).collect();
     let notifier = ep.notifier(Wake::Agents).expect("notifier");
     // `slack_steps` steps of traffic without anybody reading: no loss, no error
     for step in 0..cfg.slack_steps {
@@ -247,8 +248,9 @@ fn limits_scale_with_the_number_of_agents() {
         let c = TransportConfig::new("scale", n);
         for t in Topic::ALL {
             let l = c.pubsub_limits(t);
-            assert!(l.max_publishers >= n, "{t:?}");
-            assert!(l.max_nodes >= n + 3, "{t:?}");
+            // one writer, or every agent on the shared topics; every reader's node fits
+            assert!(l.max_publishers > 1, "{t:?}");
+            assert!(l.max_nodes >= l.max_subscribers.min(n + 3), "{t:?}");
             let per_step = if t == Topic::Control {
                 c.control_msgs_per_step
             } else {
@@ -256,15 +258,27 @@ fn limits_scale_with_the_number_of_agents() {
             };
             assert!(l.buffer_size >= c.slack_steps * per_step, "{t:?}");
         }
+        assert!(c.pubsub_limits(Topic::Controls).max_publishers >= n);
         assert!(c.pubsub_limits(Topic::Control).max_subscribers > n);
         assert!(c.pubsub_limits(Topic::Broadcast).max_subscribers > n);
         assert!(c.pubsub_limits(Topic::States).max_subscribers > n);
+        // a sender's broadcast service: its neighbours and the coordinator
+        assert!(c.pubsub_limits(Topic::BroadcastFrom(1)).max_subscribers > c.max_degree + 1);
         assert!(c.max_states_len >= 96 * n);
+        assert!(c.event_limits(Wake::Agents).max_listeners > n);
+        assert!(c.event_limits(Wake::Plant).max_notifiers > n);
         for w in Wake::ALL {
-            let l = c.event_limits(w);
-            assert!(l.max_listeners >= n && l.max_notifiers >= n && l.max_nodes >= n + 3);
+            assert!(c.event_limits(w).max_nodes >= n + 3);
         }
     }
+    // K agents per process: the shared topics are sized by processes, broadcasts by degree
+    let mut c = TransportConfig::new("grouped", 1000);
+    c.agent_processes = 4;
+    c.max_degree = 12;
+    assert!(c.validate().is_ok());
+    assert!(c.pubsub_limits(Topic::States).max_subscribers < 16);
+    assert!(c.pubsub_limits(Topic::BroadcastFrom(7)).max_nodes < 24);
+    assert!(c.event_limits(Wake::Agents).max_listeners < 16);
     // N = 100 stays around 100 MB of shared memory
     assert!(TransportConfig::new("scale", 100).run_footprint_bytes() < 200 << 20);
 }
