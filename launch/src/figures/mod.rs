@@ -1,24 +1,160 @@
-//! Figures of a run (and of a comparison of runs) rendered from the run directories' CSV files.
-//! PLACEHOLDER: being written.
+//! Figures of a run (the paper's Figs. 4–9) and of a comparison of runs (Fig. 10, message
+//! counts), rendered from the run directories' files as PNG and SVG. See docs/figures.md.
+
+mod compare;
+mod controls;
+mod data;
+mod decimate;
+mod lyapunov;
+mod output;
+mod paths;
+mod style;
+mod tracking;
+mod triggers;
 
 use std::path::{Path, PathBuf};
+
+use output::{figure, Sink};
+use style::{SIZE, SIZE_GRID};
 
 use crate::Failure;
 
 /// Renders every single-run figure of `run_dir` into `out_dir` as PNG and SVG; returns the files.
 pub fn render_run(run_dir: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Failure> {
-    let _ = (run_dir, out_dir);
-    Err(Failure::Run("figures: not built yet".into()))
+    style::register_fonts()?;
+    let run = data::load(run_dir)?;
+    let mut sink = Sink::create(out_dir)?;
+    let r = &run;
+    figure!(sink, "fig4d_trajectories_3d", SIZE, |root| paths::fig4d(&root, r))?;
+    figure!(sink, "fig4bc_lyapunov", SIZE, |root| lyapunov::fig4bc(&root, r))?;
+    figure!(sink, "fig5_attitude_speed", SIZE, |root| tracking::fig5(&root, r))?;
+    figure!(sink, "fig6_transformed_errors", SIZE_GRID, |root| tracking::fig6(
+        &root, r
+    ))?;
+    figure!(sink, "fig7_uav2_errors", SIZE_GRID, |root| tracking::fig7(&root, r))?;
+    figure!(sink, "fig8_trigger_instants", SIZE, |root| triggers::fig8(&root, r))?;
+    figure!(sink, "fig8_uav2_broadcasts", SIZE, |root| triggers::fig8_focus(
+        &root, r
+    ))?;
+    figure!(sink, "fig9_intervals", SIZE, |root| triggers::fig9(&root, r))?;
+    figure!(sink, "controls", SIZE, |root| controls::controls(&root, r))?;
+    figure!(sink, "upsilon_barrier", SIZE, |root| tracking::upsilon(&root, r))?;
+    Ok(sink.files)
 }
 
-/// Renders the cross-mechanism figures (Fig. 10, messages) of `runs` = [(mechanism, run dir)].
+/// Renders the cross-mechanism figures (Fig. 10, messages) of `runs` = [(label, run dir)].
 pub fn render_compare(runs: &[(String, PathBuf)], out_dir: &Path) -> Result<Vec<PathBuf>, Failure> {
-    let _ = (runs, out_dir);
-    Err(Failure::Run("figures: not built yet".into()))
+    style::register_fonts()?;
+    if runs.is_empty() {
+        return Err(Failure::Input("figures: no runs to compare".into()));
+    }
+    let loaded = runs
+        .iter()
+        .map(|(label, dir)| Ok((label.clone(), data::load(dir)?)))
+        .collect::<Result<Vec<_>, Failure>>()?;
+    let set = compare::RunSet::new(&loaded);
+    let mut sink = Sink::create(out_dir)?;
+    let s = &set;
+    figure!(sink, "fig10_mechanisms_errors", SIZE_GRID, |root| compare::fig10(
+        &root, s
+    ))?;
+    figure!(sink, "messages_vs_monitoring", SIZE, |root| compare::messages(&root, s))?;
+    figure!(sink, "compare_transformed_errors", SIZE_GRID, |root| {
+        compare::transformed(&root, s)
+    })?;
+    figure!(sink, "compare_attitude_speed", SIZE, |root| compare::states(&root, s))?;
+    figure!(sink, "compare_lyapunov", SIZE, |root| compare::lyapunov(&root, s))?;
+    figure!(sink, "compare_trigger_instants", SIZE, |root| compare::instants(
+        &root, s
+    ))?;
+    figure!(sink, "compare_intervals", SIZE, |root| compare::intervals(&root, s))?;
+    figure!(sink, "compare_controls", SIZE, |root| compare::controls(&root, s))?;
+    figure!(sink, "compare_metrics", SIZE, |root| compare::metrics(&root, s))?;
+    Ok(sink.files)
 }
 
-/// `swarm report RUN_DIR [--out DIR]`.
+/// `swarm report RUN_DIR [--out DIR]`: figures into DIR (default RUN_DIR/figures), replacing an
+/// older figures directory there only once every figure is written.
 pub fn report_command(run_dir: &Path, out: Option<&Path>) -> Result<(), Failure> {
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| run_dir.join("figures"));
-    render_run(run_dir, &out).map(|_| ())
+    // Check the input before anything is created next to it.
+    data::check_run_dir(run_dir)?;
+    let files = output::replace_dir(&out, |tmp| render_run(run_dir, tmp))?;
+    println!(
+        "{} figures ({} files) in {}",
+        files.len() / 2,
+        files.len(),
+        out.display()
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::scenario::Scenario;
+    use common::sim::{self, Recorder, RunFiles};
+    use common::trigger::MechanismKind;
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("swarm-figures-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// A short in-process run written like `swarm run --in-process` writes it.
+    fn make_run(dir: &Path, mechanism: MechanismKind, t_end: f64) {
+        let s = Scenario {
+            mechanism,
+            t_end,
+            ..Scenario::default()
+        };
+        let r = s.resolve().unwrap();
+        std::fs::create_dir_all(dir).unwrap();
+        let files = RunFiles::new(dir);
+        let mut rec = Recorder::create(&files, &r).unwrap();
+        let res = sim::run_in_process(&r, &[], &mut rec, |_| {}).unwrap();
+        let summary = sim::summarize(&r, rec, &res, 0.0).unwrap();
+        std::fs::write(files.summary(), serde_json::to_string_pretty(&summary).unwrap()).unwrap();
+        std::fs::write(dir.join("scenario.toml"), r.scenario.to_toml().unwrap()).unwrap();
+    }
+
+    fn is_png(p: &Path) -> bool {
+        let b = std::fs::read(p).unwrap();
+        b.len() > 10_000 && b.starts_with(b"\x89PNG\r\n\x1a\n")
+    }
+
+    #[test]
+    fn figures_render_compare_writes_every_figure_twice() {
+        let d = scratch("compare");
+        let runs: Vec<(String, PathBuf)> = [
+            (MechanismKind::Dstcm, "dstcm"),
+            (MechanismKind::Detcm, "detcm (σ₁ tuned)"),
+        ]
+        .iter()
+        .map(|(m, label)| {
+            let dir = d.join(m.name());
+            make_run(&dir, *m, 6.0);
+            (label.to_string(), dir)
+        })
+        .collect();
+        let out = d.join("figures");
+        let files = render_compare(&runs, &out).unwrap();
+        let pngs: Vec<&PathBuf> = files
+            .iter()
+            .filter(|f| f.extension().is_some_and(|e| e == "png"))
+            .collect();
+        assert!(pngs.len() >= 8, "{files:?}");
+        assert_eq!(files.len(), 2 * pngs.len());
+        for p in pngs {
+            assert!(is_png(p), "{} is not a PNG > 10 kB", p.display());
+            let svg = std::fs::read_to_string(p.with_extension("svg")).unwrap();
+            assert!(svg.contains("<svg") && svg.contains("</svg>"));
+        }
+        assert!(render_compare(&[], &out).is_err());
+        let bad = vec![("x".to_string(), d.join("nope"))];
+        assert!(matches!(render_compare(&bad, &out), Err(Failure::Input(_))));
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

@@ -1,0 +1,712 @@
+//! A run directory loaded for plotting: `summary.json`, `scenario.toml` (optional) and the two
+//! CSV files, streamed and decimated so that N = 1000 runs fit in memory.
+//!
+//! Units after loading: angles (`phi`, `theta`, `psi`, `delta_*`) in **degrees** (the CSV has
+//! rad), everything else as in the CSV (m, m/s, deg for the attitude errors, deg/s, N).
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+
+use common::output::Summary;
+use common::scenario::Scenario;
+use common::{CHANNELS, R2D};
+
+use super::decimate::{bucket_size, Band, BandDecimator, MinMax, Series};
+use super::lyapunov::{self, LyapunovSums};
+use crate::Failure;
+
+/// Points per decimated curve.
+pub const MAX_POINTS: usize = 2000;
+/// UAVs drawn one by one; beyond that a subset is drawn and the rest as an envelope.
+pub const MAX_SHOWN: usize = 10;
+/// Points of a 3-D flight path (positions are smooth, a stride suffices).
+const PATH_POINTS: usize = 600;
+
+/// Columns kept per shown UAV, with the factor applied on loading (rad → deg).
+pub const SERIES_COLUMNS: &[(&str, f64)] = &[
+    ("phi", R2D),
+    ("theta", R2D),
+    ("psi", R2D),
+    ("V", 1.0),
+    ("V_r", 1.0),
+    ("phi_r", 1.0),
+    ("theta_r", 1.0),
+    ("psi_r", 1.0),
+    ("e_velocity", 1.0),
+    ("E_velocity", 1.0),
+    ("L_velocity", 1.0),
+    ("U_velocity", 1.0),
+    ("upsilon_velocity", 1.0),
+    ("e_roll", 1.0),
+    ("E_roll", 1.0),
+    ("L_roll", 1.0),
+    ("U_roll", 1.0),
+    ("upsilon_roll", 1.0),
+    ("e_pitch", 1.0),
+    ("E_pitch", 1.0),
+    ("L_pitch", 1.0),
+    ("U_pitch", 1.0),
+    ("upsilon_pitch", 1.0),
+    ("e_yaw", 1.0),
+    ("E_yaw", 1.0),
+    ("L_yaw", 1.0),
+    ("U_yaw", 1.0),
+    ("upsilon_yaw", 1.0),
+    ("e_omega_p", 1.0),
+    ("e_omega_q", 1.0),
+    ("e_omega_r", 1.0),
+    ("Px", 1.0),
+    ("delta_a", R2D),
+    ("delta_e", R2D),
+    ("delta_r", R2D),
+];
+
+/// Columns whose spread over all UAVs is drawn as a band when not every UAV is shown.
+pub const ENVELOPE_COLUMNS: &[&str] = &[
+    "phi",
+    "theta",
+    "psi",
+    "V",
+    "E_velocity",
+    "E_roll",
+    "E_pitch",
+    "E_yaw",
+    "upsilon_velocity",
+    "upsilon_roll",
+    "upsilon_pitch",
+    "upsilon_yaw",
+    "Px",
+    "delta_a",
+    "delta_e",
+    "delta_r",
+];
+
+/// (north, east, altitude) in m.
+pub type Point3 = (f64, f64, f64);
+/// First and last position of a UAV.
+pub type Endpoints = (Point3, Point3);
+/// Broadcasts per channel (index into [`CHANNELS`]): (t s, value sent).
+pub type Broadcasts = [Vec<(f64, f64)>; 4];
+
+/// One UAV drawn individually.
+#[derive(Clone, Debug)]
+pub struct Trace {
+    /// 1-based id.
+    pub id: u32,
+    series: HashMap<&'static str, Series>,
+    /// Flight path, strided.
+    pub path: Vec<Point3>,
+    pub triggers: Broadcasts,
+}
+
+impl Trace {
+    /// The decimated curve of column `name` (see [`SERIES_COLUMNS`]; empty if unknown).
+    pub fn s(&self, name: &str) -> &[(f64, f64)] {
+        self.series.get(name).map(Vec::as_slice).unwrap_or(&[])
+    }
+}
+
+/// A faulted agent or the divergence, for the vertical markers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Marker {
+    pub t: f64,
+    pub label: String,
+    pub divergence: bool,
+}
+
+/// A disturbance window of the scenario (s).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Window {
+    pub start: f64,
+    pub end: f64,
+    pub label: String,
+}
+
+/// What the time plots mark: disturbance windows, faults, divergence.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Marks {
+    pub windows: Vec<Window>,
+    pub markers: Vec<Marker>,
+}
+
+/// Everything the figures of one run need.
+#[derive(Clone, Debug)]
+pub struct Run {
+    pub summary: Summary,
+    pub scenario: Option<Scenario>,
+    /// Shown UAVs, ascending id.
+    pub uavs: Vec<Trace>,
+    /// Min/max over all UAVs of [`ENVELOPE_COLUMNS`], when some UAVs are not shown.
+    pub envelope: Option<HashMap<&'static str, Band>>,
+    /// Lyapunov curves over all live UAVs (see `lyapunov.rs`).
+    pub lyapunov: LyapunovSums<Series>,
+    /// First and last position of every UAV.
+    pub endpoints: Vec<Endpoints>,
+    /// Time of the last recorded step (s).
+    pub t_last: f64,
+    pub marks: Marks,
+}
+
+impl Run {
+    /// The UAV of the paper's single-UAV figures: UAV 2, or UAV 1 when N < 2.
+    pub fn focus(&self) -> Option<&Trace> {
+        self.uavs.iter().find(|u| u.id == 2).or_else(|| self.uavs.first())
+    }
+
+    /// Prescribed convergence time `T_f` of the velocity (c = 0) or attitude layer (s).
+    pub fn t_f(&self, channel: usize) -> f64 {
+        let c = self.scenario.as_ref().map(|s| &s.controller);
+        let t_f = match (c, channel) {
+            (Some(c), 0) => c.velocity.t_f,
+            (Some(c), _) => c.attitude.t_f,
+            (None, 0) => 7.0,
+            (None, _) => 5.0,
+        };
+        // A run shorter than T_f: zoom on its last 40 %.
+        t_f.min(0.6 * self.t_last)
+    }
+
+    /// Table-3 window (s).
+    pub fn window_s(&self) -> f64 {
+        self.scenario.as_ref().map_or(25.0, |s| s.metrics.window_s)
+    }
+}
+
+fn input(path: &Path, why: impl std::fmt::Display) -> Failure {
+    Failure::Input(format!("{}: {why}", path.display()))
+}
+
+/// Fails unless `dir` is a directory with the files of a run.
+pub fn check_run_dir(dir: &Path) -> Result<(), Failure> {
+    if !dir.is_dir() {
+        return Err(input(dir, "no such run directory"));
+    }
+    for f in ["trajectory.csv", "triggers.csv", "summary.json"] {
+        if !dir.join(f).is_file() {
+            return Err(input(dir, format!("not a run directory (no {f})")));
+        }
+    }
+    Ok(())
+}
+
+/// Loads `dir`; bad input (no directory, missing or malformed files) is `Failure::Input`.
+pub fn load(dir: &Path) -> Result<Run, Failure> {
+    check_run_dir(dir)?;
+    let traj = dir.join("trajectory.csv");
+    let summary_path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&summary_path).map_err(|e| input(&summary_path, e))?;
+    let summary: Summary = serde_json::from_str(&text).map_err(|e| input(&summary_path, e))?;
+    let scenario = load_scenario(&dir.join("scenario.toml"));
+    let n = summary.agents;
+    if n == 0 {
+        return Err(input(&summary_path, "agents = 0"));
+    }
+    let shown = shown_ids(n, &highlighted(&summary));
+    let mut t = read_trajectory(&traj, n, summary.steps, &shown)?;
+    let trig = read_triggers(&dir.join("triggers.csv"), &shown)?;
+    for (trace, tr) in t.uavs.iter_mut().zip(trig) {
+        trace.triggers = tr;
+    }
+    let markers = markers(&summary);
+    let windows = scenario.as_ref().map(windows).unwrap_or_default();
+    Ok(Run {
+        summary,
+        scenario,
+        uavs: t.uavs,
+        envelope: t.envelope,
+        lyapunov: t.lyapunov,
+        endpoints: t.endpoints,
+        t_last: t.t_last,
+        marks: Marks { windows, markers },
+    })
+}
+
+/// The scenario is optional (older run directories lack it); a broken one only loses the zoom
+/// times and disturbance shading.
+fn load_scenario(path: &Path) -> Option<Scenario> {
+    if !path.is_file() {
+        return None;
+    }
+    match Scenario::load(path) {
+        Ok(s) => Some(s),
+        Err(e) => {
+            tracing::warn!("figures: ignoring {}: {e}", path.display());
+            None
+        }
+    }
+}
+
+/// UAVs worth showing even in a large swarm: faulted agents and the diverged one.
+fn highlighted(s: &Summary) -> Vec<u32> {
+    let mut v: Vec<u32> = s.faults.iter().map(|f| f.agent).collect();
+    v.extend(s.divergence.iter().map(|d| d.uav));
+    v
+}
+
+/// All UAVs up to [`MAX_SHOWN`]; otherwise 1, 2, N, the highlighted ones and an even spread.
+pub fn shown_ids(n: usize, highlighted: &[u32]) -> Vec<u32> {
+    let n32 = n as u32;
+    if n <= MAX_SHOWN {
+        return (1..=n32).collect();
+    }
+    let mut ids: Vec<u32> = vec![1, 2, n32];
+    ids.extend(highlighted.iter().copied().filter(|&i| i >= 1 && i <= n32));
+    ids.sort_unstable();
+    ids.dedup();
+    ids.truncate(MAX_SHOWN);
+    let mut k = 1;
+    while ids.len() < MAX_SHOWN && k < MAX_SHOWN * 4 {
+        let id = 1 + ((n32 - 1) as f64 * k as f64 / (MAX_SHOWN as f64 - 1.0)).round() as u32;
+        if id <= n32 && !ids.contains(&id) {
+            ids.push(id);
+        }
+        k += 1;
+    }
+    ids.sort_unstable();
+    ids
+}
+
+fn markers(s: &Summary) -> Vec<Marker> {
+    let mut m: Vec<Marker> = s
+        .faults
+        .iter()
+        .map(|f| Marker {
+            t: f.at_step as f64 * s.dt,
+            label: format!("agent {} {}", f.agent, f.kind),
+            divergence: false,
+        })
+        .collect();
+    if let Some(d) = &s.divergence {
+        m.push(Marker {
+            t: d.t,
+            label: format!("diverged: UAV {} {}", d.uav, d.channel),
+            divergence: true,
+        });
+    }
+    m
+}
+
+fn windows(s: &Scenario) -> Vec<Window> {
+    s.disturbances
+        .iter()
+        .filter(|d| d.scale != 0.0 && d.end_s > d.start_s)
+        .map(|d| Window {
+            start: d.start_s,
+            end: d.end_s,
+            label: format!("disturbance on UAV {}", d.uav),
+        })
+        .collect()
+}
+
+/// What the trajectory pass produced.
+struct TrajectoryData {
+    uavs: Vec<Trace>,
+    envelope: Option<HashMap<&'static str, Band>>,
+    lyapunov: LyapunovSums<Series>,
+    endpoints: Vec<Endpoints>,
+    t_last: f64,
+}
+
+/// Column indices of the header, by name.
+struct Header {
+    index: HashMap<String, usize>,
+    len: usize,
+}
+
+impl Header {
+    fn parse(line: &str, path: &Path, required: &[&str]) -> Result<Self, Failure> {
+        let names: Vec<&str> = line.trim_end().split(',').collect();
+        let index: HashMap<String, usize> = names.iter().enumerate().map(|(i, n)| (n.to_string(), i)).collect();
+        if let Some(missing) = required.iter().find(|c| !index.contains_key(**c)) {
+            return Err(input(path, format!("header lacks column '{missing}'")));
+        }
+        Ok(Self {
+            index,
+            len: names.len(),
+        })
+    }
+    fn col(&self, name: &str) -> usize {
+        // Callers only ask for columns checked in `parse`.
+        self.index.get(name).copied().unwrap_or(usize::MAX)
+    }
+}
+
+/// One parsed CSV row, fields parsed on demand.
+struct Row<'a> {
+    fields: Vec<&'a str>,
+    path: &'a Path,
+    line: usize,
+}
+
+impl Row<'_> {
+    fn f(&self, i: usize) -> Result<f64, Failure> {
+        let s = self.fields.get(i).copied().unwrap_or("");
+        s.parse::<f64>()
+            .map_err(|_| input(self.path, format!("line {}: '{s}' is not a number", self.line)))
+    }
+    fn int(&self, i: usize) -> Result<u64, Failure> {
+        let s = self.fields.get(i).copied().unwrap_or("");
+        s.parse::<u64>()
+            .map_err(|_| input(self.path, format!("line {}: '{s}' is not a whole number", self.line)))
+    }
+}
+
+fn open(path: &Path) -> Result<BufReader<File>, Failure> {
+    let f = File::open(path).map_err(|e| input(path, e))?;
+    Ok(BufReader::with_capacity(1 << 20, f))
+}
+
+/// Reads the next line into `buf`; false at the end of the file.
+fn next_line(r: &mut impl BufRead, buf: &mut String, path: &Path) -> Result<bool, Failure> {
+    buf.clear();
+    let n = r.read_line(buf).map_err(|e| input(path, e))?;
+    Ok(n > 0)
+}
+
+/// Per-step accumulators over all UAVs, flushed when the step changes.
+struct StepAcc {
+    t: f64,
+    lyap: LyapunovSums<f64>,
+    env: Vec<(f64, f64)>,
+}
+
+impl StepAcc {
+    fn new(t: f64, env_cols: usize) -> Self {
+        Self {
+            t,
+            lyap: LyapunovSums::default(),
+            env: vec![(f64::INFINITY, f64::NEG_INFINITY); env_cols],
+        }
+    }
+}
+
+fn read_trajectory(path: &Path, n: usize, steps: u64, shown: &[u32]) -> Result<TrajectoryData, Failure> {
+    let mut r = open(path)?;
+    let mut buf = String::new();
+    if !next_line(&mut r, &mut buf, path)? {
+        return Err(input(path, "empty file (no header)"));
+    }
+    let mut required: Vec<&str> = vec!["step", "t", "uav", "x", "y", "z"];
+    required.extend(SERIES_COLUMNS.iter().map(|c| c.0));
+    required.extend(lyapunov::COLUMNS);
+    let h = Header::parse(&buf, path, &required)?;
+    let (c_step, c_t, c_uav, c_x, c_y, c_z) = (
+        h.col("step"),
+        h.col("t"),
+        h.col("uav"),
+        h.col("x"),
+        h.col("y"),
+        h.col("z"),
+    );
+    let series_idx: Vec<usize> = SERIES_COLUMNS.iter().map(|c| h.col(c.0)).collect();
+    let lyap_idx: Vec<usize> = lyapunov::COLUMNS.iter().map(|c| h.col(c)).collect();
+    let with_envelope = shown.len() < n;
+    let env_idx: Vec<usize> = ENVELOPE_COLUMNS.iter().map(|c| h.col(c)).collect();
+    let env_scale: Vec<f64> = ENVELOPE_COLUMNS.iter().map(|c| scale_of(c)).collect();
+
+    let per = bucket_size(steps as usize + 1, MAX_POINTS);
+    let path_stride = (steps as usize + 1).div_ceil(PATH_POINTS).max(1) as u64;
+    let mut slot = vec![usize::MAX; n];
+    for (k, &id) in shown.iter().enumerate() {
+        slot[id as usize - 1] = k;
+    }
+    let mut dec: Vec<Vec<MinMax>> = shown
+        .iter()
+        .map(|_| vec![MinMax::new(per); SERIES_COLUMNS.len()])
+        .collect();
+    let mut paths: Vec<Vec<Point3>> = vec![Vec::new(); shown.len()];
+    let mut last_pos: Vec<Option<(u64, Point3)>> = vec![None; shown.len()];
+    let mut endpoints: Vec<Option<Endpoints>> = vec![None; n];
+    let mut lyap = LyapunovSums::from_fn(|| MinMax::new(per));
+    let mut env = vec![BandDecimator::new(per); if with_envelope { ENVELOPE_COLUMNS.len() } else { 0 }];
+    let mut acc: Option<(u64, StepAcc)> = None;
+    let mut t_last = 0.0;
+    let mut line_no = 1;
+
+    let flush = |acc: StepAcc, lyap: &mut LyapunovSums<MinMax>, env: &mut Vec<BandDecimator>| {
+        lyap.zip_mut(&acc.lyap, |d, v| d.push(acc.t, *v));
+        for (d, (lo, hi)) in env.iter_mut().zip(acc.env) {
+            d.push(acc.t, lo, hi);
+        }
+    };
+
+    while next_line(&mut r, &mut buf, path)? {
+        line_no += 1;
+        let line = buf.trim_end();
+        if line.is_empty() {
+            continue;
+        }
+        let row = Row {
+            fields: line.split(',').collect(),
+            path,
+            line: line_no,
+        };
+        if row.fields.len() != h.len {
+            return Err(input(
+                path,
+                format!("line {line_no}: {} fields, the header has {}", row.fields.len(), h.len),
+            ));
+        }
+        let step = row.int(c_step)?;
+        let uav = row.int(c_uav)?;
+        if uav == 0 || uav as usize > n {
+            return Err(input(path, format!("line {line_no}: UAV {uav} is not in 1..={n}")));
+        }
+        let t = row.f(c_t)?;
+        t_last = t;
+        if acc.as_ref().is_some_and(|(s, _)| *s != step) {
+            if let Some((_, a)) = acc.take() {
+                flush(a, &mut lyap, &mut env);
+            }
+        }
+        let (_, a) = acc.get_or_insert_with(|| (step, StepAcc::new(t, env.len())));
+
+        let mut vals = [0.0; lyapunov::COLUMNS.len()];
+        for (v, &i) in vals.iter_mut().zip(&lyap_idx) {
+            *v = row.f(i)?;
+        }
+        a.lyap.add(&lyapunov::terms(&vals));
+        for ((e, &i), s) in a.env.iter_mut().zip(&env_idx).zip(&env_scale) {
+            let v = row.f(i)? * s;
+            if v.is_finite() {
+                *e = (e.0.min(v), e.1.max(v));
+            }
+        }
+
+        let pos = (row.f(c_x)?, row.f(c_y)?, -row.f(c_z)?);
+        let ep = &mut endpoints[uav as usize - 1];
+        match ep {
+            None => *ep = Some((pos, pos)),
+            Some((_, end)) => *end = pos,
+        }
+
+        let k = slot[uav as usize - 1];
+        if k == usize::MAX {
+            continue;
+        }
+        for ((d, &i), (_, s)) in dec[k].iter_mut().zip(&series_idx).zip(SERIES_COLUMNS) {
+            d.push(t, row.f(i)? * s);
+        }
+        if step % path_stride == 0 {
+            paths[k].push(pos);
+        }
+        last_pos[k] = Some((step, pos));
+    }
+    if let Some((_, a)) = acc.take() {
+        flush(a, &mut lyap, &mut env);
+    }
+    if endpoints.iter().all(Option::is_none) {
+        return Err(input(path, "no data rows"));
+    }
+    for (p, last) in paths.iter_mut().zip(&last_pos) {
+        if let Some((step, pos)) = last {
+            if step % path_stride != 0 {
+                p.push(*pos);
+            }
+        }
+    }
+    let uavs = shown
+        .iter()
+        .zip(dec)
+        .zip(paths)
+        .map(|((&id, d), path)| Trace {
+            id,
+            series: SERIES_COLUMNS
+                .iter()
+                .map(|c| c.0)
+                .zip(d.into_iter().map(MinMax::finish))
+                .collect(),
+            path,
+            triggers: Default::default(),
+        })
+        .collect();
+    let envelope = with_envelope.then(|| {
+        ENVELOPE_COLUMNS
+            .iter()
+            .copied()
+            .zip(env.into_iter().map(BandDecimator::finish))
+            .collect()
+    });
+    let origin = (0.0, 0.0, 0.0);
+    Ok(TrajectoryData {
+        uavs,
+        envelope,
+        lyapunov: lyap.map(MinMax::finish),
+        endpoints: endpoints.into_iter().map(|e| e.unwrap_or((origin, origin))).collect(),
+        t_last,
+    })
+}
+
+fn scale_of(col: &str) -> f64 {
+    SERIES_COLUMNS.iter().find(|c| c.0 == col).map_or(1.0, |c| c.1)
+}
+
+/// Broadcasts of the shown UAVs, per channel, in file order.
+fn read_triggers(path: &Path, shown: &[u32]) -> Result<Vec<Broadcasts>, Failure> {
+    let mut r = open(path)?;
+    let mut buf = String::new();
+    if !next_line(&mut r, &mut buf, path)? {
+        return Err(input(path, "empty file (no header)"));
+    }
+    let h = Header::parse(&buf, path, &["t", "uav", "channel", "value"])?;
+    let (c_t, c_uav, c_ch, c_v) = (h.col("t"), h.col("uav"), h.col("channel"), h.col("value"));
+    let mut out: Vec<Broadcasts> = vec![Default::default(); shown.len()];
+    let mut line_no = 1;
+    while next_line(&mut r, &mut buf, path)? {
+        line_no += 1;
+        let line = buf.trim_end();
+        if line.is_empty() {
+            continue;
+        }
+        let row = Row {
+            fields: line.split(',').collect(),
+            path,
+            line: line_no,
+        };
+        let uav = row.int(c_uav)? as u32;
+        let Ok(k) = shown.binary_search(&uav) else {
+            continue;
+        };
+        let name = row.fields.get(c_ch).copied().unwrap_or("");
+        let ch = CHANNELS
+            .iter()
+            .position(|c| *c == name)
+            .ok_or_else(|| input(path, format!("line {line_no}: unknown channel '{name}'")))?;
+        out[k][ch].push((row.f(c_t)?, row.f(c_v)?));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("swarm-figures-data-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn header() -> String {
+        common::output::trajectory_header()
+    }
+
+    /// A row of `trajectory.csv` with every value 0 except the named ones.
+    fn row(step: u64, uav: u32, set: &[(&str, f64)]) -> String {
+        let h = header();
+        let mut vals: Vec<String> = h.split(',').map(|_| "0".to_string()).collect();
+        for (i, name) in h.split(',').enumerate() {
+            if name == "step" {
+                vals[i] = step.to_string();
+            } else if name == "t" {
+                vals[i] = (step as f64 * 0.5).to_string();
+            } else if name == "uav" {
+                vals[i] = uav.to_string();
+            } else if let Some((_, v)) = set.iter().find(|(n, _)| *n == name) {
+                vals[i] = v.to_string();
+            }
+        }
+        vals.join(",")
+    }
+
+    fn write(path: &Path, lines: &[String]) {
+        std::fs::write(path, lines.join("\n") + "\n").unwrap();
+    }
+
+    #[test]
+    fn figures_shown_ids_keep_small_swarms_whole() {
+        assert_eq!(shown_ids(3, &[]), vec![1, 2, 3]);
+        assert_eq!(shown_ids(1, &[]), vec![1]);
+    }
+
+    #[test]
+    fn figures_shown_ids_subset_includes_1_2_n_and_highlighted() {
+        let ids = shown_ids(1000, &[517]);
+        assert_eq!(ids.len(), MAX_SHOWN);
+        for id in [1, 2, 517, 1000] {
+            assert!(ids.contains(&id), "{ids:?}");
+        }
+        assert!(ids.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn figures_trajectory_parses_converts_and_sums() {
+        let d = scratch("parse");
+        let p = d.join("trajectory.csv");
+        let mut lines = vec![header()];
+        for step in 0..3 {
+            for uav in 1..=2 {
+                lines.push(row(
+                    step,
+                    uav,
+                    &[
+                        ("phi", std::f64::consts::PI),
+                        ("z", -100.0),
+                        ("x", step as f64),
+                        ("upsilon_velocity", 2.0),
+                        ("E_velocity", if uav == 2 { f64::NAN } else { 1.0 }),
+                    ],
+                ));
+            }
+        }
+        write(&p, &lines);
+        let t = read_trajectory(&p, 2, 2, &[1, 2]).unwrap();
+        assert_eq!(t.uavs.len(), 2);
+        let phi = t.uavs[0].s("phi");
+        assert_eq!(phi.len(), 3);
+        assert!((phi[0].1 - 180.0).abs() < 1e-12, "phi converted to deg");
+        assert_eq!(t.uavs[0].path.last(), Some(&(2.0, 0.0, 100.0)), "altitude = -z");
+        assert_eq!(t.endpoints[1], ((0.0, 0.0, 100.0), (2.0, 0.0, 100.0)));
+        // ½ Σ υ_V² over both UAVs = ½ (4 + 4); NaN of a dead UAV is left out of ½ Σ E².
+        assert_eq!(t.lyapunov.velocity[0].1, 4.0);
+        assert_eq!(t.lyapunov.velocity_shifted[0].1, 0.5);
+        assert!(t.envelope.is_none());
+        assert_eq!(t.t_last, 1.0);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn figures_trajectory_errors_name_the_file_and_line() {
+        let d = scratch("bad");
+        let p = d.join("trajectory.csv");
+        write(&p, &[header(), row(0, 1, &[]).replacen("0,", "x,", 1)]);
+        let Err(Failure::Input(m)) = read_trajectory(&p, 1, 1, &[1]) else {
+            panic!("expected an input error");
+        };
+        assert!(m.contains("trajectory.csv") && m.contains("line 2"), "{m}");
+        write(&p, &["step,t,uav".to_string()]);
+        let Err(Failure::Input(m)) = read_trajectory(&p, 1, 1, &[1]) else {
+            panic!("expected an input error");
+        };
+        assert!(m.contains("header lacks column"), "{m}");
+        write(&p, &[header(), row(0, 7, &[])]);
+        assert!(matches!(read_trajectory(&p, 3, 1, &[1, 2, 3]), Err(Failure::Input(_))));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn figures_triggers_split_by_uav_and_channel() {
+        let d = scratch("trig");
+        let p = d.join("triggers.csv");
+        write(
+            &p,
+            &[
+                "step,t,uav,channel,value".into(),
+                "0,0.0,1,velocity,0.0".into(),
+                "0,0.0,2,yaw,-0.5".into(),
+                "3,0.015,2,yaw,0.25".into(),
+                "3,0.015,3,roll,1.0".into(),
+            ],
+        );
+        let tr = read_triggers(&p, &[1, 2]).unwrap();
+        assert_eq!(tr[0][0], vec![(0.0, 0.0)]);
+        assert_eq!(tr[1][3], vec![(0.0, -0.5), (0.015, 0.25)]);
+        write(&p, &["step,t,uav,channel,value".into(), "0,0.0,1,thrust,0.0".into()]);
+        assert!(matches!(read_triggers(&p, &[1]), Err(Failure::Input(_))));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

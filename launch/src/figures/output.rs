@@ -1,0 +1,175 @@
+//! Writing figures: every figure as `<name>.png` and `<name>.svg` from one drawing function,
+//! and the atomic replacement of a figures directory.
+
+use std::path::{Path, PathBuf};
+
+use plotters::drawing::DrawingAreaErrorKind;
+
+use crate::Failure;
+
+/// A drawing error of either backend, as text (backends have different error types).
+#[derive(Debug)]
+pub struct DrawError(pub String);
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for DrawError {
+    fn from(e: DrawingAreaErrorKind<E>) -> Self {
+        DrawError(e.to_string())
+    }
+}
+
+impl std::fmt::Display for DrawError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+pub type DrawResult = Result<(), DrawError>;
+
+/// The directory figures go to and the files written so far.
+pub struct Sink {
+    pub dir: PathBuf,
+    pub files: Vec<PathBuf>,
+}
+
+impl Sink {
+    /// Creates `dir` (and its parents).
+    pub fn create(dir: &Path) -> Result<Self, Failure> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Failure::Input(format!("{}: cannot create the figures directory: {e}", dir.display())))?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            files: Vec::new(),
+        })
+    }
+
+    /// Runs the PNG and the SVG drawing of `name` and records both files.
+    pub fn render(
+        &mut self,
+        name: &str,
+        png: impl FnOnce(&Path) -> DrawResult,
+        svg: impl FnOnce(&Path) -> DrawResult,
+    ) -> Result<(), Failure> {
+        let png_path = self.dir.join(format!("{name}.png"));
+        png(&png_path).map_err(|e| failed(&png_path, e))?;
+        self.files.push(png_path);
+        let svg_path = self.dir.join(format!("{name}.svg"));
+        svg(&svg_path).map_err(|e| failed(&svg_path, e))?;
+        self.files.push(svg_path);
+        Ok(())
+    }
+}
+
+fn failed(path: &Path, e: DrawError) -> Failure {
+    Failure::Run(format!("rendering {}: {e}", path.display()))
+}
+
+/// `figure!(sink, "name", (w, h), |root| draw(&root, …))` renders one figure in both formats.
+macro_rules! figure {
+    ($sink:expr, $name:expr, $size:expr, |$root:ident| $draw:expr) => {{
+        use plotters::prelude::{BitMapBackend, IntoDrawingArea, SVGBackend, WHITE};
+        $sink.render(
+            $name,
+            |p| {
+                let $root = BitMapBackend::new(p, $size).into_drawing_area();
+                $root.fill(&WHITE)?;
+                $draw?;
+                $root.present()?;
+                Ok(())
+            },
+            |p| {
+                let $root = SVGBackend::new(p, $size).into_drawing_area();
+                $root.fill(&WHITE)?;
+                $draw?;
+                $root.present()?;
+                Ok(())
+            },
+        )
+    }};
+}
+pub(crate) use figure;
+
+/// Renders into a sibling `.<name>.tmp-<pid>` of `out` with `render`, then moves it to `out`,
+/// replacing an older directory there; on failure nothing is left behind.
+pub fn replace_dir<T>(out: &Path, render: impl FnOnce(&Path) -> Result<T, Failure>) -> Result<T, Failure> {
+    if out.exists() && !out.is_dir() {
+        return Err(Failure::Input(format!(
+            "{}: exists and is not a directory",
+            out.display()
+        )));
+    }
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .ok_or_else(|| Failure::Input(format!("{}: not a directory name", out.display())))?;
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent)
+        .map_err(|e| Failure::Input(format!("{}: cannot create: {e}", parent.display())))?;
+    let pid = std::process::id();
+    let tmp = parent.join(format!(".{name}.tmp-{pid}"));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let result = render(&tmp).and_then(|v| {
+        let old = parent.join(format!(".{name}.old-{pid}"));
+        if out.exists() {
+            std::fs::rename(out, &old).map_err(|e| Failure::Run(format!("{}: cannot replace: {e}", out.display())))?;
+        }
+        if let Err(e) = std::fs::rename(&tmp, out) {
+            // Put the old figures back rather than leave none.
+            let _ = std::fs::rename(&old, out);
+            return Err(Failure::Run(format!(
+                "{}: cannot move the figures into place: {e}",
+                out.display()
+            )));
+        }
+        let _ = std::fs::remove_dir_all(&old);
+        Ok(v)
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("swarm-figures-out-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn figures_replace_dir_swaps_in_and_cleans_up_on_failure() {
+        let d = scratch("replace");
+        let out = d.join("figures");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("stale.png"), b"old").unwrap();
+        replace_dir(&out, |tmp| {
+            std::fs::create_dir_all(tmp)?;
+            std::fs::write(tmp.join("new.png"), b"new")?;
+            Ok(())
+        })
+        .unwrap();
+        assert!(out.join("new.png").exists() && !out.join("stale.png").exists());
+
+        let r: Result<(), Failure> = replace_dir(&out, |tmp| {
+            std::fs::create_dir_all(tmp)?;
+            std::fs::write(tmp.join("half.png"), b"x")?;
+            Err(Failure::Input("bad".into()))
+        });
+        assert!(r.is_err());
+        assert!(out.join("new.png").exists(), "old figures kept");
+        let left: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name())
+            .collect();
+        assert_eq!(left.len(), 1, "temporary directory left behind: {left:?}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
