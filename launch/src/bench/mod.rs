@@ -1,13 +1,384 @@
-//! `swarm bench`. PLACEHOLDER: being written.
+//! `swarm bench`: µs per step of the same scenario in-process (compute only), across
+//! processes (`swarm run`) and on the bare IPC floor (`swarm-floor`, same hops, no physics),
+//! for several N, side by side on one machine; with `--policy-sweep` under every placement ×
+//! wait policy. Writes bench.json, bench.csv and bench-steps.svg/png into `--out`.
 
-use clap::Args;
+mod child;
+mod measure;
+mod plot;
+pub mod policy;
+mod report;
+mod stats;
 
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+use serde::Serialize;
+
+use crate::cli::{PlacementArg, WaitArg};
 use crate::Failure;
+use measure::{Case, Sample};
+use policy::Policy;
 
 #[derive(Debug, Args)]
-pub struct BenchArgs {}
+pub struct BenchArgs {
+    /// Swarm sizes N to measure, comma-separated.
+    #[arg(long, value_name = "N,…", value_delimiter = ',', default_value = "3,10,30,100")]
+    pub agents: Vec<usize>,
+    /// Simulated seconds per run (default 30, the paper's horizon; 1 with --quick).
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true)]
+    pub t_end: Option<f64>,
+    /// Runs per measurement; tables show the median (default 3; 1 with --quick).
+    #[arg(long, value_name = "K")]
+    pub repeat: Option<usize>,
+    /// Directory for bench.json, bench.csv and bench-steps.{svg,png} (must not exist, or be
+    /// empty). Default: runs/bench-<UTC timestamp>/.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Short runs, one repeat: checks that everything works, measures little.
+    #[arg(long)]
+    pub quick: bool,
+    /// Modes to measure, comma-separated: in-process, multi-process, floor.
+    #[arg(
+        long,
+        value_name = "M,…",
+        value_delimiter = ',',
+        default_value = "in-process,multi-process,floor"
+    )]
+    pub modes: Vec<Mode>,
+    /// Placement of the multi-process run and the floor (as `swarm run --placement`).
+    #[arg(long, value_name = "P", default_value = "auto")]
+    pub placement: PlacementArg,
+    /// Waiting of the multi-process run and the floor (as `swarm run --wait`).
+    #[arg(long, value_name = "W", default_value = "auto")]
+    pub wait: WaitArg,
+    /// Also measure the multi-process run and the floor under every placement × wait per N.
+    #[arg(long)]
+    pub policy_sweep: bool,
+    /// Graph: star, line, ring, complete, random (default: the paper's star for N = 3, a ring
+    /// otherwise).
+    #[arg(long, value_name = "T")]
+    pub topology: Option<String>,
+    /// Deadline of one run in seconds (default: 60 s plus a generous budget per step and UAV).
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true)]
+    pub timeout: Option<f64>,
+    /// Internal: run one compute-only in-process run and print its timing as JSON.
+    #[arg(long, hide = true)]
+    pub in_process_child: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    InProcess,
+    MultiProcess,
+    Floor,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::InProcess => "in-process",
+            Mode::MultiProcess => "multi-process",
+            Mode::Floor => "floor",
+        }
+    }
+}
+
+/// The repeats of one mode at one N under one policy.
+#[derive(Clone, Debug, Serialize)]
+pub struct Measurement {
+    pub mode: Mode,
+    pub agents: usize,
+    /// None in-process (one process, nothing to place).
+    pub policy: Option<Policy>,
+    /// The policy of `--placement`/`--wait` (the main table), not only a sweep point.
+    pub main: bool,
+    pub samples: Vec<Sample>,
+    /// Runs that failed, with their error line.
+    pub failures: Vec<String>,
+}
+
+impl Measurement {
+    pub fn median_us(&self) -> Option<f64> {
+        stats::median(self.samples.iter().map(|s| s.us_per_step))
+    }
+    pub fn median_of(&self, f: impl Fn(&Sample) -> f64) -> Option<f64> {
+        stats::median(self.samples.iter().map(f))
+    }
+}
+
+/// Everything resolved from the flags.
+pub struct Plan {
+    pub agents: Vec<usize>,
+    pub t_end_s: f64,
+    pub repeat: usize,
+    pub modes: Vec<Mode>,
+    pub main_policy: Vec<Policy>,
+    pub sweep: bool,
+    pub topology: Option<String>,
+    pub timeout_s: Option<f64>,
+    pub cpus: usize,
+    pub dt_s: f64,
+}
+
+const MAX_AGENTS: usize = 1000;
+
+fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
+    let bad = |m: String| Err(Failure::Input(m));
+    let mut agents = a.agents.clone();
+    agents.sort_unstable();
+    agents.dedup();
+    if agents.is_empty() || agents.iter().any(|&n| n == 0 || n > MAX_AGENTS) {
+        return bad(format!(
+            "--agents: every N must be in 1..={MAX_AGENTS} (got {:?})",
+            a.agents
+        ));
+    }
+    let t_end_s = a.t_end.unwrap_or(if a.quick { 1.0 } else { 30.0 });
+    if !(t_end_s.is_finite() && t_end_s > 0.0) {
+        return bad(format!("--t-end must be a positive number of seconds (got {t_end_s})"));
+    }
+    let repeat = a.repeat.unwrap_or(if a.quick { 1 } else { 3 });
+    if repeat == 0 {
+        return bad("--repeat must be at least 1".into());
+    }
+    if let Some(t) = a.timeout {
+        if !(t.is_finite() && t > 0.0) {
+            return bad(format!("--timeout must be a positive number of seconds (got {t})"));
+        }
+    }
+    if let Some(t) = &a.topology {
+        match t.parse::<common::scenario::TopologyKind>() {
+            Ok(common::scenario::TopologyKind::Edges | common::scenario::TopologyKind::Matrix) => {
+                return bad(format!("--topology {t}: edges and matrix need a scenario file"));
+            }
+            Ok(_) => {}
+            Err(e) => return bad(format!("--topology: {e}")),
+        }
+    }
+    let mut modes = a.modes.clone();
+    modes.sort_unstable();
+    modes.dedup();
+    if modes.is_empty() {
+        return bad("--modes: nothing to measure".into());
+    }
+    // Every case must resolve (graph connected for that N, horizon ≥ one step) before anything
+    // runs for minutes.
+    let mut dt_s = 0.005;
+    for &n in &agents {
+        let topo = a.topology.clone().or_else(|| (n != 3).then(|| "ring".to_string()));
+        let r = measure::resolve(n, t_end_s, topo.as_deref())?;
+        if r.steps == 0 {
+            return bad(format!(
+                "--t-end {t_end_s} is shorter than one step ({} s)",
+                r.scenario.dt
+            ));
+        }
+        dt_s = r.scenario.dt;
+    }
+    let cpus = common::node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
+    let main_policy = agents
+        .iter()
+        .map(|&n| Policy::from_flags(a.placement, a.wait, cpus, n))
+        .collect();
+    Ok(Plan {
+        agents,
+        t_end_s,
+        repeat,
+        modes,
+        main_policy,
+        sweep: a.policy_sweep,
+        topology: a.topology.clone(),
+        timeout_s: a.timeout,
+        cpus,
+        dt_s,
+    })
+}
+
+/// The deadline of one run: start-up (60 s covers N = 1000 node creation) plus 50 ms per step
+/// and 0.5 ms per step and UAV — 10–30× the slowest policy measured.
+fn deadline(p: &Plan, n: usize, steps: u64) -> Duration {
+    match p.timeout_s {
+        Some(t) => Duration::from_secs_f64(t),
+        None => Duration::from_secs_f64(60.0 + steps as f64 * (0.05 + 0.0005 * n as f64)),
+    }
+}
 
 pub fn run(a: &BenchArgs) -> Result<(), Failure> {
-    let _ = a;
-    Err(Failure::Run("bench: not built yet".into()))
+    if a.in_process_child {
+        let n = match a.agents.as_slice() {
+            [n] => *n,
+            _ => return Err(Failure::Input("--in-process-child takes exactly one N".into())),
+        };
+        return measure::in_process_child(n, a.t_end.unwrap_or(30.0), a.topology.as_deref());
+    }
+    let p = plan(a)?;
+    // The binaries are checked before the first minute of measuring, not after.
+    if p.modes.contains(&Mode::Floor) {
+        measure::sibling("swarm-floor")?;
+    }
+    if p.modes.contains(&Mode::MultiProcess) {
+        for b in ["swarm-agent", "swarm-plant", "swarm-coordinator"] {
+            measure::sibling(b)?;
+        }
+    }
+    let target = a.out.clone().unwrap_or_else(default_dir);
+    let staged = crate::outdir::stage(&target)?;
+    let scratch = staged.tmp.join("scratch");
+    std::fs::create_dir_all(&scratch)?;
+    // Ctrl-C: the running child is stopped and reaped (it is in its own process group, so the
+    // terminal's SIGINT reaches only us), then we stop.
+    let _ = ctrlc::set_handler(|| child::INTERRUPTED.store(true, Ordering::SeqCst));
+
+    let machine = report::Machine::probe(p.cpus);
+    eprintln!(
+        "swarm bench: N = {:?}, {} s simulated ({} steps), {} repeat(s), on {} ({} CPUs), load {:.2}",
+        p.agents,
+        p.t_end_s,
+        (p.t_end_s / p.dt_s).round(),
+        p.repeat,
+        machine.cpu_model,
+        p.cpus,
+        machine.load_start[0]
+    );
+    let mut results: Vec<Measurement> = Vec::new();
+    let mut interrupted = None;
+    'outer: for (i, &n) in p.agents.iter().enumerate() {
+        let topo = p.topology.clone();
+        let r = measure::resolve(n, p.t_end_s, topo.as_deref().or((n != 3).then_some("ring")))?;
+        let case = Case {
+            agents: n,
+            t_end_s: p.t_end_s,
+            topology: topo,
+            steps: r.steps,
+            deadline: deadline(&p, n, r.steps),
+        };
+        if p.modes.contains(&Mode::InProcess) {
+            let mut m = Measurement {
+                mode: Mode::InProcess,
+                agents: n,
+                policy: None,
+                main: true,
+                samples: vec![],
+                failures: vec![],
+            };
+            for _ in 0..p.repeat {
+                if let Err(f) = record(&mut m, measure::in_process(&case)) {
+                    interrupted = Some(f);
+                    results.push(m);
+                    break 'outer;
+                }
+            }
+            results.push(m);
+        }
+        let main = p.main_policy[i];
+        let mut policies = vec![main];
+        if p.sweep {
+            policies.extend(Policy::ALL.iter().copied().filter(|q| *q != main));
+        }
+        for pol in policies {
+            let mut floor = Measurement {
+                mode: Mode::Floor,
+                agents: n,
+                policy: Some(pol),
+                main: pol == main,
+                samples: vec![],
+                failures: vec![],
+            };
+            let mut multi = Measurement {
+                mode: Mode::MultiProcess,
+                ..floor.clone()
+            };
+            // Interleaved, so a change of load during the measurement hits both alike.
+            for _ in 0..p.repeat {
+                let steps = [
+                    (Mode::Floor, p.modes.contains(&Mode::Floor)),
+                    (Mode::MultiProcess, p.modes.contains(&Mode::MultiProcess)),
+                ];
+                for (mode, wanted) in steps {
+                    if !wanted {
+                        continue;
+                    }
+                    let res = match mode {
+                        Mode::Floor => record(&mut floor, measure::floor(&case, pol)),
+                        _ => record(&mut multi, measure::multi_process(&case, pol, &scratch)),
+                    };
+                    if let Err(f) = res {
+                        interrupted = Some(f);
+                        break;
+                    }
+                }
+                if interrupted.is_some() {
+                    break;
+                }
+            }
+            for m in [floor, multi] {
+                if !m.samples.is_empty() || !m.failures.is_empty() {
+                    results.push(m);
+                }
+            }
+            if interrupted.is_some() {
+                break 'outer;
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&scratch);
+    let machine = machine.finish();
+    let rep = report::Report::new(&p, machine, results);
+    let text = rep.table();
+    print!("{text}");
+    rep.write(&staged.tmp)?;
+    plot::render(&rep, &staged.tmp)?;
+    let dir = staged.commit()?;
+    println!("results in {}", dir.display());
+    if let Some(f) = interrupted {
+        return Err(f);
+    }
+    let failed: usize = rep.measurements.iter().map(|m| m.failures.len()).sum();
+    if failed > 0 {
+        return Err(Failure::Run(format!(
+            "{failed} run(s) failed; see failures in {}",
+            dir.join("bench.json").display()
+        )));
+    }
+    Ok(())
+}
+
+/// Adds a run's result to `m` and logs it; a failed run is recorded and the bench goes on, an
+/// interruption stops it (returned as the error).
+fn record(m: &mut Measurement, r: Result<Sample, Failure>) -> Result<(), Failure> {
+    let policy = m.policy.map(|p| p.label()).unwrap_or_else(|| "-".into());
+    match r {
+        Ok(s) => {
+            eprintln!(
+                "  {:<13} N = {:<4} {:<15} {:>10.1} µs/step  load {:.1}, other processes {:.2} cores",
+                m.mode.name(),
+                m.agents,
+                policy,
+                s.us_per_step,
+                s.load1,
+                s.other_cores
+            );
+            m.samples.push(s);
+            Ok(())
+        }
+        Err(f @ Failure::Interrupted(_)) => Err(f),
+        Err(Failure::Input(e) | Failure::Run(e)) => {
+            eprintln!("  {:<13} N = {:<4} {:<15} FAILED: {e}", m.mode.name(), m.agents, policy);
+            m.failures.push(e);
+            Ok(())
+        }
+    }
+}
+
+/// `runs/bench-<UTC timestamp>`.
+fn default_dir() -> PathBuf {
+    let stamp = humantime::format_rfc3339_seconds(std::time::SystemTime::now())
+        .to_string()
+        .replace([':', '-'], "")
+        .replace('T', "-");
+    PathBuf::from("runs").join(format!("bench-{}", stamp.trim_end_matches('Z')))
 }

@@ -12,6 +12,8 @@ mod style;
 mod tracking;
 mod triggers;
 
+pub use style::register_fonts;
+
 use std::path::{Path, PathBuf};
 
 use output::{figure, Sink};

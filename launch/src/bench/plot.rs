@@ -1,0 +1,167 @@
+//! bench-steps.svg / .png: µs per step against N for the three modes on log–log axes, with
+//! each mode's least-squares line `µs = a + b·N` (and its R²) in the legend.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::report::{sig, Report};
+use super::Mode;
+use crate::Failure;
+
+const SIZE: (u32, u32) = (860, 560);
+
+/// Writes `bench-steps.svg` and `bench-steps.png` into `dir`.
+pub fn render(rep: &Report, dir: &Path) -> Result<(), Failure> {
+    crate::figures::register_fonts()?;
+    let svg = dir.join("bench-steps.svg");
+    let png = dir.join("bench-steps.png");
+    {
+        let area = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        draw(&area, rep).map_err(|e| Failure::Run(format!("plot {}: {e}", svg.display())))?;
+    }
+    let area = BitMapBackend::new(&png, SIZE).into_drawing_area();
+    draw(&area, rep).map_err(|e| Failure::Run(format!("plot {}: {e}", png.display())))?;
+    Ok(())
+}
+
+fn colour(mode: Mode) -> RGBColor {
+    match mode {
+        Mode::InProcess => RGBColor(31, 119, 180),
+        Mode::MultiProcess => RGBColor(214, 39, 40),
+        Mode::Floor => RGBColor(90, 90, 90),
+    }
+}
+
+/// Real time: one step per dt.
+fn realtime_us(rep: &Report) -> f64 {
+    rep.dt_s * 1e6
+}
+
+fn draw<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, rep: &Report) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    area.fill(&WHITE).map_err(e)?;
+    let pts = |mode: Mode| -> Vec<(f64, f64)> {
+        rep.main_rows()
+            .filter(|r| r.mode == mode)
+            .filter_map(|r| r.us_per_step.filter(|u| *u > 0.0).map(|u| (r.agents as f64, u)))
+            .collect()
+    };
+    let all: Vec<(f64, f64)> = [Mode::InProcess, Mode::MultiProcess, Mode::Floor]
+        .into_iter()
+        .flat_map(pts)
+        .collect();
+    let (xmin, xmax) = all
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (ymin, ymax) = all.iter().fold((realtime_us(rep), realtime_us(rep)), |(a, b), p| {
+        (a.min(p.1), b.max(p.1))
+    });
+    let (xmin, xmax) = if all.is_empty() { (1.0, 100.0) } else { (xmin, xmax) };
+    let x_range = (xmin / 1.5).max(0.5)..(xmax * 1.5).max(xmin * 3.0);
+    let y_range = ymin / 3.0..ymax * 3.0;
+
+    // Ticks at the measured N only (a log axis would label 1, 2, 5, 10, …).
+    let mut ticks: Vec<f64> = all.iter().map(|p| p.0).collect();
+    ticks.sort_by(f64::total_cmp);
+    ticks.dedup();
+    let title = format!(
+        "µs per step against N — {} CPUs, {} s simulated, median of {}",
+        rep.machine.cpus, rep.t_end_s, rep.repeat
+    );
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(14)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x_range.clone().log_scale().with_key_points(ticks), y_range.log_scale())
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("N (UAVs)")
+        .y_desc("µs per step (log)")
+        .label_style(("sans-serif", 14))
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| if *y >= 1.0 { format!("{y:.0}") } else { format!("{y}") })
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .map_err(e)?;
+
+    // Real time (dt): above this line the run is slower than the simulated clock.
+    let rt = realtime_us(rep);
+    chart
+        .draw_series(DashedLineSeries::new(
+            [(x_range.start, rt), (x_range.end, rt)],
+            8,
+            5,
+            ShapeStyle::from(&RGBColor(120, 120, 120)).stroke_width(2),
+        ))
+        .map_err(e)?
+        .label(format!("real time (dt = {} ms)", rep.dt_s * 1e3))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], RGBColor(120, 120, 120).stroke_width(2)));
+
+    for mode in [Mode::MultiProcess, Mode::Floor, Mode::InProcess] {
+        let p = pts(mode);
+        if p.is_empty() {
+            continue;
+        }
+        let c = colour(mode);
+        chart
+            .draw_series(p.iter().map(|&xy| Circle::new(xy, 5, c.filled())))
+            .map_err(e)?;
+        // Each point's value beside it, so the plot reads without the table.
+        chart
+            .draw_series(p.iter().map(|&(x, y)| {
+                // Multi-process above-left of its point, the others below-right: at small N
+                // the multi-process and floor points nearly coincide.
+                let (pos, at) = if mode == Mode::MultiProcess {
+                    (Pos::new(HPos::Right, VPos::Bottom), (x / 1.03, y * 1.1))
+                } else {
+                    (Pos::new(HPos::Left, VPos::Top), (x * 1.03, y / 1.1))
+                };
+                Text::new(sig(y), at, ("sans-serif", 13).into_font().color(&c).pos(pos))
+            }))
+            .map_err(e)?;
+        let fit = rep.fits.iter().find(|f| f.mode == mode);
+        let label = match fit {
+            Some(f) => format!(
+                "{}: µs = {} + {}·N, R² = {:.3}",
+                mode.name(),
+                sig(f.fit.a),
+                sig(f.fit.b),
+                f.fit.r2
+            ),
+            None => mode.name().to_string(),
+        };
+        // The fit drawn as a curve on log–log axes, over the measured N only.
+        let (lo, hi) = (p.first().map_or(1.0, |q| q.0), p.last().map_or(1.0, |q| q.0));
+        let line: Vec<(f64, f64)> = match fit {
+            Some(f) => (0..=60)
+                .map(|i| lo * (hi / lo).powf(i as f64 / 60.0))
+                .map(|x| (x, f.fit.at(x)))
+                .filter(|q| q.1 > 0.0)
+                .collect(),
+            None => p.clone(),
+        };
+        chart
+            .draw_series(LineSeries::new(line, c.stroke_width(2)))
+            .map_err(e)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    area.present().map_err(e)?;
+    Ok(())
+}

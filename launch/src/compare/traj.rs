@@ -1,0 +1,368 @@
+//! What compare reads from a run's `trajectory.csv` beyond its summary: the synchronisation
+//! metric over the graph, and how far the self-adjusting boundaries opened (spec §4.3).
+
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+
+use common::perf::{ChannelParams, PerformanceBound, PerformanceFunction};
+use common::scenario::Resolved;
+use common::CHANNELS;
+use serde::Serialize;
+
+use crate::Failure;
+
+/// Per channel: velocity (m/s), roll, pitch, yaw (deg).
+pub type PerChannel = [f64; 4];
+
+/// `S_c = ∫ Σ_{(i,j)∈E, i<j} a_ij |e_{i,c} − e_{j,c}| dt` — how far the UAVs' tracking errors
+/// disagree, summed over the graph's edges (m/s·s, deg·s). `after_tf` integrates from each
+/// channel's prescribed time `T_f` on: before it the envelopes force each UAV along a path set
+/// by its own initial error, so the transient part says little about communication.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct SyncTotals {
+    pub full: PerChannel,
+    pub after_tf: PerChannel,
+}
+
+/// Accumulates [`SyncTotals`] step by step; the same code for in-process runs and CSV files,
+/// in the same order, so both give the same bits.
+#[derive(Clone, Debug)]
+pub struct SyncMetric {
+    /// `(i, j, a_ij)`, 0-based, `i < j`.
+    edges: Vec<(usize, usize, f64)>,
+    dt: f64,
+    t_f_s: PerChannel,
+    totals: SyncTotals,
+}
+
+impl SyncMetric {
+    pub fn new(neighbours: &[Vec<(u32, f64)>], dt: f64, t_f_s: PerChannel) -> Self {
+        let mut edges = Vec::new();
+        for (i, nb) in neighbours.iter().enumerate() {
+            for &(j, a) in nb {
+                let j = j as usize - 1;
+                if j > i {
+                    edges.push((i, j, a));
+                }
+            }
+        }
+        Self {
+            edges,
+            dt,
+            t_f_s,
+            totals: SyncTotals::default(),
+        }
+    }
+
+    /// The metric of a resolved scenario: its graph, `Δt` and prescribed times.
+    pub fn of(r: &Resolved) -> Self {
+        let c = &r.scenario.controller;
+        let (v, a) = (c.velocity.t_f, c.attitude.t_f);
+        Self::new(&r.graph.neighbours, r.scenario.dt, [v, a, a, a])
+    }
+
+    /// Adds step `k`: `e[i]` = the raw errors of UAV `i + 1`.
+    pub fn add(&mut self, k: u64, e: &[[f64; 4]]) {
+        let t = k as f64 * self.dt;
+        for &(i, j, a) in &self.edges {
+            for (c, (x, y)) in e[i].iter().zip(&e[j]).enumerate() {
+                let d = a * (x - y).abs() * self.dt;
+                self.totals.full[c] += d;
+                if t >= self.t_f_s[c] {
+                    self.totals.after_tf[c] += d;
+                }
+            }
+        }
+    }
+
+    pub fn totals(&self) -> SyncTotals {
+        self.totals
+    }
+}
+
+/// How far one channel's boundaries opened beyond the nominal envelope `[P₂, P₁]`:
+/// `U − P₁ = Q₁` and `P₂ − L = Q₂` (both ≥ 0, §4.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Opening {
+    /// Largest `U − P₁` and where; `U` and `P₁` there.
+    pub upper_max: f64,
+    pub upper_at_s: f64,
+    pub upper_u: f64,
+    pub upper_p1: f64,
+    /// Largest `P₂ − L` and where; `L` and `P₂` there.
+    pub lower_max: f64,
+    pub lower_at_s: f64,
+    pub lower_l: f64,
+    pub lower_p2: f64,
+    /// Largest `|e|` from `T_f` on, against the nominal steady envelope `[−p₂η∞, p₁η∞]`.
+    pub max_abs_e_after_tf: f64,
+    pub nominal_after_tf: [f64; 2],
+}
+
+impl Opening {
+    /// The larger of the two openings.
+    pub fn widest(&self) -> f64 {
+        self.upper_max.max(self.lower_max)
+    }
+}
+
+/// What one pass over `trajectory.csv` found.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct TrajAnalysis {
+    /// Distinct steps seen below the horizon (the metrics' samples).
+    pub steps: u64,
+    pub sync: SyncTotals,
+    /// Per UAV (index = id − 1), per channel.
+    pub opening: Vec<[Opening; 4]>,
+}
+
+/// Columns compare needs, per channel: e, L, U.
+struct Columns {
+    step: usize,
+    uav: usize,
+    e: [usize; 4],
+    lower: [usize; 4],
+    upper: [usize; 4],
+}
+
+impl Columns {
+    fn from_header(h: &str) -> Result<Self, String> {
+        let names: Vec<&str> = h.trim_end().split(',').collect();
+        let find = |n: &str| {
+            names
+                .iter()
+                .position(|x| *x == n)
+                .ok_or_else(|| format!("no column {n}"))
+        };
+        let per = |q: &str| -> Result<[usize; 4], String> {
+            let mut out = [0; 4];
+            for (c, ch) in CHANNELS.iter().enumerate() {
+                out[c] = find(&format!("{q}_{ch}"))?;
+            }
+            Ok(out)
+        };
+        Ok(Self {
+            step: find("step")?,
+            uav: find("uav")?,
+            e: per("e")?,
+            lower: per("L")?,
+            upper: per("U")?,
+        })
+    }
+
+    fn width(&self) -> usize {
+        [self.step, self.uav]
+            .into_iter()
+            .chain(self.e)
+            .chain(self.lower)
+            .chain(self.upper)
+            .max()
+            .unwrap_or(0)
+            + 1
+    }
+}
+
+/// Nominal envelope of one channel whose first error is `e0` (§4.2).
+fn nominal(p: &ChannelParams, e0: f64) -> PerformanceBound {
+    PerformanceBound {
+        eta: PerformanceFunction {
+            eta0: p.eta0,
+            eta_inf: p.eta_inf,
+            t_f: p.t_f,
+        },
+        s0: common::sgn(e0),
+        p1: p.p1,
+        p2: p.p2,
+    }
+}
+
+/// Reads `trajectory.csv` of a run of `r` once, streaming.
+pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
+    let bad = |line: u64, why: String| Failure::Run(format!("{}: line {line}: {why}", path.display()));
+    let file = File::open(path).map_err(|e| Failure::Run(format!("{}: {e}", path.display())))?;
+    let mut rd = BufReader::with_capacity(1 << 20, file);
+    let mut line = String::new();
+    rd.read_line(&mut line)
+        .map_err(|e| Failure::Run(format!("{}: {e}", path.display())))?;
+    let cols = Columns::from_header(&line).map_err(|e| bad(1, e))?;
+    let width = cols.width();
+    let s = &r.scenario;
+    let n = s.agents;
+    let params = [
+        s.controller.velocity,
+        s.controller.attitude,
+        s.controller.attitude,
+        s.controller.attitude,
+    ];
+    let mut sync = SyncMetric::of(r);
+    let mut es = vec![[0.0f64; 4]; n];
+    let mut bounds: Vec<[Option<PerformanceBound>; 4]> = vec![[None; 4]; n];
+    let mut opening = vec![[Opening::default(); 4]; n];
+    for (o, p) in opening.iter_mut().flat_map(|u| u.iter_mut().zip(params.iter())) {
+        o.nominal_after_tf = [-p.p2 * p.eta_inf, p.p1 * p.eta_inf];
+    }
+    let mut current: Option<u64> = None;
+    let mut steps = 0u64;
+    let mut lineno = 1u64;
+    let mut flush = |k: u64, es: &[[f64; 4]], steps: &mut u64| {
+        // The metrics sample k = 0..steps−1 (§11.1); the final row is not integrated.
+        if k < r.steps {
+            sync.add(k, es);
+            *steps += 1;
+        }
+    };
+    loop {
+        line.clear();
+        let got = rd.read_line(&mut line).map_err(|e| bad(lineno + 1, e.to_string()))?;
+        if got == 0 {
+            break;
+        }
+        lineno += 1;
+        let fields: Vec<&str> = line.trim_end().split(',').take(width).collect();
+        if fields.len() < width {
+            return Err(bad(
+                lineno,
+                format!("{} fields, expected at least {width}", fields.len()),
+            ));
+        }
+        let int = |i: usize| {
+            fields[i]
+                .parse::<u64>()
+                .map_err(|_| bad(lineno, format!("bad integer '{}'", fields[i])))
+        };
+        let num = |i: usize| {
+            fields[i]
+                .parse::<f64>()
+                .map_err(|_| bad(lineno, format!("bad number '{}'", fields[i])))
+        };
+        let k = int(cols.step)?;
+        let uav = int(cols.uav)? as usize;
+        if uav < 1 || uav > n {
+            return Err(bad(lineno, format!("UAV {uav} outside 1..={n}")));
+        }
+        if current != Some(k) {
+            if let Some(prev) = current {
+                flush(prev, &es, &mut steps);
+            }
+            current = Some(k);
+        }
+        let t = k as f64 * s.dt;
+        let i = uav - 1;
+        for c in 0..4 {
+            let (e, lo, up) = (num(cols.e[c])?, num(cols.lower[c])?, num(cols.upper[c])?);
+            es[i][c] = e;
+            // The transform's sign s₀ is that of the channel's first error (§4.2).
+            let env = bounds[i][c].get_or_insert_with(|| nominal(&params[c], e)).eval(t);
+            let o = &mut opening[i][c];
+            if up - env.p1 > o.upper_max {
+                (o.upper_max, o.upper_at_s, o.upper_u, o.upper_p1) = (up - env.p1, t, up, env.p1);
+            }
+            if env.p2 - lo > o.lower_max {
+                (o.lower_max, o.lower_at_s, o.lower_l, o.lower_p2) = (env.p2 - lo, t, lo, env.p2);
+            }
+            if t >= params[c].t_f {
+                o.max_abs_e_after_tf = o.max_abs_e_after_tf.max(e.abs());
+            }
+        }
+    }
+    if let Some(prev) = current {
+        flush(prev, &es, &mut steps);
+    }
+    Ok(TrajAnalysis {
+        steps,
+        sync: sync.totals(),
+        opening,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::scenario::Scenario;
+
+    /// A 3-UAV star: edges (1,2) and (1,3), weight 1.
+    fn star() -> Vec<Vec<(u32, f64)>> {
+        vec![vec![(2, 1.0), (3, 1.0)], vec![(1, 1.0)], vec![(1, 1.0)]]
+    }
+
+    #[test]
+    fn sync_metric_sums_each_edge_once() {
+        let mut m = SyncMetric::new(&star(), 0.5, [1.0; 4]);
+        // t = 0: e = 0, 1, 3 on every channel → |0−1| + |0−3| = 4, × dt = 2.
+        m.add(0, &[[0.0; 4], [1.0; 4], [3.0; 4]]);
+        // t = 1 (≥ T_f): 1, 1, 2 → 0 + 1 = 1 → 0.5, also after T_f.
+        m.add(2, &[[1.0; 4], [1.0; 4], [2.0; 4]]);
+        let t = m.totals();
+        assert_eq!(t.full, [2.5; 4]);
+        assert_eq!(t.after_tf, [0.5; 4]);
+    }
+
+    #[test]
+    fn weights_scale_the_metric() {
+        let nb = vec![vec![(2, 2.5)], vec![(1, 2.5)]];
+        let mut m = SyncMetric::new(&nb, 1.0, [0.0; 4]);
+        m.add(0, &[[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 2.0]]);
+        assert_eq!(m.totals().full, [2.5, 0.0, 0.0, 5.0]);
+    }
+
+    /// A hand-written trajectory: one UAV pair, three steps, the boundary opened at step 1.
+    #[test]
+    fn csv_analysis_finds_sync_and_opening() {
+        let s = Scenario {
+            agents: 2,
+            dt: 0.5,
+            t_end: 1.0,
+            topology: common::scenario::Topology {
+                kind: common::scenario::TopologyKind::Line,
+                ..Default::default()
+            },
+            initial: None,
+            disturbances: vec![],
+            ..Scenario::default()
+        };
+        let r = s.resolve().unwrap();
+        let p = s.controller.attitude;
+        let env = nominal(&p, -1.0).eval(0.5);
+        let header = common::output::trajectory_header();
+        let cols = Columns::from_header(&header).unwrap();
+        let width = header.split(',').count();
+        let row = |k: u64, uav: u32, e: f64, up_extra: f64| {
+            let mut f = vec!["0".to_string(); width];
+            f[cols.step] = k.to_string();
+            f[cols.uav] = uav.to_string();
+            for c in 0..4 {
+                f[cols.e[c]] = e.to_string();
+                let b = nominal(if c == 0 { &s.controller.velocity } else { &p }, -1.0).eval(k as f64 * 0.5);
+                f[cols.lower[c]] = b.p2.to_string();
+                f[cols.upper[c]] = (b.p1 + if c == 3 { up_extra } else { 0.0 }).to_string();
+            }
+            f.join(",")
+        };
+        let text = [
+            header.clone(),
+            row(0, 1, -1.0, 0.0),
+            row(0, 2, -1.0, 0.0),
+            row(1, 1, -1.0, 0.0),
+            row(1, 2, -0.5, 0.25),
+            row(2, 1, 0.0, 0.0),
+            row(2, 2, 0.0, 0.0),
+        ]
+        .join("\n")
+            + "\n";
+        let dir = std::env::temp_dir().join(format!("swarm-compare-traj-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("trajectory.csv");
+        std::fs::write(&path, text).unwrap();
+        let a = analyse(&path, &r).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(a.steps, 2, "the final row is not a sample");
+        // Only step 1 disagrees: |−1 − (−0.5)| × 0.5 s.
+        assert_eq!(a.sync.full, [0.25; 4]);
+        let yaw = a.opening[1][3];
+        assert!((yaw.upper_max - 0.25).abs() < 1e-12 && yaw.upper_at_s == 0.5, "{yaw:?}");
+        assert_eq!(yaw.upper_p1, env.p1);
+        assert_eq!(a.opening[1][2].widest(), 0.0);
+        assert_eq!(a.opening[0][3].widest(), 0.0);
+    }
+}

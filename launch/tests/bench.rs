@@ -1,0 +1,133 @@
+//! `swarm bench` with a tiny configuration: it runs every mode, writes bench.json, bench.csv and
+//! the plot, and rejects bad flags with exit 2 and one line. Nothing here asserts speed.
+//! Needs the workspace's binaries next to `swarm` (`cargo build --release --workspace`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("swarm-bench-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn swarm(args: &[&str]) -> Output {
+    Command::new(SWARM)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("spawn swarm")
+}
+
+fn require_binaries() {
+    let dir = Path::new(SWARM).parent().unwrap();
+    for b in ["swarm-floor", "swarm-agent", "swarm-plant", "swarm-coordinator"] {
+        assert!(
+            dir.join(b).exists(),
+            "{b} is missing next to {SWARM}: run `cargo build --release --workspace` first"
+        );
+    }
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn tiny_bench_writes_every_output() {
+    require_binaries();
+    let d = scratch("tiny");
+    let out = d.join("b");
+    let o = swarm(&[
+        "bench",
+        "--agents",
+        "2,3",
+        "--t-end",
+        "0.2",
+        "--repeat",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("least-squares fit"), "{stdout}");
+    let b = json(&out.join("bench.json"));
+    let rows = b["rows"].as_array().unwrap();
+    // in-process, floor, multi-process for each N.
+    assert_eq!(rows.len(), 6, "{rows:?}");
+    for r in rows {
+        assert!(r["us_per_step"].as_f64().unwrap() > 0.0, "{r}");
+        assert_eq!(r["failed"], 0);
+        if r["mode"] == "multi-process" {
+            assert!(r["floor_ratio"].as_f64().unwrap() > 0.0, "{r}");
+            assert!(r["agent_rss_max_kib"].as_f64().unwrap() > 0.0, "{r}");
+        }
+    }
+    assert_eq!(b["fits"].as_array().unwrap().len(), 3);
+    assert!(b["machine"]["cpus"].as_u64().unwrap() >= 1);
+    let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 7, "{csv}");
+    assert!(std::fs::read_to_string(out.join("bench-steps.svg"))
+        .unwrap()
+        .contains("<svg"));
+    assert!(std::fs::metadata(out.join("bench-steps.png")).unwrap().len() > 1000);
+    // The scratch run directories are gone.
+    assert!(!out.join("scratch").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn policy_sweep_measures_every_combination() {
+    require_binaries();
+    let d = scratch("sweep");
+    let out = d.join("b");
+    let o = swarm(&[
+        "bench",
+        "--agents",
+        "2",
+        "--t-end",
+        "0.05",
+        "--modes",
+        "multi-process,floor",
+        "--policy-sweep",
+        "--out",
+        out.to_str().unwrap(),
+        "--repeat",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b = json(&out.join("bench.json"));
+    let rows = b["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 12, "6 policies × 2 modes: {rows:?}");
+    assert_eq!(rows.iter().filter(|r| r["main"] == true).count(), 2);
+    assert_eq!(b["best"].as_array().unwrap().len(), 1);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("policy sweep"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_flags_exit_2_with_one_line() {
+    let d = scratch("bad");
+    let out = d.join("b");
+    let out = out.to_str().unwrap();
+    for args in [
+        vec!["bench", "--agents", "0", "--out", out],
+        vec!["bench", "--agents", "3", "--t-end", "-1", "--out", out],
+        vec!["bench", "--agents", "3", "--repeat", "0", "--out", out],
+        vec!["bench", "--agents", "3", "--topology", "edges", "--out", out],
+        vec!["bench", "--agents", "3", "--timeout", "0", "--out", out],
+    ] {
+        let o = swarm(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("error: "), "{err}");
+    }
+    // Nothing was created for a rejected invocation.
+    assert!(!Path::new(out).exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
