@@ -93,6 +93,10 @@ pub struct RunArgs {
     /// No progress bar and no result line.
     #[arg(long)]
     pub quiet: bool,
+    /// Deadline of every wait inside the step loop, in ms (default: 2000, or 20 paced steps if
+    /// longer). Raise it on a heavily loaded machine.
+    #[arg(long, value_name = "MS")]
+    pub step_timeout_ms: Option<u64>,
     /// Render the run's figures into <run dir>/figures/ at the end (as `swarm report`).
     #[arg(long)]
     pub plots: bool,

@@ -88,7 +88,11 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         let (placement, spin_us) = policy(a, r.scenario.agents);
         let opt = multi::MultiOptions {
             realtime: a.realtime,
-            step_timeout_ms: step_timeout_ms(&r, a.realtime),
+            step_timeout_ms: match a.step_timeout_ms {
+                Some(ms) if ms >= 100 => ms,
+                Some(ms) => return Err(Failure::Input(format!("--step-timeout-ms {ms}: must be at least 100"))),
+                None => step_timeout_ms(&r, a.realtime),
+            },
             placement,
             spin_us,
             agents_per_process: agents_per_process(a, r.scenario.agents, !kills.is_empty())?,

@@ -195,6 +195,7 @@ fn bad_restart_plans_are_refused() {
         &["--kill", "2@12", "--kill", "2@13"],
         &["--kill", "2@12", "--restart", "2@15", "--restart", "2@20"],
         &["--kill", "2@12", "--restart", "2@40"],
+        &["--step-timeout-ms", "50"],
     ] {
         let out = d.join("o");
         let mut a = vec!["run", "--quiet", "--out", out.to_str().unwrap()];
