@@ -222,9 +222,19 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         .iter()
         .map(|p| {
             let out = rdir.join(&p.name);
-            let mut args: Vec<OsString> = ["run", "--mechanism", p.mechanism.name(), "--quiet", "--out"]
-                .map(OsString::from)
-                .into();
+            // A 10 s step deadline: a loaded machine must not fail a run (the launcher still
+            // notices a dead process at once, by reaping it).
+            let mut args: Vec<OsString> = [
+                "run",
+                "--mechanism",
+                p.mechanism.name(),
+                "--quiet",
+                "--step-timeout-ms",
+                "10000",
+                "--out",
+            ]
+            .map(OsString::from)
+            .into();
             args.push(out.clone().into());
             if let Some(f) = &p.scenario_file {
                 args.push("--scenario".into());
