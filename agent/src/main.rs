@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use common::model::UavState;
-use common::msg::{AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesMsg};
+use common::msg::{AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesKind, StatesMsg};
 use common::node::{agent_report_path, write_report, AgentReport, NodeArgs};
 use common::sim::AgentSlot;
 use common::transport::{Endpoint, Publisher, Role, Subscriber, Topic, WaitOutcome, Wake};
@@ -217,24 +217,18 @@ fn run(a: &Args) -> Result<()> {
         own.iter_mut().for_each(|o| *o = None);
         let wait_state = Instant::now() + a.node.step_timeout();
         loop {
-            states.drain(|bytes| {
-                let Ok((h, _, _)) = StatesMsg::head(bytes, &ex) else {
-                    rejected += 1;
-                    return;
-                };
-                match StatesMsg::state_of(bytes, &ex, a.id) {
-                    Ok(_) if h.step == k => {
-                        for (o, hd) in own.iter_mut().zip(&hosted) {
-                            match StatesMsg::state_of(bytes, &ex, hd.id) {
-                                Ok((_, st)) => *o = Some(st),
-                                Err(_) => rejected += 1,
-                            }
+            states.drain(|bytes| match StatesMsg::head(bytes, &ex) {
+                Ok((h, StatesKind::States, _)) if h.step == k => {
+                    for (o, hd) in own.iter_mut().zip(&hosted) {
+                        match StatesMsg::state_of(bytes, &ex, hd.id) {
+                            Ok((_, st)) => *o = Some(st),
+                            Err(_) => rejected += 1,
                         }
                     }
-                    Ok(_) => rejected += 1,
-                    // A Done sample carries no states.
-                    Err(_) => {}
                 }
+                // A Done sample carries no states.
+                Ok((_, StatesKind::Done, _)) => {}
+                Ok(_) | Err(_) => rejected += 1,
             })?;
             if own.iter().all(Option::is_some) || Instant::now() >= wait_state {
                 break;
