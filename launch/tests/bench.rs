@@ -2,25 +2,10 @@
 //! the plot, and rejects bad flags with exit 2 and one line. Nothing here asserts speed.
 //! Needs the workspace's binaries next to `swarm` (`cargo build --release --workspace`).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
 
-const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
-
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-bench-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn swarm(args: &[&str]) -> Output {
-    Command::new(SWARM)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("spawn swarm")
-}
+mod support;
+use support::{json, scratch, swarm, SWARM};
 
 fn require_binaries() {
     let dir = Path::new(SWARM).parent().unwrap();
@@ -32,14 +17,10 @@ fn require_binaries() {
     }
 }
 
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
 #[test]
 fn tiny_bench_writes_every_output() {
     require_binaries();
-    let d = scratch("tiny");
+    let d = scratch("bench", "tiny");
     let out = d.join("b");
     let o = swarm(&[
         "bench",
@@ -83,7 +64,7 @@ fn tiny_bench_writes_every_output() {
 #[test]
 fn policy_sweep_measures_every_combination() {
     require_binaries();
-    let d = scratch("sweep");
+    let d = scratch("bench", "sweep");
     let out = d.join("b");
     let o = swarm(&[
         "bench",
@@ -111,7 +92,7 @@ fn policy_sweep_measures_every_combination() {
 
 #[test]
 fn bad_flags_exit_2_with_one_line() {
-    let d = scratch("bad");
+    let d = scratch("bench", "bad");
     let out = d.join("b");
     let out = out.to_str().unwrap();
     for args in [

@@ -1,34 +1,14 @@
 //! `swarm compare` end to end: the real command on the paper scenario, every number of its
 //! tables recomputed from the runs it wrote, and bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
 
 use serde_json::Value;
 
-const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
+mod support;
+use support::{json, scratch, swarm};
 const CHANNELS: [&str; 4] = ["velocity", "roll", "pitch", "yaw"];
 const MECHANISMS: [&str; 5] = ["dstcm", "detcm", "setcm", "periodic", "none"];
-
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-compare-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn swarm(args: &[&str]) -> Output {
-    Command::new(SWARM)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("spawn swarm")
-}
-
-fn json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
 
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
@@ -70,7 +50,7 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 
 #[test]
 fn compare_regenerates_the_papers_tables_from_its_runs() {
-    let d = scratch("paper");
+    let d = scratch("compare", "paper");
     let out = d.join("out");
     let o = swarm(&["compare", "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&o.stderr);
@@ -242,7 +222,7 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
 
 #[test]
 fn missing_scenario_exits_2_with_one_line_and_no_output() {
-    let d = scratch("bad");
+    let d = scratch("compare", "bad");
     let out = d.join("out");
     let o = swarm(&["compare", "--scenario", "/nonexistent", "--out", out.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&o.stderr);

@@ -3,29 +3,11 @@
 //! the in-process reference.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
-
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-faults-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn swarm(args: &[&str]) -> Output {
-    Command::new(SWARM)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("spawn swarm")
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
+mod support;
+use support::{scratch, summary, swarm, SWARM};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -87,7 +69,7 @@ fn rows(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 #[test]
 fn kill_by_flag_is_detected_and_matches_in_process() {
-    let d = scratch("kill");
+    let d = scratch("faults", "kill");
     let (a, b) = (d.join("in"), d.join("mp"));
     let o = swarm(&[
         "run",
@@ -152,7 +134,7 @@ fn kill_by_flag_is_detected_and_matches_in_process() {
 
 #[test]
 fn agent_killed_from_outside_is_recorded() {
-    let d = scratch("ext");
+    let d = scratch("faults", "ext");
     let out = d.join("run");
     let child = Command::new(SWARM)
         .args([
@@ -213,7 +195,7 @@ extern "C" {
 
 #[test]
 fn dead_plant_fails_the_run_quickly_and_cleanly() {
-    let d = scratch("plant");
+    let d = scratch("faults", "plant");
     let out = d.join("run");
     let child = Command::new(SWARM)
         .args([
@@ -267,7 +249,7 @@ fn dead_plant_fails_the_run_quickly_and_cleanly() {
 
 #[test]
 fn dropped_broadcasts_are_counted_identically_in_both_modes() {
-    let d = scratch("drop");
+    let d = scratch("faults", "drop");
     let (a, b) = (d.join("in"), d.join("mp"));
     for (dir, extra) in [(&a, Some("--in-process")), (&b, None)] {
         let mut args = vec![
@@ -304,7 +286,7 @@ fn dropped_broadcasts_are_counted_identically_in_both_modes() {
 
 #[test]
 fn scaled_disturbance_holds_at_x8_and_diverges_at_x10_in_both_modes() {
-    let d = scratch("div");
+    let d = scratch("faults", "div");
     let x8 = root().join("scenarios/disturbance-x8.toml");
     let x10 = root().join("scenarios/disturbance-x10.toml");
     let mut shas = vec![];
@@ -368,7 +350,7 @@ fn scaled_disturbance_holds_at_x8_and_diverges_at_x10_in_both_modes() {
 
 #[test]
 fn bad_kill_specs_are_refused() {
-    let d = scratch("badkill");
+    let d = scratch("faults", "badkill");
     for spec in ["9@3", "2@999", "2", "x@1", "2@nan", "0@1"] {
         let out = d.join("o");
         let o = swarm(&["run", "--kill", spec, "--quiet", "--out", out.to_str().unwrap()]);
@@ -384,7 +366,7 @@ fn bad_kill_specs_are_refused() {
 /// planned step, detected within two steps.
 #[test]
 fn twenty_random_kills_in_a_ring_all_complete() {
-    let d = scratch("random");
+    let d = scratch("faults", "random");
     let mut x: u64 = 0x5eed_0001;
     let mut next = || {
         x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);

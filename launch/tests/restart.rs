@@ -1,29 +1,10 @@
 //! `--restart ID@T` end to end: a killed agent's new process takes its UAV back at a step
 //! boundary, identically in the multi-process and the in-process run.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
 
-const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
-
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-restart-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn swarm(args: &[&str]) -> Output {
-    Command::new(SWARM)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("spawn swarm")
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
+mod support;
+use support::{scratch, summary, swarm};
 
 /// Runs `args` in both modes into `d/in` and `d/mp`; asserts success and identical
 /// trajectories; returns the multi-process summary.
@@ -80,7 +61,7 @@ fn alive(s: &serde_json::Value) -> Vec<bool> {
 
 #[test]
 fn restarted_agent_rejoins_and_reconverges_identically_in_both_modes() {
-    let d = scratch("paper");
+    let d = scratch("restart", "paper");
     let s = both_modes(&d, &["--kill", "2@12", "--restart", "2@15"]);
     let f = &s["faults"][0];
     assert_eq!(
@@ -146,7 +127,7 @@ fn restarted_agent_rejoins_and_reconverges_identically_in_both_modes() {
 
 #[test]
 fn two_restarts_at_one_boundary_and_a_second_kill_in_a_ring() {
-    let d = scratch("ring");
+    let d = scratch("restart", "ring");
     let s = both_modes(
         &d,
         &[
@@ -188,7 +169,7 @@ fn two_restarts_at_one_boundary_and_a_second_kill_in_a_ring() {
 
 #[test]
 fn bad_restart_plans_are_refused() {
-    let d = scratch("bad");
+    let d = scratch("restart", "bad");
     for args in [
         &["--restart", "2@15"][..],
         &["--kill", "2@12", "--restart", "2@12.005"],

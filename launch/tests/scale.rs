@@ -1,17 +1,11 @@
 //! Scale: 1000 UAVs on a random connected graph for 5 s across processes (several agents per
 //! process), bit-identical to the in-process run; memory per agent reported.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 
-const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
-
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-scale-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod support;
+use support::{scratch, SWARM};
 
 fn run(args: &[&str], out: &Path) -> serde_json::Value {
     let o = Command::new(SWARM)
@@ -48,7 +42,7 @@ fn both(d: &Path, args: &[&str]) -> serde_json::Value {
 
 #[test]
 fn hundred_uavs_ten_per_process_match_in_process() {
-    let d = scratch("100");
+    let d = scratch("scale", "100");
     let s = both(
         &d,
         &[
@@ -69,7 +63,7 @@ fn hundred_uavs_ten_per_process_match_in_process() {
 
 #[test]
 fn thousand_uavs_on_a_random_graph_fly_five_seconds() {
-    let d = scratch("1000");
+    let d = scratch("scale", "1000");
     let s = both(
         &d,
         &[
