@@ -248,14 +248,20 @@ fn step_timeout_ms(r: &Resolved, realtime: f64) -> u64 {
 /// 148 µs unpinned and blocking); with one CPU, everything shares it and blocks at once.
 fn policy(a: &RunArgs, _agents: usize) -> (node::Placement, u64) {
     let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
-    let placement = match a.placement {
+    resolve_policy(a.placement, a.wait, cpus)
+}
+
+/// The placement and the poll budget (µs) of `--placement P --wait W` with `cpus` CPUs, `auto`
+/// resolved; `swarm bench` resolves its flags with the same rule.
+pub(crate) fn resolve_policy(p: PlacementArg, w: WaitArg, cpus: usize) -> (node::Placement, u64) {
+    let placement = match p {
         PlacementArg::None => node::Placement::None,
         PlacementArg::OneCore => node::Placement::OneCore,
         PlacementArg::Spread => node::Placement::Spread,
         PlacementArg::Auto if cpus < 2 => node::Placement::OneCore,
         PlacementArg::Auto => node::Placement::Spread,
     };
-    let spin_us = match a.wait {
+    let spin_us = match w {
         WaitArg::Block => 0,
         WaitArg::Spin => SPIN_US,
         WaitArg::Auto if cpus < 2 => 0,
@@ -297,7 +303,7 @@ fn agents_per_process(a: &RunArgs, n: usize, faults: bool) -> Result<usize, Fail
 const AUTO_GROUP_ABOVE: usize = 128;
 
 /// Poll budget of `--wait spin` (µs).
-const SPIN_US: u64 = 30;
+pub(crate) const SPIN_US: u64 = 30;
 
 fn write_summary(files: &RunFiles, s: &Summary) -> Result<(), Failure> {
     let text = serde_json::to_string_pretty(s).map_err(|e| Failure::Run(format!("cannot encode summary: {e}")))?;

@@ -182,7 +182,7 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
     let cpus = common::node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
     let main_policy = agents
         .iter()
-        .map(|&n| Policy::from_flags(a.placement, a.wait, cpus, n))
+        .map(|_| Policy::from_flags(a.placement, a.wait, cpus))
         .collect();
     Ok(Plan {
         agents,

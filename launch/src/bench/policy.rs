@@ -5,8 +5,7 @@ use serde::Serialize;
 
 use crate::cli::{PlacementArg, WaitArg};
 
-/// Poll budget of a spinning wait (µs): `swarm run --wait spin` uses 30 µs (run.rs `SPIN_US`).
-pub const SPIN_US: u64 = 30;
+use crate::run::SPIN_US;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -45,21 +44,16 @@ impl Policy {
         Self { placement, wait }
     }
 
-    /// The flags' policy, `auto` resolved as `swarm run` resolves it.
-    pub fn from_flags(p: PlacementArg, w: WaitArg, cpus: usize, agents: usize) -> Self {
-        let auto = auto_policy(cpus, agents);
+    /// The flags' policy, `auto` resolved by `swarm run`'s own rule.
+    pub fn from_flags(p: PlacementArg, w: WaitArg, cpus: usize) -> Self {
+        let (placement, spin_us) = crate::run::resolve_policy(p, w, cpus);
         Self {
-            placement: match p {
-                PlacementArg::None => Placement::None,
-                PlacementArg::OneCore => Placement::OneCore,
-                PlacementArg::Spread => Placement::Spread,
-                PlacementArg::Auto => auto.placement,
+            placement: match placement {
+                common::node::Placement::None => Placement::None,
+                common::node::Placement::OneCore => Placement::OneCore,
+                common::node::Placement::Spread => Placement::Spread,
             },
-            wait: match w {
-                WaitArg::Block => Wait::Block,
-                WaitArg::Spin => Wait::Spin,
-                WaitArg::Auto => auto.wait,
-            },
+            wait: if spin_us > 0 { Wait::Spin } else { Wait::Block },
         }
     }
 
@@ -107,17 +101,5 @@ impl Policy {
             "--spin-us".into(),
             SPIN_US.to_string(),
         ]
-    }
-}
-
-/// What `--placement auto --wait auto` means. This must stay the rule of `policy` in
-/// launch/src/run.rs (which this module cannot call): with two or more CPUs spread and spin,
-/// with one CPU one core and block. `agents` is unused by that rule today.
-pub fn auto_policy(cpus: usize, agents: usize) -> Policy {
-    let _ = agents;
-    if cpus < 2 {
-        Policy::new(Placement::OneCore, Wait::Block)
-    } else {
-        Policy::new(Placement::Spread, Wait::Spin)
     }
 }
