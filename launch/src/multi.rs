@@ -354,8 +354,10 @@ fn supervise(
             }
         });
     }
+    let mut next_line: Option<String> = None;
     loop {
-        while let Ok(line) = rx.try_recv() {
+        let lines: Vec<String> = next_line.take().into_iter().chain(rx.try_iter()).collect();
+        for line in lines {
             // `PAUSE k DEAD a,b|-`: the step boundary and the agents that have left by then.
             let mut words = line.split_whitespace();
             let (Some("PAUSE"), Some(Ok(step))) = (words.next(), words.next().map(str::parse::<u64>)) else {
@@ -397,7 +399,10 @@ fn supervise(
                 let _ = stdin.write_all(b"GO\n").and_then(|_| stdin.flush());
             }
         }
-        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+        // One waitid(2) says whether any child has exited; only then is each one polled (one
+        // wait4 per child and millisecond would cost the busy cores ~4 % at N = 100).
+        let exited = some_child_exited() || stop_since.is_some();
+        for p in procs.iter_mut().filter(|p| exited && p.status.is_none()) {
             if let Some(st) = p.reap(false)? {
                 let agent = hosted_ids(&p.name).is_some();
                 if agent && !st.success() {
@@ -423,8 +428,24 @@ fn supervise(
         if stop_since.is_some_and(|t| t.elapsed() > Duration::from_millis(1500)) {
             procs.iter().for_each(|p| signal(p, libc::SIGKILL));
         }
-        std::thread::sleep(Duration::from_millis(1));
+        // A pause line from the coordinator ends the wait at once.
+        match rx.recv_timeout(Duration::from_millis(2)) {
+            Ok(line) => next_line = Some(line),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            // The coordinator's stdout is closed: it is exiting; keep reaping.
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => std::thread::sleep(Duration::from_millis(2)),
+        }
     }
+}
+
+/// Whether some child of this process has exited and is not reaped yet (it stays unreaped:
+/// `WNOWAIT`), or waitid(2) cannot tell.
+fn some_child_exited() -> bool {
+    // SAFETY: a zeroed siginfo_t is a valid out-parameter; waitid writes at most its size.
+    let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::waitid(libc::P_ALL, 0, &mut info, libc::WEXITED | libc::WNOHANG | libc::WNOWAIT) };
+    // With WNOHANG and no exited child, si_pid stays 0.
+    rc != 0 || unsafe { info.si_pid() } != 0
 }
 
 fn last_error_line(dir: &Path, name: &str) -> Option<String> {
