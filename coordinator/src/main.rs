@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use common::control::Broadcast;
 use common::msg::{AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
 use common::node::{coordinator_report_path, unix_s, write_report, CoordinatorReport, NodeArgs};
 use common::output::TriggerLog;
@@ -159,6 +160,7 @@ fn step_loop(
     // Agents announced dead and not rejoined: the membership a restarted agent starts from.
     let mut gone: Vec<u32> = Vec::new();
     let n = r.scenario.agents;
+    let mut counter = BroadcastCounter::default();
     wait_states(a, ex, states, wake, 0, &mut done, &mut dead, rep)?;
     rep.step0_unix_s = unix_s();
     let t0 = Instant::now();
@@ -189,39 +191,72 @@ fn step_loop(
         let last = k == r.steps;
         send(control, ex.run, k, Command::Step { last })?;
         agents.notify()?;
+        // Counted while the agents compute step k, off the critical path: every broadcast of
+        // step k − 1 was published before its sender's control, hence before the plant's
+        // states of k, which are here.
+        if k > 0 {
+            counter.collect(broadcasts, ex, k - 1, log, rep)?;
+        }
         wait_states(a, ex, states, wake, k + 1, &mut done, &mut dead, rep)?;
-        // Every broadcast of step k was published before its sender's control, hence before
-        // the plant's states of k + 1: all of them are here now.
-        let mut io_err = None;
-        for (i, sub) in broadcasts.iter_mut().enumerate() {
-            sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
-                Ok(m) => match m.as_broadcast() {
-                    // A sample on agent j's service must come from j and be of this step.
-                    b if b.step == k && b.uav as usize == i + 1 => {
-                        rep.broadcast_samples += 1;
-                        for c in 0..4 {
-                            if b.mask & (1 << c) != 0 {
-                                rep.received[b.uav as usize - 1][c] += 1;
-                            }
-                        }
-                        if let Err(e) = log.broadcast(&b) {
-                            io_err = Some(e);
-                        }
-                    }
-                    _ => rep.rejected += 1,
-                },
-                Err(_) => rep.rejected += 1,
-            })?;
-        }
-        if let Some(e) = io_err {
-            return Err(e).context("triggers.csv");
-        }
         rep.steps_done = k;
         if done {
             break;
         }
     }
-    Ok(())
+    // The broadcasts of the last step run (the states after it are here).
+    counter.collect(broadcasts, ex, rep.steps_done, log, rep)
+}
+
+/// Counts the broadcasts the coordinator really receives, one step behind the release, and
+/// writes them to `triggers.csv` in step and UAV order (as the in-process run does).
+#[derive(Default)]
+struct BroadcastCounter {
+    /// Samples of the step after the one being counted: fast agents already sent them.
+    early: Vec<Broadcast>,
+    /// The step being counted.
+    ready: Vec<Broadcast>,
+}
+
+impl BroadcastCounter {
+    /// Drains every agent's broadcast service and logs all broadcasts of `step` (complete by
+    /// then); those of `step + 1` wait for the next call, any other is rejected.
+    fn collect(
+        &mut self,
+        subs: &mut [common::transport::Subscriber],
+        ex: &Expect,
+        step: u64,
+        log: &mut TriggerLog,
+        rep: &mut CoordinatorReport,
+    ) -> Result<()> {
+        let mut ready = std::mem::take(&mut self.ready);
+        ready.clear();
+        // The early ones were taken from the lower ids' services in the last drain.
+        ready.extend(self.early.drain(..).filter(|b| b.step == step));
+        for (i, sub) in subs.iter_mut().enumerate() {
+            sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
+                Ok(m) => match m.as_broadcast() {
+                    // A sample on agent j's service must come from j and be of this step (or,
+                    // from an agent already done with the next one, of the next).
+                    b if b.uav as usize == i + 1 && b.step == step => ready.push(b),
+                    b if b.uav as usize == i + 1 && b.step == step + 1 => self.early.push(b),
+                    _ => rep.rejected += 1,
+                },
+                Err(_) => rep.rejected += 1,
+            })?;
+        }
+        ready.sort_by_key(|b| b.uav);
+        for b in &ready {
+            rep.broadcast_samples += 1;
+            for c in 0..4 {
+                if b.mask & (1 << c) != 0 {
+                    rep.received[b.uav as usize - 1][c] += 1;
+                }
+            }
+            log.broadcast(b).context("triggers.csv")?;
+        }
+        self.ready = ready;
+        Ok(())
+    }
 }
 
 /// Holds the run at the boundary of step `k`: tells the launcher on stdout (`PAUSE k`) and
