@@ -355,6 +355,7 @@ fn supervise(
         });
     }
     let mut next_line: Option<String> = None;
+    let mut agent_errors = 0usize;
     loop {
         let lines: Vec<String> = next_line.take().into_iter().chain(rx.try_iter()).collect();
         for line in lines {
@@ -406,7 +407,15 @@ fn supervise(
             if let Some(st) = p.reap(false)? {
                 let agent = hosted_ids(&p.name).is_some();
                 if agent && !st.success() {
-                    tracing::warn!("{} exited with {st}", p.name);
+                    // One failure usually takes the others down with it: name the first few
+                    // with their reason, count the rest.
+                    agent_errors += 1;
+                    if agent_errors <= SHOWN_AGENT_ERRORS {
+                        let why = last_error_line(&respawn.logs, &p.name)
+                            .map(|l| format!(": {l}"))
+                            .unwrap_or_default();
+                        tracing::warn!("{} exited with {st}{why}", p.name);
+                    }
                 } else if !st.success() && failure.is_none() && !interrupted.load(Ordering::SeqCst) {
                     failure = Some(format!("{} exited with {st}", p.name));
                 }
@@ -415,6 +424,12 @@ fn supervise(
         if procs.iter().all(|p| p.status.is_some()) {
             if let Some(pb) = progress {
                 pb.finish_and_clear();
+            }
+            if agent_errors > SHOWN_AGENT_ERRORS {
+                tracing::warn!(
+                    "… and {} more agent processes exited with an error (see logs/ of the run)",
+                    agent_errors - SHOWN_AGENT_ERRORS
+                );
             }
             return Ok(failure);
         }
@@ -448,8 +463,12 @@ fn some_child_exited() -> bool {
     rc != 0 || unsafe { info.si_pid() } != 0
 }
 
-fn last_error_line(dir: &Path, name: &str) -> Option<String> {
-    let text = std::fs::read_to_string(dir.join("logs").join(format!("{name}.log"))).ok()?;
+/// Agent processes whose error exit is logged one by one; the rest are counted.
+const SHOWN_AGENT_ERRORS: usize = 3;
+
+/// The last `swarm-…` error line of process `name`'s log in the directory `logs`.
+fn last_error_line(logs: &Path, name: &str) -> Option<String> {
+    let text = std::fs::read_to_string(logs.join(format!("{name}.log"))).ok()?;
     text.lines()
         .rev()
         .find(|l| l.starts_with("swarm-"))
@@ -562,7 +581,10 @@ fn summarize(
     if interrupted {
         summary.status = "interrupted".into();
     } else if let Some(f) = failure {
-        let detail = f.split_whitespace().next().and_then(|name| last_error_line(dir, name));
+        let detail = f
+            .split_whitespace()
+            .next()
+            .and_then(|name| last_error_line(&dir.join("logs"), name));
         summary.status = "failed".into();
         summary.failure = Some(match detail {
             Some(d) => format!("{f}: {d}"),

@@ -198,19 +198,10 @@ fn dead_plant_fails_the_run_quickly_and_cleanly() {
     let d = scratch("faults", "plant");
     let out = d.join("run");
     let child = Command::new(SWARM)
-        .args([
-            "run",
-            "--agents",
-            "4",
-            "--topology",
-            "ring",
-            "--realtime",
-            "1",
-            "--quiet",
-            "--out",
-        ])
+        .args(["run", "--agents", "8", "--topology", "ring", "--realtime", "1", "--out"])
         .arg(&out)
         .stdin(Stdio::null())
+        .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -220,7 +211,7 @@ fn dead_plant_fails_the_run_quickly_and_cleanly() {
     let (plant, procs) = loop {
         let procs = children(pid);
         if let Some(p) = procs.iter().find(|(_, n)| n.starts_with("swarm-plant")) {
-            if procs.len() == 6 && t.elapsed() > Duration::from_millis(800) {
+            if procs.len() == 10 && t.elapsed() > Duration::from_millis(800) {
                 break (p.0, procs);
             }
         }
@@ -235,6 +226,14 @@ fn dead_plant_fails_the_run_quickly_and_cleanly() {
     let mut err = String::new();
     std::io::Read::read_to_string(g.0.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert!(err.contains("plant"), "{err}");
+    // The agents fall with the plant: a few are named with their reason, the rest counted.
+    let named = err
+        .lines()
+        .filter(|l| l.contains("agent-") && l.contains("exited with"))
+        .count();
+    assert!(named <= 3, "one line per agent: {err}");
+    assert!(err.lines().count() <= 6, "{err}");
+    assert!(!err.contains('\u{1b}'), "colour codes in a pipe: {err}");
     let s = summary(&out);
     assert_eq!(s["status"], "failed");
     assert!(s["failure"].as_str().unwrap().contains("plant"));
