@@ -4,8 +4,6 @@
 //! through iceoryx2's dead-node view; the orphaned UAV then flies under the failsafe. It
 //! writes `trajectory.csv` and `plant.json`.
 
-mod writer;
-
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
@@ -16,7 +14,6 @@ use common::msg::{Command, ControlMsg, ControlsMsg, Expect, NewlyDead, StatesKin
 use common::node::{plant_report_path, unix_s, write_report, DetectedFault, NodeArgs, PlantReport};
 use common::sim::{breakdown, Breakdown, Plant, RunFiles, TrajectoryRecorder};
 use common::transport::{dead_nodes, list_dead_nodes, Endpoint, Role, Topic, WaitOutcome, Wake};
-use writer::BackgroundRecorder;
 
 /// The plant process of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -72,7 +69,7 @@ fn run(a: &Args) -> Result<()> {
     let ex = Expect { run, agents: n as u32 };
     let max_len = states_out.max_len();
     let mut plant = Plant::new(&r);
-    let mut rec = BackgroundRecorder::start(TrajectoryRecorder::create(&RunFiles::new(&a.node.dir), &r)?, n)?;
+    let mut rec = TrajectoryRecorder::create(&RunFiles::new(&a.node.dir), &r)?;
     let mut rep = PlantReport::default();
 
     // Start-up: wait for the coordinator's start.
