@@ -201,6 +201,7 @@ impl Endpoint {
         Ok(Publisher {
             service,
             max_len: l.max_slice_len,
+            scratch: vec![0; l.max_slice_len],
             port,
             factory,
         })
@@ -280,6 +281,10 @@ impl Endpoint {
 pub struct Publisher {
     service: String,
     max_len: usize,
+    /// Where messages are encoded before the exact number of bytes is loaned: encoding
+    /// straight into a sample loaned at the longest length would zero-fill (and so pull into
+    /// the cache and dirty) kilobytes of shared memory per send that nobody reads.
+    scratch: Vec<u8>,
     port: IoxPublisher,
     factory: PubSubFactory,
 }
@@ -304,9 +309,9 @@ impl Publisher {
         }
     }
 
-    /// Loans a `capacity`-byte buffer in shared memory, lets `write` encode into it (it returns
-    /// how many bytes it wrote) and sends exactly those bytes. No heap allocation per message.
-    /// Returns the number of subscribers reached.
+    /// Lets `write` encode into a `capacity`-byte buffer (it returns how many bytes it wrote),
+    /// then loans exactly those bytes in shared memory and sends them. Allocates nothing per
+    /// message. Returns the number of subscribers reached.
     pub fn send_with<E>(
         &mut self,
         capacity: usize,
@@ -322,17 +327,7 @@ impl Publisher {
                 max: self.max_len,
             });
         }
-        let sample = self
-            .port
-            .loan_slice_uninit(capacity)
-            .map_err(|e| TransportError::Loan {
-                service: self.service.clone(),
-                len: capacity,
-                detail: format!("{e:?}"),
-            })?;
-        // Zero-filling a few KiB costs ~0.1 µs and keeps the code free of `unsafe`.
-        let mut sample = sample.write_from_fn(|_| 0u8);
-        let written = write(sample.payload_mut()).map_err(|e| TransportError::Encode {
+        let written = write(&mut self.scratch[..capacity]).map_err(|e| TransportError::Encode {
             service: self.service.clone(),
             source: e.into(),
         })?;
@@ -343,11 +338,7 @@ impl Publisher {
                 capacity,
             });
         }
-        *sample.user_header_mut() = written as u64;
-        sample.send().map_err(|e| TransportError::Send {
-            service: self.service.clone(),
-            detail: format!("{e:?}"),
-        })
+        loan_and_send(&self.port, &self.service, &self.scratch[..written])
     }
 
     /// Sends a copy of `bytes`. Returns the number of subscribers reached.
@@ -359,21 +350,24 @@ impl Publisher {
                 max: self.max_len,
             });
         }
-        let sample = self
-            .port
-            .loan_slice_uninit(bytes.len())
-            .map_err(|e| TransportError::Loan {
-                service: self.service.clone(),
-                len: bytes.len(),
-                detail: format!("{e:?}"),
-            })?;
-        let mut sample = sample.write_from_slice(bytes);
-        *sample.user_header_mut() = bytes.len() as u64;
-        sample.send().map_err(|e| TransportError::Send {
-            service: self.service.clone(),
-            detail: format!("{e:?}"),
-        })
+        loan_and_send(&self.port, &self.service, bytes)
     }
+}
+
+/// Loans `bytes.len()` bytes on `port`, copies `bytes` in and sends them (the length travels
+/// in the user header).
+fn loan_and_send(port: &IoxPublisher, service: &str, bytes: &[u8]) -> Result<usize, TransportError> {
+    let sample = port.loan_slice_uninit(bytes.len()).map_err(|e| TransportError::Loan {
+        service: service.to_string(),
+        len: bytes.len(),
+        detail: format!("{e:?}"),
+    })?;
+    let mut sample = sample.write_from_slice(bytes);
+    *sample.user_header_mut() = bytes.len() as u64;
+    sample.send().map_err(|e| TransportError::Send {
+        service: service.to_string(),
+        detail: format!("{e:?}"),
+    })
 }
 
 /// Receives byte messages on one topic.
