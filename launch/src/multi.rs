@@ -536,6 +536,7 @@ fn summarize(
     );
     summary.wall_s = wall.elapsed().as_secs_f64();
     summary.messages.broadcasts_received_by_coordinator = coord.as_ref().map(|c| c.broadcasts_received());
+    summary.messages.broadcast_samples = coord.as_ref().map(|c| c.broadcast_samples);
     summary.messages.broadcasts_dropped = Some(dropped);
     summary.messages.rejected = Some(rejected);
     summary.messages.controls = plant.as_ref().map(|p| p.controls_received);

@@ -48,6 +48,22 @@ fn tiny_bench_writes_every_output() {
             assert!(r["agent_rss_max_kib"].as_f64().unwrap() > 0.0, "{r}");
         }
     }
+    // The floor carried the broadcast rate its multi-process partner really had.
+    let ms = b["measurements"].as_array().unwrap();
+    for n in [2u64, 3] {
+        let of = |mode: &str| {
+            ms.iter()
+                .find(|m| m["mode"] == mode && m["agents"] == n)
+                .unwrap_or_else(|| panic!("no {mode} at N = {n}"))["samples"][0]
+                .clone()
+        };
+        let (mp, fl) = (of("multi-process"), of("floor"));
+        let samples = mp["broadcast_samples"].as_u64().unwrap();
+        assert!(samples > 0, "DSTCM broadcasts at t = 0: {mp}");
+        let steps = mp["steps"].as_u64().unwrap();
+        let every = ((n * (steps + 1)) as f64 / samples as f64).round().max(1.0) as u64;
+        assert_eq!(fl["broadcast_every"].as_u64(), Some(every), "{fl}");
+    }
     assert_eq!(b["fits"].as_array().unwrap().len(), 3);
     assert!(b["machine"]["cpus"].as_u64().unwrap() >= 1);
     let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();

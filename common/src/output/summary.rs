@@ -93,6 +93,10 @@ pub struct Messages {
     pub broadcasts_dropped: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub broadcasts_received_by_coordinator: Option<u64>,
+    /// Broadcast samples on the wire as the coordinator received them (one sample carries the
+    /// values of one UAV and step).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub broadcast_samples: Option<u64>,
     /// Received samples that failed their checks (undecodable, foreign run, wrong sender or
     /// step, non-finite), summed over all processes.
     #[serde(skip_serializing_if = "Option::is_none", default)]

@@ -1,10 +1,18 @@
 //! `swarm-floor` — the IPC floor of the lockstep loop: the same hops as the real system
-//! (coordinator → N agents → plant → coordinator) over `common::transport`, no physics.
+//! (coordinator → N agents → plant → coordinator, and the broadcast services of the graph)
+//! over `common::transport`, no physics, no control, no files.
 //!
 //! ```text
 //! swarm-floor --agents 10 --steps 6000 [--pin none|one-core|spread] [--wait block|spin-then-block]
-//! {"agents":10,"steps":6000,"us_per_step":201.3,"p50_us":..,"p99_us":..,"pin":"none","wait":"block"}
+//!             [--topology ring] [--broadcast-every 18]
+//! {"agents":10,"steps":6000,"us_per_step":201.3,"p50_us":..,"p99_us":..,"pin":"none","wait":"block",...}
 //! ```
+//! As in a real run, every agent has its own broadcast service, subscribed by its neighbours
+//! and the coordinator; each step every agent drains its neighbours' services and the
+//! coordinator drains all N after the release. With `--broadcast-every P` each agent
+//! publishes a sample every P steps (staggered by id); `swarm bench` passes the rate its
+//! multi-process run of the same N really had.
+//!
 //! The launcher re-executes itself once per process (`--role coordinator|plant|agent`), reaps
 //! every child, kills the others as soon as one fails, and removes the run's stale resources.
 //! Every wait has a deadline (`--timeout-ms`, 2 s): a lost process makes the others exit with
@@ -16,6 +24,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, ValueEnum};
+use common::scenario::{Topology, TopologyKind};
 use common::transport::{
     cleanup_run, dead_nodes, Endpoint, Role, Subscriber, Topic, TransportConfig, WaitOutcome, WaitPolicy, Waiter, Wake,
 };
@@ -24,6 +33,8 @@ use common::transport::{
 const STOP: u64 = u64::MAX;
 /// Size of an agent's control message (id + step + padding), like a postcard-encoded control.
 const CONTROL_LEN: usize = 100;
+/// Size of a broadcast sample (header, channel mask, four values), like a postcard-encoded one.
+const BROADCAST_LEN: usize = 56;
 /// f64 per UAV state.
 const STATE_F64: usize = 12;
 
@@ -86,6 +97,16 @@ struct Cli {
     /// spin budget of --wait spin-then-block, µs
     #[arg(long, default_value_t = 30)]
     spin_us: u64,
+    /// communication graph of the broadcasts: star, line, ring, complete, random
+    #[arg(long, default_value = "ring", value_parser = parse_topology)]
+    topology: TopologyKind,
+    /// seed of a random graph
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// every agent publishes a broadcast sample every this many steps, staggered by id
+    /// (0: none); `swarm bench` passes the rate its multi-process run really had
+    #[arg(long, default_value_t = 0)]
+    broadcast_every: u64,
     /// deadline of every wait within the run, ms
     #[arg(long, default_value_t = 2000)]
     timeout_ms: u64,
@@ -124,6 +145,13 @@ fn main() -> ExitCode {
     }
 }
 
+fn parse_topology(s: &str) -> Result<TopologyKind, String> {
+    match s.parse::<TopologyKind>()? {
+        TopologyKind::Edges | TopologyKind::Matrix => Err(format!("{s}: needs a scenario file")),
+        k => Ok(k),
+    }
+}
+
 // ---------------------------------------------------------------- launcher
 
 fn launcher(cli: &Cli) -> Result<()> {
@@ -150,6 +178,9 @@ fn launcher(cli: &Cli) -> Result<()> {
             .args(["--timeout-ms", &cli.timeout_ms.to_string()])
             .args(["--startup-ms", &cli.startup_ms.to_string()])
             .args(["--pin", pin_name(cli.pin)])
+            .args(["--topology", &format!("{:?}", cli.topology).to_lowercase()])
+            .args(["--seed", &cli.seed.to_string()])
+            .args(["--broadcast-every", &cli.broadcast_every.to_string()])
             .args(["--wait", wait_name(cli.wait)])
             .stdin(Stdio::null())
             .stdout(if piped { Stdio::piped() } else { Stdio::null() });
@@ -236,7 +267,21 @@ fn child(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
         RoleArg::Agent => cli.id as usize + 1,
     };
     pin_self(cli.pin, index)?;
-    let cfg = TransportConfig::new(run_id, cli.agents);
+    let graph = Topology {
+        kind: cli.topology,
+        ..Topology::default()
+    }
+    .build(cli.agents, cli.seed)
+    .map_err(|e| anyhow!("--topology: {e}"))?;
+    let mut cfg = TransportConfig::new(run_id, cli.agents);
+    // Broadcast services sized as `swarm run` sizes them (by the largest degree).
+    cfg.max_degree = graph
+        .neighbours
+        .iter()
+        .map(Vec::len)
+        .max()
+        .unwrap_or(0)
+        .min(cli.agents.saturating_sub(1));
     let policy = match cli.wait {
         WaitMode::Block => WaitPolicy::Block,
         WaitMode::SpinThenBlock => WaitPolicy::SpinThenBlock(Duration::from_micros(cli.spin_us)),
@@ -246,7 +291,10 @@ fn child(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
     match role {
         RoleArg::Coordinator => coordinator(cli, &cfg, policy, timeout, startup),
         RoleArg::Plant => plant(&cfg, policy, timeout, startup),
-        RoleArg::Agent => agent(cli.id, &cfg, policy, timeout, startup),
+        RoleArg::Agent => {
+            let neighbours: Vec<u32> = graph.neighbours[cli.id as usize - 1].iter().map(|e| e.0).collect();
+            agent(cli.id, &neighbours, cli.broadcast_every, &cfg, policy, timeout, startup)
+        }
     }
 }
 
@@ -283,6 +331,11 @@ fn coordinator(
     wake_me.set_policy(policy);
     let mut control = ep.publisher(Topic::Control)?;
     let wake_agents = ep.notifier(Wake::Agents)?;
+    // As the real coordinator: every agent's broadcast service, drained (counted) each step.
+    let mut broadcasts = (1..=n as u32)
+        .map(|id| ep.subscriber(Topic::BroadcastFrom(id)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut received = 0u64;
 
     // Start-up barrier. Agents create their waiter last, the plant its publisher and notifier
     // last, so these counts mean "every process has all its ports".
@@ -312,6 +365,10 @@ fn coordinator(
         let t = Instant::now();
         control.send(&k.to_le_bytes())?;
         wake_agents.notify()?;
+        // Count the previous step's broadcasts while the agents work (as the real one does).
+        for sub in broadcasts.iter_mut() {
+            received += sub.drain(|_| {})? as u64;
+        }
         // wait for the plant's states of step k
         let mut got = false;
         while !got {
@@ -337,20 +394,36 @@ fn coordinator(
         WaitMode::SpinThenBlock => format!("spin-then-block-{}us", cli.spin_us),
     };
     println!(
-        "{{\"agents\":{n},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\"}}",
+        "{{\"agents\":{n},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\",\"topology\":\"{:?}\",\"broadcast_every\":{},\"broadcasts\":{received}}}",
         cli.steps,
         elapsed.as_secs_f64() * 1e6 / cli.steps as f64,
         pct(0.5),
         pct(0.99),
+        cli.topology,
+        cli.broadcast_every,
     );
     Ok(())
 }
 
-fn agent(id: u32, cfg: &TransportConfig, policy: WaitPolicy, timeout: Duration, startup: Duration) -> Result<()> {
+fn agent(
+    id: u32,
+    neighbours: &[u32],
+    broadcast_every: u64,
+    cfg: &TransportConfig,
+    policy: WaitPolicy,
+    timeout: Duration,
+    startup: Duration,
+) -> Result<()> {
     let ep = Endpoint::open(cfg, Role::Agent(id))?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut controls = ep.publisher(Topic::Controls)?;
+    // As a real agent: its own broadcast service, and its neighbours' (drained every step).
+    let mut outbound = ep.publisher(Topic::BroadcastFrom(id))?;
+    let mut inbound = neighbours
+        .iter()
+        .map(|&j| ep.subscriber(Topic::BroadcastFrom(j)))
+        .collect::<Result<Vec<_>, _>>()?;
     let wake_plant = ep.notifier(Wake::Plant)?;
     let mut wake_me = ep.waiter(Wake::Agents)?; // last: the coordinator's barrier counts it
     wake_me.set_policy(policy);
@@ -378,6 +451,16 @@ fn agent(id: u32, cfg: &TransportConfig, policy: WaitPolicy, timeout: Duration, 
         drain_discard(&mut states)?;
         for step in released.iter().flatten().copied() {
             first = false;
+            for sub in inbound.iter_mut() {
+                drain_discard(sub)?;
+            }
+            if broadcast_every > 0 && step != STOP && (step + id as u64).is_multiple_of(broadcast_every) {
+                outbound.send_with(BROADCAST_LEN, |buf| {
+                    buf[..4].copy_from_slice(&id.to_le_bytes());
+                    buf[4..12].copy_from_slice(&step.to_le_bytes());
+                    Ok::<_, std::convert::Infallible>(BROADCAST_LEN)
+                })?;
+            }
             controls.send_with(CONTROL_LEN, |buf| {
                 buf[..4].copy_from_slice(&id.to_le_bytes());
                 buf[4..12].copy_from_slice(&step.to_le_bytes());

@@ -98,6 +98,12 @@ pub struct Sample {
     pub p50_us: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub p99_us: Option<f64>,
+    /// Multi-process only: broadcast samples the coordinator received.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub broadcast_samples: Option<u64>,
+    /// Floor only: each agent published a broadcast sample every this many steps (0: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub broadcast_every: Option<u64>,
     /// 1-minute load average when the run started (it includes our own previous runs).
     pub load1: f64,
     /// Cores busy with other processes during the run (see [`Probe`]).
@@ -260,6 +266,8 @@ pub fn in_process(c: &Case) -> Result<Sample, Failure> {
         procs: None,
         p50_us: None,
         p99_us: None,
+        broadcast_samples: None,
+        broadcast_every: None,
         load1: probe.load1,
         other_cores: probe.other_cores(f.usage.cpu_s(), f.wall_s),
     })
@@ -338,6 +346,8 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
         procs: Some(procs),
         p50_us: None,
         p99_us: None,
+        broadcast_samples: s.messages.broadcast_samples,
+        broadcast_every: None,
         load1: probe.load1,
         other_cores: probe.other_cores(f.usage.cpu_s(), f.wall_s),
     })
@@ -355,12 +365,26 @@ struct FloorLine {
 /// Untimed steps the floor runs first (its default).
 const FLOOR_WARMUP_STEPS: u64 = 200;
 
-/// `swarm-floor --agents N --steps S` with the same policy: the same hops, no physics.
-pub fn floor(c: &Case, p: Policy) -> Result<Sample, Failure> {
+/// Every how many steps each floor agent publishes a broadcast so that the floor carries as
+/// many broadcast samples per step as a multi-process run that received `samples` over its
+/// `steps + 1` steps (0: none).
+pub fn broadcast_every(agents: usize, steps: u64, samples: u64) -> u64 {
+    if samples == 0 {
+        return 0;
+    }
+    ((agents as f64 * (steps + 1) as f64 / samples as f64).round() as u64).max(1)
+}
+
+/// `swarm-floor --agents N --steps S` with the same policy and graph: the same hops (with a
+/// broadcast every `broadcast_every` steps per agent), no physics.
+pub fn floor(c: &Case, p: Policy, broadcast_every: u64) -> Result<Sample, Failure> {
     let probe = Probe::start();
     let mut cmd = Command::new(sibling("swarm-floor")?);
     cmd.args(["--agents", &c.agents.to_string(), "--steps", &c.steps.to_string()])
         .args(["--warmup", &FLOOR_WARMUP_STEPS.to_string()])
+        // The scenario's own graph for N = 3 is the paper's star.
+        .args(["--topology", &c.topology_flag().unwrap_or_else(|| "star".into())])
+        .args(["--broadcast-every", &broadcast_every.to_string()])
         .args(p.floor_args());
     let what = format!("swarm-floor of {} agents ({})", c.agents, p.label());
     let f = checked(child::run(cmd, &what, c.deadline)?, &what)?;
@@ -382,6 +406,8 @@ pub fn floor(c: &Case, p: Policy) -> Result<Sample, Failure> {
         procs: None,
         p50_us: Some(line.p50_us),
         p99_us: Some(line.p99_us),
+        broadcast_samples: None,
+        broadcast_every: Some(broadcast_every),
         load1: probe.load1,
         other_cores: probe.other_cores(f.usage.cpu_s(), f.wall_s),
     })

@@ -1,7 +1,7 @@
 //! `swarm bench`: µs per step of the same scenario in-process (compute only), across
-//! processes (`swarm run`) and on the bare IPC floor (`swarm-floor`, same hops, no physics),
-//! for several N, side by side on one machine; with `--policy-sweep` under every placement ×
-//! wait policy. Writes bench.json, bench.csv and bench-steps.svg/png into `--out`.
+//! processes (`swarm run`) and on the bare IPC floor (`swarm-floor`: the same hops and
+//! broadcast services at the same broadcast rate, no physics), for several N, side by side on
+//! one machine; with `--policy-sweep` under every placement × wait policy. Writes bench.json, bench.csv and bench-steps.svg/png into `--out`.
 
 mod child;
 mod measure;
@@ -292,20 +292,28 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                 mode: Mode::MultiProcess,
                 ..floor.clone()
             };
-            // Interleaved, so a change of load during the measurement hits both alike.
+            // Interleaved, so a change of load during the measurement hits both alike. The
+            // multi-process run goes first: the floor then carries as many broadcasts per
+            // step as it really had (none if it is not measured).
+            let mut every = 0;
             for _ in 0..p.repeat {
                 let steps = [
-                    (Mode::Floor, p.modes.contains(&Mode::Floor)),
                     (Mode::MultiProcess, p.modes.contains(&Mode::MultiProcess)),
+                    (Mode::Floor, p.modes.contains(&Mode::Floor)),
                 ];
                 for (mode, wanted) in steps {
                     if !wanted {
                         continue;
                     }
                     let res = match mode {
-                        Mode::Floor => record(&mut floor, measure::floor(&case, pol)),
+                        Mode::Floor => record(&mut floor, measure::floor(&case, pol, every)),
                         _ => record(&mut multi, measure::multi_process(&case, pol, &scratch)),
                     };
+                    if mode == Mode::MultiProcess {
+                        if let Some(s) = multi.samples.last() {
+                            every = measure::broadcast_every(n, case.steps, s.broadcast_samples.unwrap_or(0));
+                        }
+                    }
                     if let Err(f) = res {
                         interrupted = Some(f);
                         break;

@@ -263,7 +263,8 @@ impl Report {
         let _ = writeln!(
             t,
             "\n{} CPUs ({}), kernel {}; load {:.2} → {:.2}; {} s simulated, dt = {} ms, median of {}\n\
-             (cores: CPU time of the run's processes / its wall time; others: cores other processes kept busy meanwhile)",
+             (cores: CPU time of the run's processes / its wall time; others: cores other processes kept busy meanwhile;
+             floor: the same hops and broadcast services, as many broadcasts per step as the multi-process run had)",
             m.cpus,
             m.cpu_model,
             m.kernel,
