@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the per-step hot paths: the plant (derivative, RK4), the agent step
 //! per mechanism (release, sense, act), the triggers alone, the IT2 fuzzy basis, and every wire
 //! message encoded into a sample loaned from a real iceoryx2 service, sent, received and
-//! decoded. `cargo bench -p dstc-common --bench hot_paths` (≈ 30 s once built).
+//! decoded, and one row of `trajectory.csv`. `cargo bench -p dstc-common --bench hot_paths` (≈ 30 s once built).
 //!
 //! The agent step replays the paper run: UAV 1's recorded states, and its neighbours'
 //! broadcasts pushed into its `Inbox` at the steps they were sent, so every call does the work
@@ -16,6 +16,7 @@ use common::control::{AgentController, Broadcast, Commands, Inbox, NeighbourValu
 use common::fuzzy::It2Basis;
 use common::model::{derivative, rk4_step, Controls, UavState};
 use common::msg::{self, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesKind, StatesMsg};
+use common::output::TrajectoryWriter;
 use common::scenario::{Resolved, Scenario};
 use common::sim::{run_in_process, Plant, Trace};
 use common::transport::{Endpoint, Role, Topic, TransportConfig};
@@ -357,9 +358,25 @@ fn messages(c: &mut Criterion) {
     g.finish();
 }
 
+/// One row of `trajectory.csv` (≈ 50 shortest round-trip floats and the state hash), written
+/// through the writer's buffer to /dev/null: the plant's formatting cost per UAV and step.
+fn output(c: &mut Criterion) {
+    let rp = Replay::record(MechanismKind::Dstcm);
+    let mut w = TrajectoryWriter::create(std::path::Path::new("/dev/null"), rp.r.scenario.dt).expect("/dev/null");
+    let (state, u) = (rp.states[1000], Controls::default());
+    let mut k = 0u64;
+    c.benchmark_group("output").bench_function("trajectory_row", |b| {
+        b.iter(|| {
+            k += 1;
+            w.row(k, 1, black_box(&state), black_box(&rp.telemetry), &u)
+                .expect("row")
+        })
+    });
+}
+
 criterion_group! {
     name = benches;
     config = config();
-    targets = plant, agent, triggers, fuzzy, messages
+    targets = plant, agent, triggers, fuzzy, messages, output
 }
 criterion_main!(benches);
