@@ -28,8 +28,9 @@ pub struct ChannelAccumulator {
     min_margin: f64,
 }
 
-/// Final metrics of one channel (the `channels.<name>` object of `summary.json`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// Final metrics of one channel (the `channels.<name>` object of `summary.json`). The default
+/// is a channel that never ran: every count and integral 0, no intervals.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ChannelMetrics {
     /// Broadcasts over the whole run (including t = 0).
     pub triggers: u64,

@@ -245,25 +245,7 @@ fn chs(s: &Summary, uav: usize) -> Option<[&ChannelMetrics; 4]> {
 /// One run's row; `reference` is the DSTCM run of the same set.
 pub fn run_row(r: &RunResult, focus: usize, reference: Option<&RunResult>) -> RunRow {
     let s = &r.summary;
-    let empty = ChannelMetrics {
-        triggers: 0,
-        monitoring: 0,
-        triggers_window: 0,
-        monitoring_window: 0,
-        min_interval_s: None,
-        avg_interval_s: None,
-        avg_interval_paper_s: None,
-        reduction_pct: 0.0,
-        ise: 0.0,
-        itse: 0.0,
-        iae: 0.0,
-        itae: 0.0,
-        mp: 0.0,
-        ts: 0.0,
-        rmse: 0.0,
-        violations: 0,
-        min_margin: 0.0,
-    };
+    let empty = ChannelMetrics::default();
     let m = chs(s, focus).unwrap_or([&empty; 4]);
     let base = !r.tuned && r.set == Set::Paper;
     let p2 = paper::table2(r.mechanism).filter(|_| base);

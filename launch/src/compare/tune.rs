@@ -267,23 +267,9 @@ mod tests {
 
     fn metrics(itae: [f64; 4], rmse: [f64; 4]) -> [ChannelMetrics; 4] {
         std::array::from_fn(|c| ChannelMetrics {
-            triggers: 0,
-            monitoring: 0,
-            triggers_window: 0,
-            monitoring_window: 0,
-            min_interval_s: None,
-            avg_interval_s: None,
-            avg_interval_paper_s: None,
-            reduction_pct: 0.0,
-            ise: 0.0,
-            itse: 0.0,
-            iae: 0.0,
             itae: itae[c],
-            mp: 0.0,
-            ts: 0.0,
             rmse: rmse[c],
-            violations: 0,
-            min_margin: 0.0,
+            ..ChannelMetrics::default()
         })
     }
 
