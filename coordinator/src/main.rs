@@ -230,7 +230,7 @@ impl BroadcastCounter {
     ) -> Result<()> {
         let mut ready = std::mem::take(&mut self.ready);
         ready.clear();
-        // The early ones were taken from the lower ids' services in the last drain.
+        // This step's samples that came with the last drain (their senders were a step ahead).
         ready.extend(self.early.drain(..).filter(|b| b.step == step));
         for (i, sub) in subs.iter_mut().enumerate() {
             sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
