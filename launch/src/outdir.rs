@@ -69,6 +69,54 @@ impl Staged {
     }
 }
 
+/// Bytes of `trajectory.csv` per UAV and step, a little above what runs write (900–940 B: ~50
+/// shortest round-trip floats).
+pub const TRAJECTORY_ROW_BYTES: u64 = 1000;
+
+impl Staged {
+    /// Refuses a run whose trajectory (`uavs × steps` rows) would not fit on the disk of the
+    /// run directory, before anything is spawned; returns the estimated size in bytes.
+    pub fn check_space(&self, uavs: usize, steps: u64) -> Result<u64, Failure> {
+        let need = (uavs as u64).saturating_mul(steps).saturating_mul(TRAJECTORY_ROW_BYTES);
+        match free_bytes(&self.tmp) {
+            Some(free) if need > free => Err(Failure::Input(format!(
+                "--out {}: trajectory.csv needs about {} ({uavs} UAVs × {steps} steps × ~1 kB), only {} free there; \
+                 shorten --t-end, fly fewer UAVs or write elsewhere",
+                self.target.display(),
+                human_bytes(need),
+                human_bytes(free)
+            ))),
+            _ => Ok(need),
+        }
+    }
+}
+
+/// Bytes an unprivileged writer may still use on the filesystem holding `dir` (None: unknown).
+fn free_bytes(dir: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let path = std::ffi::CString::new(dir.as_os_str().as_bytes()).ok()?;
+    // SAFETY: a zeroed statvfs is a valid out-parameter; `path` is NUL-terminated.
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    if unsafe { libc::statvfs(path.as_ptr(), &mut st) } != 0 {
+        return None;
+    }
+    Some((st.f_bavail as u64).saturating_mul(st.f_frsize as u64))
+}
+
+/// `1.2 GB`, `340 MB`, `12 kB` (decimal units).
+pub fn human_bytes(b: u64) -> String {
+    let b = b as f64;
+    if b >= 1e12 {
+        format!("{:.1} TB", b / 1e12)
+    } else if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.0} MB", b / 1e6)
+    } else {
+        format!("{:.0} kB", b / 1e3)
+    }
+}
+
 impl Drop for Staged {
     fn drop(&mut self) {
         if !self.done {

@@ -58,6 +58,9 @@ fn progress_bar(a: &RunArgs, steps: u64) -> Option<ProgressBar> {
     Some(pb)
 }
 
+/// A trajectory above this size gets a note at the start (N = 1000 for 30 s: ≈ 6 GB).
+const BIG_TRAJECTORY_BYTES: u64 = 1_000_000_000;
+
 pub fn run(a: &RunArgs) -> Result<(), Failure> {
     let wall = Instant::now();
     let r = resolve(a)?;
@@ -80,6 +83,16 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         .clone()
         .unwrap_or_else(|| outdir::default_dir(&r.scenario.name, r.scenario.mechanism.name()));
     let staged = outdir::stage(&target)?;
+    // Rows k = 0..=steps of every UAV: refuse a run the disk cannot hold, warn of a big one.
+    let traj_bytes = staged.check_space(r.scenario.agents, r.steps + 1)?;
+    if traj_bytes > BIG_TRAJECTORY_BYTES && !a.quiet {
+        eprintln!(
+            "note: trajectory.csv will be about {} ({} UAVs × {} steps)",
+            outdir::human_bytes(traj_bytes),
+            r.scenario.agents,
+            r.steps + 1
+        );
+    }
     let files = RunFiles::new(&staged.tmp);
     if !a.in_process {
         let interrupted = Arc::new(AtomicBool::new(false));

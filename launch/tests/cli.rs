@@ -216,6 +216,11 @@ fn bad_input_is_refused_cleanly() {
         (vec!["--mechanism", "fast"], "mechanism"),
         (vec!["--topology", "torus"], "topology"),
         (vec!["--scenario", "/nonexistent/x.toml"], "x.toml"),
+        // ≈ 20 TB of trajectory: refused before anything runs or is written.
+        (
+            vec!["--agents", "1000", "--topology", "ring", "--t-end", "1e5"],
+            "trajectory.csv needs",
+        ),
     ] {
         cases.push((flags.into_iter().map(String::from).collect(), needle.to_string()));
     }
