@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Head-to-head comparison of builds: alternates `swarm run` between binary sets, run by run,
+# so a change of load on the machine hits every variant alike, and prints µs per step of each
+# run and the median per variant. This is how BENCHMARKS.md's "what was tried" table was
+# measured; on a noisy VM it resolves changes a single `swarm bench` cannot.
+#
+#   scripts/ab-binaries.sh N T_END ROUNDS DIR_A DIR_B [DIR_C ...]
+#
+# Each DIR holds a full set of binaries (swarm, swarm-agent, swarm-plant, swarm-coordinator),
+# e.g. a copy of target/release/ before and after a change, or with one binary swapped.
+set -euo pipefail
+if [ $# -lt 5 ]; then
+    sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'
+    exit 2
+fi
+n=$1 t_end=$2 rounds=$3
+shift 3
+topology=ring
+[ "$n" = 3 ] && topology=star
+for d in "$@"; do
+    for b in swarm swarm-agent swarm-plant swarm-coordinator; do
+        [ -x "$d/$b" ] || { echo "error: $d/$b is missing" >&2; exit 2; }
+    done
+done
+scratch=$(mktemp -d)
+trap 'rm -rf "$scratch"' EXIT
+results="$scratch/results"
+for r in $(seq "$rounds"); do
+    for d in "$@"; do
+        out="$scratch/run"
+        rm -rf "$out"
+        if ! "$d/swarm" run --agents "$n" --topology "$topology" --t-end "$t_end" --quiet --out "$out" >/dev/null 2>&1; then
+            echo "error: $d: run $r failed (see a manual run)" >&2
+            exit 1
+        fi
+        us=$(python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print(round(s['timing']['us_per_step'], 1))" "$out/summary.json")
+        echo "$d round $r: $us µs/step"
+        echo "$d $us" >>"$results"
+    done
+done
+echo "medians (µs per step, N = $n, $t_end s, $rounds rounds):"
+for d in "$@"; do
+    awk -v d="$d" '$1 == d { print $2 }' "$results" | sort -n | awk -v d="$d" '
+        { v[NR] = $1 }
+        END { m = (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2; printf "  %s: %.1f\n", d, m }'
+done
