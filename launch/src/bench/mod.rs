@@ -116,7 +116,8 @@ pub struct Plan {
     pub t_end_s: f64,
     pub repeat: usize,
     pub modes: Vec<Mode>,
-    pub main_policy: Vec<Policy>,
+    /// The policy of the main rows (`auto` resolved as `swarm run` resolves it: by the CPUs).
+    pub main_policy: Policy,
     pub sweep: bool,
     pub topology: Option<String>,
     pub timeout_s: Option<f64>,
@@ -180,10 +181,7 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
         dt_s = r.scenario.dt;
     }
     let cpus = common::node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
-    let main_policy = agents
-        .iter()
-        .map(|_| Policy::from_flags(a.placement, a.wait, cpus))
-        .collect();
+    let main_policy = Policy::from_flags(a.placement, a.wait, cpus);
     Ok(Plan {
         agents,
         t_end_s,
@@ -246,7 +244,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     );
     let mut results: Vec<Measurement> = Vec::new();
     let mut interrupted = None;
-    'outer: for (i, &n) in p.agents.iter().enumerate() {
+    'outer: for &n in &p.agents {
         let topo = p.topology.clone();
         let r = measure::resolve(n, p.t_end_s, topo.as_deref().or((n != 3).then_some("ring")))?;
         let case = Case {
@@ -274,7 +272,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
             }
             results.push(m);
         }
-        let main = p.main_policy[i];
+        let main = p.main_policy;
         let mut policies = vec![main];
         if p.sweep {
             policies.extend(Policy::ALL.iter().copied().filter(|q| *q != main));
