@@ -162,24 +162,34 @@ fn run(a: &Args) -> Result<()> {
         let mut stop = false;
         let deadline = Instant::now() + a.node.step_timeout();
         loop {
-            control.drain(|bytes| match ControlMsg::decode(bytes, &ex) {
+            // Membership changes of step k come before its release: stop at the release.
+            control.drain_until(|bytes| match ControlMsg::decode(bytes, &ex) {
                 Ok(ControlMsg {
                     header,
                     command: Command::Step { last },
-                }) if header.step == k => released = Some(last),
+                }) if header.step == k => {
+                    released = Some(last);
+                    true
+                }
                 Ok(ControlMsg {
                     command: Command::Stop { .. },
                     ..
-                }) => stop = true,
+                }) => {
+                    stop = true;
+                    true
+                }
                 Ok(ControlMsg {
                     command: Command::Start,
                     ..
-                }) => {}
+                }) => false,
                 // A neighbour died: it leaves the consensus terms from this step on.
                 Ok(ControlMsg {
                     header,
                     command: Command::Members { dead },
-                }) if header.step == k => hosted.iter_mut().for_each(|h| h.slot.neighbours.remove(dead)),
+                }) if header.step == k => {
+                    hosted.iter_mut().for_each(|h| h.slot.neighbours.remove(dead));
+                    false
+                }
                 // A restarted neighbour is back (held values 0 until it broadcasts).
                 Ok(ControlMsg {
                     header,
@@ -188,8 +198,12 @@ fn run(a: &Args) -> Result<()> {
                     for h in hosted.iter_mut().filter(|h| h.id != id) {
                         h.slot.neighbours.restore(id, &h.graph);
                     }
+                    false
                 }
-                Ok(_) | Err(_) => rejected += 1,
+                Ok(_) | Err(_) => {
+                    rejected += 1;
+                    false
+                }
             })?;
             if released.is_some() || stop {
                 break;
@@ -217,7 +231,8 @@ fn run(a: &Args) -> Result<()> {
         own.iter_mut().for_each(|o| *o = None);
         let wait_state = Instant::now() + a.node.step_timeout();
         loop {
-            states.drain(|bytes| match StatesMsg::head(bytes, &ex) {
+            // One sample holds every hosted agent's state: stop at the first of step k.
+            states.drain_until(|bytes| match StatesMsg::head(bytes, &ex) {
                 Ok((h, StatesKind::States, _)) if h.step == k => {
                     for (o, hd) in own.iter_mut().zip(&hosted) {
                         match StatesMsg::state_of(bytes, &ex, hd.id) {
@@ -225,10 +240,16 @@ fn run(a: &Args) -> Result<()> {
                             Err(_) => rejected += 1,
                         }
                     }
+                    true
                 }
-                // A Done sample carries no states.
-                Ok((_, StatesKind::Done, _)) => {}
-                Ok(_) | Err(_) => rejected += 1,
+                // The plant re-publishes a step's states when an agent rejoins: the copy of an
+                // earlier step is stale, not wrong. A Done sample carries no states.
+                Ok((h, StatesKind::States, _)) if h.step < k => false,
+                Ok((_, StatesKind::Done, _)) => false,
+                Ok(_) | Err(_) => {
+                    rejected += 1;
+                    false
+                }
             })?;
             if own.iter().all(Option::is_some) || Instant::now() >= wait_state {
                 break;

@@ -395,6 +395,16 @@ impl Subscriber {
     /// Calls `f` with every message available now (per publisher in send order), returns how
     /// many there were. The slice is valid only during the call.
     pub fn drain(&mut self, mut f: impl FnMut(&[u8])) -> Result<usize, TransportError> {
+        self.drain_until(|bytes| {
+            f(bytes);
+            false
+        })
+    }
+
+    /// As [`Self::drain`], but stops after the message for which `f` returns true (the rest
+    /// stays for the next call): a reader that has what it came for saves the receive that
+    /// would only find the queue empty. Returns how many messages `f` saw.
+    pub fn drain_until(&mut self, mut f: impl FnMut(&[u8]) -> bool) -> Result<usize, TransportError> {
         let mut count = 0;
         loop {
             match self.port.receive() {
@@ -403,8 +413,10 @@ impl Subscriber {
                     let len = usize::try_from(*sample.user_header())
                         .unwrap_or(usize::MAX)
                         .min(payload.len());
-                    f(&payload[..len]);
                     count += 1;
+                    if f(&payload[..len]) {
+                        return Ok(count);
+                    }
                 }
                 Ok(None) => return Ok(count),
                 Err(e) => {

@@ -50,6 +50,29 @@ fn publish_subscribe_roundtrip_of_bytes() {
 }
 
 #[test]
+fn drain_until_leaves_the_rest_for_the_next_call() {
+    let cfg = cfg("until", 3);
+    let plant = Endpoint::open(&cfg, Role::Plant).expect("plant");
+    let agent = Endpoint::open(&cfg, Role::Agent(1)).expect("agent");
+    let mut sub = agent.subscriber(Topic::States).expect("sub");
+    let mut publ = plant.publisher(Topic::States).expect("pub");
+    for b in [[1u8], [2], [3]] {
+        publ.send(&b).expect("send");
+    }
+    let mut seen = Vec::new();
+    let n = sub
+        .drain_until(|b| {
+            seen.push(b[0]);
+            b[0] == 2
+        })
+        .expect("drain_until");
+    assert_eq!((n, seen), (2, vec![1, 2]));
+    assert_eq!(collect(&mut sub), vec![vec![3]]);
+    // Nothing matches: it drains everything, like `drain`.
+    assert_eq!(sub.drain_until(|_| false).expect("empty"), 0);
+}
+
+#[test]
 fn postcard_encodes_straight_into_the_sample() {
     let cfg = cfg("pc", 2);
     let ep = Endpoint::open(&cfg, Role::Coordinator).expect("ep");
