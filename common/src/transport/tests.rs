@@ -26,13 +26,20 @@ fn collect(sub: &mut Subscriber) -> Vec<Vec<u8>> {
     out
 }
 
-#[test]
-fn publish_subscribe_roundtrip_of_bytes() {
-    let cfg = cfg("rt", 3);
+/// The plant's states publisher and agent 1's subscriber of a fresh 3-UAV run (the endpoints
+/// must outlive the ports).
+fn states_link(tag: &str) -> ([Endpoint; 2], Publisher, Subscriber) {
+    let cfg = cfg(tag, 3);
     let plant = Endpoint::open(&cfg, Role::Plant).expect("plant");
     let agent = Endpoint::open(&cfg, Role::Agent(1)).expect("agent");
-    let mut sub = agent.subscriber(Topic::States).expect("sub");
-    let mut publ = plant.publisher(Topic::States).expect("pub");
+    let sub = agent.subscriber(Topic::States).expect("sub");
+    let publ = plant.publisher(Topic::States).expect("pub");
+    ([plant, agent], publ, sub)
+}
+
+#[test]
+fn publish_subscribe_roundtrip_of_bytes() {
+    let (_eps, mut publ, mut sub) = states_link("rt");
     assert_eq!(publ.counts().receivers, 1);
     assert_eq!(sub.counts().senders, 1);
 
@@ -51,11 +58,7 @@ fn publish_subscribe_roundtrip_of_bytes() {
 
 #[test]
 fn drain_until_leaves_the_rest_for_the_next_call() {
-    let cfg = cfg("until", 3);
-    let plant = Endpoint::open(&cfg, Role::Plant).expect("plant");
-    let agent = Endpoint::open(&cfg, Role::Agent(1)).expect("agent");
-    let mut sub = agent.subscriber(Topic::States).expect("sub");
-    let mut publ = plant.publisher(Topic::States).expect("pub");
+    let (_eps, mut publ, mut sub) = states_link("until");
     for b in [[1u8], [2], [3]] {
         publ.send(&b).expect("send");
     }
