@@ -93,8 +93,8 @@ impl Proc {
     }
 }
 
-/// The binaries live next to `swarm`.
-fn binary(name: &str) -> Result<PathBuf, Failure> {
+/// A binary of the workspace: they live next to `swarm`.
+pub fn binary(name: &str) -> Result<PathBuf, Failure> {
     let exe = std::env::current_exe().map_err(|e| Failure::Run(format!("cannot locate swarm: {e}")))?;
     let p = exe.with_file_name(name);
     if p.exists() {

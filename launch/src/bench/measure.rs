@@ -1,7 +1,7 @@
 //! One measurement of each mode: the in-process run (compute only, in a child `swarm bench`
 //! so its RSS and CPU time are its own), `swarm run` across processes, and `swarm-floor`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
@@ -162,20 +162,6 @@ fn busy_cpu_s() -> Option<f64> {
     let hz = if hz > 0 { hz as f64 } else { 100.0 };
     let at = |i: usize| f.get(i).copied().unwrap_or(0.0);
     Some((at(0) + at(1) + at(2) + at(5) + at(6) + at(7)) / hz)
-}
-
-/// A binary next to `swarm`.
-pub fn sibling(name: &str) -> Result<PathBuf, Failure> {
-    let exe = std::env::current_exe().map_err(|e| Failure::Run(format!("cannot locate swarm: {e}")))?;
-    let p = exe.with_file_name(name);
-    if p.exists() {
-        Ok(p)
-    } else {
-        Err(Failure::Run(format!(
-            "{name} not found next to {} (build with: cargo build --release --workspace)",
-            exe.display()
-        )))
-    }
 }
 
 fn checked(f: Finished, what: &str) -> Result<Finished, Failure> {
@@ -379,7 +365,7 @@ pub fn broadcast_every(agents: usize, steps: u64, samples: u64) -> u64 {
 /// broadcast every `broadcast_every` steps per agent), no physics.
 pub fn floor(c: &Case, p: Policy, broadcast_every: u64) -> Result<Sample, Failure> {
     let probe = Probe::start();
-    let mut cmd = Command::new(sibling("swarm-floor")?);
+    let mut cmd = Command::new(crate::multi::binary("swarm-floor")?);
     cmd.args(["--agents", &c.agents.to_string(), "--steps", &c.steps.to_string()])
         .args(["--warmup", &FLOOR_WARMUP_STEPS.to_string()])
         // The scenario's own graph for N = 3 is the paper's star.

@@ -216,11 +216,11 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     let p = plan(a)?;
     // The binaries are checked before the first minute of measuring, not after.
     if p.modes.contains(&Mode::Floor) {
-        measure::sibling("swarm-floor")?;
+        crate::multi::binary("swarm-floor")?;
     }
     if p.modes.contains(&Mode::MultiProcess) {
         for b in ["swarm-agent", "swarm-plant", "swarm-coordinator"] {
-            measure::sibling(b)?;
+            crate::multi::binary(b)?;
         }
     }
     let target = a.out.clone().unwrap_or_else(default_dir);
