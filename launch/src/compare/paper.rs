@@ -15,6 +15,13 @@ pub struct Table2Row {
     pub ts: f64,
 }
 
+impl Table2Row {
+    /// Our run's row, from its channel metrics.
+    pub fn of(m: &common::metrics::ChannelMetrics) -> Self {
+        row(m.ise, m.itse, m.iae, m.itae, m.mp, m.ts)
+    }
+}
+
 const fn row(ise: f64, itse: f64, iae: f64, itae: f64, mp: f64, ts: f64) -> Table2Row {
     Table2Row {
         ise,

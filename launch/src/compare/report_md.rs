@@ -216,8 +216,7 @@ fn table2(o: &mut String, t: &Tables) {
     let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
     for r in rows(t, Set::Paper) {
         for (c, ch) in CH.iter().enumerate() {
-            let x = r.table2.get(c);
-            let p = x.paper;
+            let (x, p) = (&r.table2.get(c).ours, r.table2.get(c).paper);
             let _ = writeln!(
                 o,
                 "| {} | {} | {} | {} | {} | {} | {} | {} |",
@@ -644,11 +643,11 @@ fn differences(o: &mut String, t: &Tables) {
         return;
     };
     let _ = writeln!(o, "## Differences from the paper, explained\n");
-    let ts = list((0..4).map(|c| format!("{:.2}", d.table2.get(c).ts)));
+    let ts = list((0..4).map(|c| format!("{:.2}", d.table2.get(c).ours.ts)));
     let mon = list((0..4).map(|c| d.table3.get(c).monitoring.to_string()));
-    let ise = list((0..4).map(|c| format!("{:.2}", d.table2.get(c).ise)));
-    let itae = list((0..4).map(|c| format!("{:.2}", d.table2.get(c).itae)));
-    let gap = list((0..4).map(|c| f2(de.table2.get(c).itae - d.table2.get(c).itae)));
+    let ise = list((0..4).map(|c| format!("{:.2}", d.table2.get(c).ours.ise)));
+    let itae = list((0..4).map(|c| format!("{:.2}", d.table2.get(c).ours.itae)));
+    let gap = list((0..4).map(|c| f2(de.table2.get(c).ours.itae - d.table2.get(c).ours.itae)));
     let paper_gap = match (paper::table2(MechanismKind::Detcm), paper::table2(MechanismKind::Dstcm)) {
         (Some(a), Some(b)) => list((0..4).map(|c| f2(a[c].itae - b[c].itae))),
         _ => String::new(),

@@ -62,12 +62,9 @@ impl<T> PerChannel<T> {
 /// A Table-2 cell group: ours and the paper's.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct T2 {
-    pub ise: f64,
-    pub itse: f64,
-    pub iae: f64,
-    pub itae: f64,
-    pub mp: f64,
-    pub ts: f64,
+    /// Ours: the same six numbers as the paper's row (flattened into the cell group in JSON).
+    #[serde(flatten)]
+    pub ours: Table2Row,
     pub paper: Option<Table2Row>,
 }
 
@@ -281,12 +278,7 @@ pub fn run_row(r: &RunResult, focus: usize, reference: Option<&RunResult>) -> Ru
         constraints_held: s.constraints_held,
         min_margin: s.min_margin,
         table2: PerChannel::from_fn(|c| T2 {
-            ise: m[c].ise,
-            itse: m[c].itse,
-            iae: m[c].iae,
-            itae: m[c].itae,
-            mp: m[c].mp,
-            ts: m[c].ts,
+            ours: Table2Row::of(m[c]),
             paper: p2.map(|p| p[c]),
         }),
         table3: PerChannel::from_fn(|c| T3 {
@@ -391,8 +383,8 @@ mod tests {
         let d = result("dstcm", MechanismKind::Dstcm, false);
         let row = run_row(&d, 1, Some(&d));
         let u2 = &d.summary.uavs[1].channels;
-        assert_eq!(row.table2.yaw.itae, u2.yaw.itae);
-        assert_eq!(row.table2.roll.ise, u2.roll.ise);
+        assert_eq!(row.table2.yaw.ours.itae, u2.yaw.itae);
+        assert_eq!(row.table2.roll.ours.ise, u2.roll.ise);
         assert_eq!(row.table3.pitch.monitoring, u2.pitch.monitoring_window);
         assert_eq!(row.table3.velocity.triggers, u2.velocity.triggers_window);
         assert_eq!(row.table3.velocity.avg_interval_s, u2.velocity.avg_interval_paper_s);
