@@ -358,6 +358,50 @@ fn open(path: &Path) -> Result<BufReader<File>, Failure> {
     Ok(BufReader::with_capacity(1 << 20, f))
 }
 
+/// A CSV file read line by line: its header, then its rows (empty lines skipped).
+struct Csv<'p> {
+    r: BufReader<File>,
+    buf: String,
+    path: &'p Path,
+    /// 1-based number of the line in `buf`.
+    line: usize,
+}
+
+impl<'p> Csv<'p> {
+    /// Opens `path` and parses its header, which must have the `required` columns.
+    fn open(path: &'p Path, required: &[&str]) -> Result<(Self, Header), Failure> {
+        let mut c = Self {
+            r: open(path)?,
+            buf: String::new(),
+            path,
+            line: 1,
+        };
+        if !next_line(&mut c.r, &mut c.buf, path)? {
+            return Err(input(path, "empty file (no header)"));
+        }
+        let h = Header::parse(&c.buf, path, required)?;
+        Ok((c, h))
+    }
+
+    /// The next non-empty row, or None at the end of the file.
+    fn next_row(&mut self) -> Result<Option<Row<'_>>, Failure> {
+        loop {
+            if !next_line(&mut self.r, &mut self.buf, self.path)? {
+                return Ok(None);
+            }
+            self.line += 1;
+            if !self.buf.trim_end().is_empty() {
+                break;
+            }
+        }
+        Ok(Some(Row {
+            fields: self.buf.trim_end().split(',').collect(),
+            path: self.path,
+            line: self.line,
+        }))
+    }
+}
+
 /// Reads the next line into `buf`; false at the end of the file.
 fn next_line(r: &mut impl BufRead, buf: &mut String, path: &Path) -> Result<bool, Failure> {
     buf.clear();
@@ -383,15 +427,10 @@ impl StepAcc {
 }
 
 fn read_trajectory(path: &Path, n: usize, steps: u64, shown: &[u32]) -> Result<TrajectoryData, Failure> {
-    let mut r = open(path)?;
-    let mut buf = String::new();
-    if !next_line(&mut r, &mut buf, path)? {
-        return Err(input(path, "empty file (no header)"));
-    }
     let mut required: Vec<&str> = vec!["step", "t", "uav", "x", "y", "z"];
     required.extend(SERIES_COLUMNS.iter().map(|c| c.0));
     required.extend(lyapunov::COLUMNS);
-    let h = Header::parse(&buf, path, &required)?;
+    let (mut csv, h) = Csv::open(path, &required)?;
     let (c_step, c_t, c_uav, c_x, c_y, c_z) = (
         h.col("step"),
         h.col("t"),
@@ -423,7 +462,6 @@ fn read_trajectory(path: &Path, n: usize, steps: u64, shown: &[u32]) -> Result<T
     let mut env = vec![BandDecimator::new(per); if with_envelope { ENVELOPE_COLUMNS.len() } else { 0 }];
     let mut acc: Option<(u64, StepAcc)> = None;
     let mut t_last = 0.0;
-    let mut line_no = 1;
 
     let flush = |acc: StepAcc, lyap: &mut LyapunovSums<MinMax>, env: &mut Vec<BandDecimator>| {
         lyap.zip_mut(&acc.lyap, |d, v| d.push(acc.t, *v));
@@ -432,17 +470,8 @@ fn read_trajectory(path: &Path, n: usize, steps: u64, shown: &[u32]) -> Result<T
         }
     };
 
-    while next_line(&mut r, &mut buf, path)? {
-        line_no += 1;
-        let line = buf.trim_end();
-        if line.is_empty() {
-            continue;
-        }
-        let row = Row {
-            fields: line.split(',').collect(),
-            path,
-            line: line_no,
-        };
+    while let Some(row) = csv.next_row()? {
+        let line_no = row.line;
         if row.fields.len() != h.len {
             return Err(input(
                 path,
@@ -545,26 +574,11 @@ fn scale_of(col: &str) -> f64 {
 
 /// Broadcasts of the shown UAVs, per channel, in file order.
 fn read_triggers(path: &Path, shown: &[u32]) -> Result<Vec<Broadcasts>, Failure> {
-    let mut r = open(path)?;
-    let mut buf = String::new();
-    if !next_line(&mut r, &mut buf, path)? {
-        return Err(input(path, "empty file (no header)"));
-    }
-    let h = Header::parse(&buf, path, &["t", "uav", "channel", "value"])?;
+    let (mut csv, h) = Csv::open(path, &["t", "uav", "channel", "value"])?;
     let (c_t, c_uav, c_ch, c_v) = (h.col("t"), h.col("uav"), h.col("channel"), h.col("value"));
     let mut out: Vec<Broadcasts> = vec![Default::default(); shown.len()];
-    let mut line_no = 1;
-    while next_line(&mut r, &mut buf, path)? {
-        line_no += 1;
-        let line = buf.trim_end();
-        if line.is_empty() {
-            continue;
-        }
-        let row = Row {
-            fields: line.split(',').collect(),
-            path,
-            line: line_no,
-        };
+    while let Some(row) = csv.next_row()? {
+        let line_no = row.line;
         let uav = row.int(c_uav)? as u32;
         let Ok(k) = shown.binary_search(&uav) else {
             continue;
