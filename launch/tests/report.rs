@@ -70,6 +70,25 @@ fn check_figures(dir: &Path) -> Vec<String> {
 }
 
 /// One line on stderr, naming the problem, no panic or backtrace.
+/// `swarm run --in-process --t-end T --out DIR --plots`, which must succeed.
+fn run_with_plots(dir: &Path, t_end: &str) {
+    let out = swarm(&[
+        "run",
+        "--in-process",
+        "--t-end",
+        t_end,
+        "--out",
+        s(dir),
+        "--plots",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn assert_input_error(out: &Output, mentions: &str) {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "stderr: {err}");
@@ -82,21 +101,7 @@ fn assert_input_error(out: &Output, mentions: &str) {
 fn report_run_plots_then_report_elsewhere_and_replace() {
     let tmp = Scratch::new("plots");
     let run = tmp.0.join("run");
-    let out = swarm(&[
-        "run",
-        "--in-process",
-        "--t-end",
-        "6",
-        "--out",
-        s(&run),
-        "--plots",
-        "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "run failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_with_plots(&run, "6");
     let names = check_figures(&run.join("figures"));
     for want in [
         "fig4d_trajectories_3d",
@@ -176,21 +181,7 @@ fn report_bad_input_exits_2_with_one_line() {
 
     // A real run whose trajectory.csv got a bad number: named with its line, old figures kept.
     let run = tmp.0.join("run");
-    let out = swarm(&[
-        "run",
-        "--in-process",
-        "--t-end",
-        "1",
-        "--out",
-        s(&run),
-        "--plots",
-        "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "run failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_with_plots(&run, "1");
     let traj = run.join("trajectory.csv");
     let text = std::fs::read_to_string(&traj).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
