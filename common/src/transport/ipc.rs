@@ -156,6 +156,9 @@ impl Endpoint {
             self.node
                 .service_builder(&service)
                 .event()
+                // Only EventId 0 is ever sent. The default (255) makes every `try_wait` swap 256
+                // shared atomics (32 cache lines), which showed up as the agents' top symbol.
+                .event_id_max_value(0)
                 .max_listeners(l.max_listeners)
                 .max_notifiers(l.max_notifiers)
                 .max_nodes(l.max_nodes)
