@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use common::model::UavState;
-use common::msg::{AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesKind, StatesMsg};
+use common::msg::{is_quiet, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesKind, StatesMsg};
 use common::node::{agent_report_path, write_report, AgentReport, NodeArgs};
 use common::sim::AgentSlot;
 use common::transport::{Endpoint, Publisher, Role, Subscriber, Topic, WaitOutcome, Wake};
@@ -49,6 +49,9 @@ struct Hosted {
     graph: Vec<(u32, f64)>,
     neighbour_ids: Vec<u32>,
     inbound: Vec<Subscriber>,
+    /// Per neighbour: read its broadcast service this step (it is not in the quiet set of the
+    /// step before, see `StatesMsg`).
+    poll: Vec<bool>,
     outbound: Publisher,
     rep: AgentReport,
     /// Keeps the node (and so every port above) alive.
@@ -98,6 +101,7 @@ fn run(a: &Args) -> Result<()> {
             id,
             slot,
             graph,
+            poll: vec![true; neighbour_ids.len()],
             neighbour_ids,
             inbound,
             outbound,
@@ -234,10 +238,15 @@ fn run(a: &Args) -> Result<()> {
             // One sample holds every hosted agent's state: stop at the first of step k.
             states.drain_until(|bytes| match StatesMsg::head(bytes, &ex) {
                 Ok((h, StatesKind::States, _)) if h.step == k => {
-                    for (o, hd) in own.iter_mut().zip(&hosted) {
+                    // Checked by `head` already; an empty set (read everything) if not.
+                    let quiet = StatesMsg::quiet(bytes, &ex).unwrap_or_default();
+                    for (o, hd) in own.iter_mut().zip(hosted.iter_mut()) {
                         match StatesMsg::state_of(bytes, &ex, hd.id) {
                             Ok((_, st)) => *o = Some(st),
                             Err(_) => rejected += 1,
+                        }
+                        for (p, &j) in hd.poll.iter_mut().zip(&hd.neighbour_ids) {
+                            *p = !is_quiet(quiet, j);
                         }
                     }
                     true
@@ -302,7 +311,16 @@ fn agent_step(
     last: bool,
 ) -> Result<bool> {
     // Neighbours' broadcasts: held back until due (§9.1).
-    take_broadcasts(&mut h.inbound, &h.neighbour_ids, ex, h.id, k, &mut h.slot, &mut h.rep)?;
+    take_broadcasts(
+        &mut h.inbound,
+        &h.neighbour_ids,
+        &h.poll,
+        ex,
+        h.id,
+        k,
+        &mut h.slot,
+        &mut h.rep,
+    )?;
     h.slot.inbox.release(k, &mut h.slot.neighbours);
     let header = Header {
         run,
@@ -344,18 +362,22 @@ fn agent_step(
     Ok(msg.violation.is_some())
 }
 
-/// Drains the broadcast topic at step `k`: neighbours' broadcasts of steps ≤ k go to the inbox
-/// (released when due), our own echoes are skipped, anything else is rejected.
+/// Drains the broadcast services of the neighbours that may have sent at step `k − 1` (`poll`):
+/// their broadcasts of steps ≤ k go to the inbox (released when due), anything else is
+/// rejected. A quiet neighbour's service is empty of everything due, so it is not read: a
+/// sample it sends at step k is read at k + 1, when it is due (one-step delay, §9.1).
+#[allow(clippy::too_many_arguments)]
 fn take_broadcasts(
     inbound: &mut [Subscriber],
     from: &[u32],
+    poll: &[bool],
     ex: &Expect,
     me: u32,
     k: u64,
     slot: &mut AgentSlot,
     rep: &mut AgentReport,
 ) -> Result<()> {
-    for (sub, &j) in inbound.iter_mut().zip(from) {
+    for ((sub, &j), _) in inbound.iter_mut().zip(from).zip(poll).filter(|(_, p)| **p) {
         sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
             Ok(m) => {
                 let b = m.as_broadcast();

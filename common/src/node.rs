@@ -86,7 +86,7 @@ impl NodeArgs {
 pub fn transport_config(run_id: &str, r: &Resolved, agents_per_process: usize) -> TransportConfig {
     let n = r.scenario.agents;
     let mut cfg = TransportConfig::new(run_id, n);
-    cfg.max_states_len = 64 + crate::msg::STATE_BYTES * n;
+    cfg.max_states_len = crate::msg::StatesMsg::max_len(n);
     let k = agents_per_process.clamp(1, n.max(1));
     cfg.agent_processes = n.div_ceil(k);
     // One controls publisher per agent process: the plant's receive scans every publisher's

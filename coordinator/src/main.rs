@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use common::control::Broadcast;
-use common::msg::{AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
+use common::msg::{is_quiet, AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
 use common::node::{coordinator_report_path, unix_s, write_report, CoordinatorReport, NodeArgs};
 use common::output::TriggerLog;
 use common::sim::RunFiles;
@@ -161,7 +161,7 @@ fn step_loop(
     let mut gone: Vec<u32> = Vec::new();
     let n = r.scenario.agents;
     let mut counter = BroadcastCounter::default();
-    wait_states(a, ex, states, wake, 0, &mut done, &mut dead, rep)?;
+    wait_states(a, ex, states, wake, 0, &mut done, &mut dead, &mut counter.quiet, rep)?;
     rep.step0_unix_s = unix_s();
     let t0 = Instant::now();
     for k in 0..=r.steps {
@@ -185,7 +185,21 @@ fn step_loop(
         }
         if !rejoining.is_empty() {
             rejoin(
-                a, ex, control, states, agents, plant, wake, k, n, &rejoining, &mut gone, &mut done, &mut dead, rep,
+                a,
+                ex,
+                control,
+                states,
+                agents,
+                plant,
+                wake,
+                k,
+                n,
+                &rejoining,
+                &mut gone,
+                &mut done,
+                &mut dead,
+                &mut counter.quiet,
+                rep,
             )?;
         }
         let last = k == r.steps;
@@ -193,18 +207,28 @@ fn step_loop(
         agents.notify()?;
         // Counted while the agents compute step k, off the critical path: every broadcast of
         // step k − 1 was published before its sender's control, hence before the plant's
-        // states of k, which are here.
+        // states of k, which are here (with the quiet set of k − 1).
         if k > 0 {
-            counter.collect(broadcasts, ex, k - 1, log, rep)?;
+            counter.collect(broadcasts, ex, k - 1, false, log, rep)?;
         }
-        wait_states(a, ex, states, wake, k + 1, &mut done, &mut dead, rep)?;
+        wait_states(
+            a,
+            ex,
+            states,
+            wake,
+            k + 1,
+            &mut done,
+            &mut dead,
+            &mut counter.quiet,
+            rep,
+        )?;
         rep.steps_done = k;
         if done {
             break;
         }
     }
-    // The broadcasts of the last step run (the states after it are here).
-    counter.collect(broadcasts, ex, rep.steps_done, log, rep)
+    // The broadcasts of the last step run (the states after it are here): every service.
+    counter.collect(broadcasts, ex, rep.steps_done, true, log, rep)
 }
 
 /// Counts the broadcasts the coordinator really receives, one step behind the release, and
@@ -215,16 +239,22 @@ struct BroadcastCounter {
     early: Vec<Broadcast>,
     /// The step being counted.
     ready: Vec<Broadcast>,
+    /// The quiet set of the latest states (agents known to have sent nothing at the step
+    /// before): their services are not read.
+    quiet: Vec<u8>,
 }
 
 impl BroadcastCounter {
-    /// Drains every agent's broadcast service and logs all broadcasts of `step` (complete by
-    /// then); those of `step + 1` wait for the next call, any other is rejected.
+    /// Drains the broadcast service of every agent not in the quiet set of `step` (`all`:
+    /// every agent) and logs all broadcasts of `step` (complete by then); those of `step + 1`
+    /// wait for the next call, any other is rejected — so a sample the quiet set wrongly left
+    /// unread shows up as rejected and breaks the launcher's count check.
     fn collect(
         &mut self,
         subs: &mut [common::transport::Subscriber],
         ex: &Expect,
         step: u64,
+        all: bool,
         log: &mut TriggerLog,
         rep: &mut CoordinatorReport,
     ) -> Result<()> {
@@ -233,6 +263,9 @@ impl BroadcastCounter {
         // This step's samples that came with the last drain (their senders were a step ahead).
         ready.extend(self.early.drain(..).filter(|b| b.step == step));
         for (i, sub) in subs.iter_mut().enumerate() {
+            if !all && is_quiet(&self.quiet, i as u32 + 1) {
+                continue;
+            }
             sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
                 Ok(m) => match m.as_broadcast() {
                     // A sample on agent j's service must come from j and be of this step (or,
@@ -300,6 +333,7 @@ fn rejoin(
     gone: &mut Vec<u32>,
     done: &mut bool,
     dead: &mut Vec<u32>,
+    quiet: &mut Vec<u8>,
     rep: &mut CoordinatorReport,
 ) -> Result<()> {
     for id in ids {
@@ -331,10 +365,11 @@ fn rejoin(
     }
     plant.notify()?;
     // The plant answers with the states of step k (bounded by the step timeout).
-    wait_states(a, ex, states, wake, k, done, dead, rep)
+    wait_states(a, ex, states, wake, k, done, dead, quiet, rep)
 }
 
-/// Waits until the plant published the states of `step` (or says it is done).
+/// Waits until the plant published the states of `step` (or says it is done); keeps their
+/// quiet set in `quiet`.
 #[allow(clippy::too_many_arguments)]
 fn wait_states(
     a: &Args,
@@ -344,6 +379,7 @@ fn wait_states(
     step: u64,
     done: &mut bool,
     dead: &mut Vec<u32>,
+    quiet: &mut Vec<u8>,
     rep: &mut CoordinatorReport,
 ) -> Result<()> {
     let deadline = Instant::now() + a.node.step_timeout();
@@ -354,6 +390,8 @@ fn wait_states(
                 got = true;
                 rep.states_received += 1;
                 dead.extend(newly_dead.iter().copied().filter(|&d| d != 0));
+                quiet.clear();
+                quiet.extend_from_slice(StatesMsg::quiet(bytes, ex).unwrap_or_default());
             }
             Ok((_, StatesKind::Done, _)) => *done = true,
             Ok(_) | Err(_) => rep.rejected += 1,

@@ -94,11 +94,17 @@ fn run(a: &Args) -> Result<()> {
     let mut tels = vec![Telemetry::default(); n];
     let mut alive = vec![true; n];
     let mut got = vec![false; n];
+    // Agents whose control of the step said that nothing fired: no broadcast to read (the
+    // quiet set of the next states; see common::msg::StatesMsg).
+    let mut quiet = vec![false; n];
+    // UAVs already integrated to the next step: each as soon as its control is in, so only
+    // the last one's RK4 step is left when the step's controls are complete.
+    let mut advanced = vec![false; n];
     let mut row = plant.states().to_vec();
     let mut interrupted = false;
     let suspect = Duration::from_millis(a.suspect_ms);
     states_out.send_with(max_len, |b| {
-        StatesMsg::encode(run, 0, StatesKind::States, plant.states(), [0; 4], b)
+        StatesMsg::encode(run, 0, StatesKind::States, plant.states(), [0; 4], &[], b)
     })?;
     rep.states_sent += 1;
     coordinator.notify()?;
@@ -106,6 +112,8 @@ fn run(a: &Args) -> Result<()> {
         let _step = tracing::debug_span!("step", k).entered();
         let last = k == r.steps;
         got.iter_mut().zip(&alive).for_each(|(g, a)| *g = !a);
+        quiet.fill(false);
+        advanced.fill(false);
         let mut have = alive.iter().filter(|a| !**a).count();
         let mut violation: Option<(u32, u8)> = None;
         let mut released: Option<Instant> = None;
@@ -150,7 +158,8 @@ fn run(a: &Args) -> Result<()> {
                     rep.rejoined.push((id, k));
                 }
                 states_out.send_with(max_len, |b| {
-                    StatesMsg::encode(run, k, StatesKind::States, plant.states(), [0; 4], b)
+                    // The quiet set of step k − 1 is spent: the newcomer reads everything.
+                    StatesMsg::encode(run, k, StatesKind::States, plant.states(), [0; 4], &[], b)
                 })?;
                 rep.states_sent += 1;
                 coordinator.notify()?;
@@ -163,6 +172,12 @@ fn run(a: &Args) -> Result<()> {
                     have += 1;
                     controls[i] = m.controls;
                     tels[i] = m.telemetry;
+                    quiet[i] = m.telemetry.fired_mask == 0 && m.violation.is_none();
+                    // A bad control ends the run below; a good one can fly now.
+                    if !last && m.violation.is_none() && m.controls.is_finite() {
+                        plant.advance(k, i, &m.controls);
+                        advanced[i] = true;
+                    }
                     if let Some(c) = m.violation {
                         // The lowest id wins, as in the in-process run.
                         if violation.is_none_or(|(u, _)| m.header.sender < u) {
@@ -269,11 +284,15 @@ fn run(a: &Args) -> Result<()> {
             );
         }
         row.copy_from_slice(plant.states());
-        plant.step(k, &controls);
+        // The rest (UAVs under the failsafe), then every UAV moves to k + 1 at once.
+        for i in (0..n).filter(|&i| !advanced[i]) {
+            plant.advance(k, i, &controls[i]);
+        }
+        plant.commit();
         let bad = plant.states().iter().position(|x| !x.is_finite());
         if bad.is_none() {
             states_out.send_with(max_len, |b| {
-                StatesMsg::encode(run, k + 1, StatesKind::States, plant.states(), newly_dead, b)
+                StatesMsg::encode(run, k + 1, StatesKind::States, plant.states(), newly_dead, &quiet, b)
             })?;
             rep.states_sent += 1;
             coordinator.notify()?;
@@ -291,7 +310,7 @@ fn run(a: &Args) -> Result<()> {
     write_report(&plant_report_path(&a.node.dir), &rep)?;
     // Tell the coordinator the record is complete (it waits for this before it finishes).
     states_out.send_with(max_len, |b| {
-        StatesMsg::encode(run, r.steps, StatesKind::Done, &[], [0; 4], b)
+        StatesMsg::encode(run, r.steps, StatesKind::Done, &[], [0; 4], &[], b)
     })?;
     coordinator.notify()?;
     Ok(())

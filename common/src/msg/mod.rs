@@ -213,20 +213,38 @@ struct StatesHead {
 /// Bytes of one postcard-encoded `[f64; 12]` (postcard writes f64 as 8 fixed bytes).
 pub const STATE_BYTES: usize = 96;
 
-/// Plant → agents and coordinator ([`crate::transport::Topic::States`]): a [`StatesHead`]
-/// followed by `count` postcard-encoded `[f64; 12]`, so an agent decodes only its own state.
+/// Plant → agents and coordinator ([`crate::transport::Topic::States`]): a [`StatesHead`],
+/// `count` postcard-encoded `[f64; 12]` (so an agent decodes only its own state), then the
+/// *quiet set* of the step before: `⌈count/8⌉` bytes, bit `j − 1` set when the plant knows
+/// that agent `j` sent no broadcast at `step − 1` (its control said nothing fired). Receivers
+/// read only the broadcast services of the senders not in it; an unknown sender (no control
+/// heard, a re-published or first step) is never quiet, so nothing goes unread.
 pub struct StatesMsg;
 
 impl StatesMsg {
-    /// Encodes the states of all UAVs at `step`.
+    /// Largest encoded sample for `n` UAVs.
+    pub const fn max_len(n: usize) -> usize {
+        64 + STATE_BYTES * n + n.div_ceil(8)
+    }
+
+    /// Encodes the states of all UAVs at `step`; `quiet[i]` marks UAV `i + 1` as known silent
+    /// at `step − 1` (an empty slice: none known).
     pub fn encode(
         run: u64,
         step: u64,
         kind: StatesKind,
         states: &[UavState],
         dead: NewlyDead,
+        quiet: &[bool],
         buf: &mut [u8],
     ) -> Result<usize, MsgError> {
+        if !quiet.is_empty() && quiet.len() != states.len() {
+            return Err(MsgError::Encode(format!(
+                "quiet set of {} for {} states",
+                quiet.len(),
+                states.len()
+            )));
+        }
         let head = StatesHead {
             header: Header {
                 run,
@@ -237,24 +255,28 @@ impl StatesMsg {
             count: states.len() as u32,
             dead,
         };
+        let too_small = || MsgError::Encode("buffer too small".into());
         let mut at = encode(&head, buf)?;
         for s in states {
-            let n = encode(
-                &s.to_array(),
-                buf.get_mut(at..)
-                    .ok_or_else(|| MsgError::Encode("buffer too small".into()))?,
-            )?;
+            let n = encode(&s.to_array(), buf.get_mut(at..).ok_or_else(too_small)?)?;
             debug_assert_eq!(n, STATE_BYTES);
             at += n;
         }
-        Ok(at)
+        let bits = buf.get_mut(at..at + states.len().div_ceil(8)).ok_or_else(too_small)?;
+        bits.fill(0);
+        for (i, _) in quiet.iter().enumerate().filter(|(_, q)| **q) {
+            bits[i / 8] |= 1 << (i % 8);
+        }
+        Ok(at + bits.len())
     }
 
-    /// Decodes the header: `(header, kind, newly dead agents)`.
-    pub fn head(bytes: &[u8], ex: &Expect) -> Result<(Header, StatesKind, NewlyDead), MsgError> {
+    /// The head and the bytes after it, checked: the run, the sender and, for states, that
+    /// there are `ex.agents` of them and the quiet set.
+    fn split<'a>(bytes: &'a [u8], ex: &Expect) -> Result<(StatesHead, &'a [u8]), MsgError> {
         let (h, rest): (StatesHead, _) = decode(bytes)?;
         ex.check(&h.header, |s| s == PLANT)?;
-        if h.kind == StatesKind::States && (h.count != ex.agents || rest.len() != h.count as usize * STATE_BYTES) {
+        let n = h.count as usize;
+        if h.kind == StatesKind::States && (h.count != ex.agents || rest.len() != n * STATE_BYTES + n.div_ceil(8)) {
             return Err(MsgError::Decode(format!(
                 "states sample with {} states in {} bytes for {} UAVs",
                 h.count,
@@ -262,6 +284,12 @@ impl StatesMsg {
                 ex.agents
             )));
         }
+        Ok((h, rest))
+    }
+
+    /// Decodes the header: `(header, kind, newly dead agents)`.
+    pub fn head(bytes: &[u8], ex: &Expect) -> Result<(Header, StatesKind, NewlyDead), MsgError> {
+        let (h, _) = Self::split(bytes, ex)?;
         if h.dead.iter().any(|&d| d > ex.agents) {
             return Err(MsgError::WrongSender(h.dead.iter().copied().max().unwrap_or(0)));
         }
@@ -270,9 +298,8 @@ impl StatesMsg {
 
     /// The state of UAV `uav` (1-based) from a states sample.
     pub fn state_of(bytes: &[u8], ex: &Expect, uav: u32) -> Result<(Header, UavState), MsgError> {
-        let (h, rest): (StatesHead, _) = decode(bytes)?;
-        ex.check(&h.header, |s| s == PLANT)?;
-        if h.kind != StatesKind::States || uav < 1 || uav > h.count || rest.len() != h.count as usize * STATE_BYTES {
+        let (h, rest) = Self::split(bytes, ex)?;
+        if h.kind != StatesKind::States || uav < 1 || uav > h.count {
             return Err(MsgError::Decode("not a states sample for this UAV".into()));
         }
         let at = (uav as usize - 1) * STATE_BYTES;
@@ -282,6 +309,21 @@ impl StatesMsg {
         }
         Ok((h.header, UavState::from_array(&a)))
     }
+
+    /// The quiet set of a states sample (see [`StatesMsg`]); query it with [`is_quiet`].
+    pub fn quiet<'a>(bytes: &'a [u8], ex: &Expect) -> Result<&'a [u8], MsgError> {
+        let (h, rest) = Self::split(bytes, ex)?;
+        if h.kind != StatesKind::States {
+            return Err(MsgError::Decode("not a states sample".into()));
+        }
+        Ok(&rest[h.count as usize * STATE_BYTES..])
+    }
+}
+
+/// Whether UAV `uav` (1-based) is in the quiet set `bits` (out of range: not quiet).
+pub fn is_quiet(bits: &[u8], uav: u32) -> bool {
+    let i = (uav as usize).wrapping_sub(1);
+    bits.get(i / 8).is_some_and(|b| b & (1 << (i % 8)) != 0)
 }
 
 #[cfg(test)]
@@ -331,12 +373,42 @@ mod tests {
             .iter()
             .map(|i| i.state())
             .collect();
-        let n = StatesMsg::encode(7, 4, StatesKind::States, &states, [0; 4], &mut buf).unwrap();
+        let n = StatesMsg::encode(7, 4, StatesKind::States, &states, [0; 4], &[], &mut buf).unwrap();
         for id in 1..=3 {
             let (h, s) = StatesMsg::state_of(&buf[..n], &EX, id).unwrap();
             assert_eq!((h.step, s), (4, states[id as usize - 1]));
         }
         assert!(StatesMsg::state_of(&buf[..n], &EX, 4).is_err());
+        // No quiet set given: nobody is quiet.
+        let bits = StatesMsg::quiet(&buf[..n], &EX).unwrap();
+        assert!((1..=3).all(|id| !is_quiet(bits, id)));
+    }
+
+    #[test]
+    fn quiet_set_round_trips_bit_by_bit() {
+        let ex = Expect { run: 7, agents: 19 };
+        let states = vec![UavState::from_array(&[1.0; 12]); 19];
+        let quiet: Vec<bool> = (0..19).map(|i| i % 3 == 0 || i == 18).collect();
+        let mut buf = vec![0u8; StatesMsg::max_len(19)];
+        let n = StatesMsg::encode(7, 2, StatesKind::States, &states, [0; 4], &quiet, &mut buf).unwrap();
+        assert_eq!(n, StatesMsg::max_len(19) - 64 + encoded_head_len(&buf));
+        let bits = StatesMsg::quiet(&buf[..n], &ex).unwrap();
+        assert_eq!(bits.len(), 3);
+        for (i, q) in quiet.iter().enumerate() {
+            assert_eq!(is_quiet(bits, i as u32 + 1), *q, "UAV {}", i + 1);
+        }
+        assert!(!is_quiet(bits, 0) && !is_quiet(bits, 25));
+        // States still decode around it; a quiet set of the wrong length is refused.
+        assert_eq!(StatesMsg::state_of(&buf[..n], &ex, 19).unwrap().0.step, 2);
+        assert!(StatesMsg::encode(7, 2, StatesKind::States, &states, [0; 4], &quiet[1..], &mut buf).is_err());
+        // A truncated sample (the quiet set cut off) is rejected, not misread.
+        assert!(StatesMsg::head(&buf[..n - 1], &ex).is_err());
+        assert!(StatesMsg::quiet(&buf[..n - 1], &ex).is_err());
+    }
+
+    fn encoded_head_len(buf: &[u8]) -> usize {
+        let (_, rest): (StatesHead, _) = decode(buf).unwrap();
+        buf.len() - rest.len()
     }
 
     #[test]
@@ -380,6 +452,9 @@ mod tests {
             let _ = ControlsMsg::decode(&bytes, &EX);
             let _ = StatesMsg::head(&bytes, &EX);
             let _ = StatesMsg::state_of(&bytes, &EX, 2);
+            if let Ok(bits) = StatesMsg::quiet(&bytes, &EX) {
+                let _ = is_quiet(bits, 3);
+            }
         }
     }
 }

@@ -12,6 +12,8 @@ pub struct Plant {
     inertia_inv: Matrix3<f64>,
     dt: f64,
     states: Vec<UavState>,
+    /// The states at `t_{k+1}` of the UAVs advanced so far this step (see [`Plant::advance`]).
+    next: Vec<UavState>,
     /// Disturbances acting on each UAV.
     disturbances: Vec<Vec<Disturbance>>,
 }
@@ -31,6 +33,7 @@ impl Plant {
             inertia_inv,
             dt: s.dt,
             states: r.initial_states.clone(),
+            next: r.initial_states.clone(),
             disturbances,
         }
     }
@@ -56,18 +59,63 @@ impl Plant {
 
     /// Advances every UAV from `t_k = k·dt` to `t_{k+1}` under `controls[i]`.
     pub fn step(&mut self, k: u64, controls: &[Controls]) {
-        let t = k as f64 * self.dt;
-        for (i, s) in self.states.iter_mut().enumerate() {
-            *s = rk4_step(
-                &self.airframe,
-                &self.inertia,
-                &self.inertia_inv,
-                s,
-                &controls[i],
-                &self.disturbances[i],
-                t,
-                self.dt,
-            );
+        for (i, u) in controls.iter().enumerate() {
+            self.advance(k, i, u);
+        }
+        self.commit();
+    }
+
+    /// Integrates UAV `i` alone from `t_k` to `t_{k+1}` under `u`, into the pending states;
+    /// [`Plant::states`] stay those of `t_k` until [`Plant::commit`]. The UAVs do not interact
+    /// (§2), so advancing each as its control arrives gives the bits of [`Plant::step`]; the
+    /// plant process does that to take the RK4 steps off the end of the step.
+    pub fn advance(&mut self, k: u64, i: usize, u: &Controls) {
+        self.next[i] = rk4_step(
+            &self.airframe,
+            &self.inertia,
+            &self.inertia_inv,
+            &self.states[i],
+            u,
+            &self.disturbances[i],
+            k as f64 * self.dt,
+            self.dt,
+        );
+    }
+
+    /// Makes the pending states current: every UAV must have been advanced since the last
+    /// commit (else it would take a stale state).
+    pub fn commit(&mut self) {
+        std::mem::swap(&mut self.states, &mut self.next);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Advancing UAVs one at a time, in any order, gives the bits of a whole step, and the
+    /// current states do not move before the commit.
+    #[test]
+    fn advancing_each_uav_in_any_order_equals_a_step() {
+        let r = crate::scenario::Scenario::default().resolve().expect("paper scenario");
+        let n = r.scenario.agents;
+        let controls: Vec<Controls> = (0..n)
+            .map(|i| Controls {
+                thrust_n: 20.0 + i as f64,
+                surfaces_rad: nalgebra::Vector3::new(0.01, -0.02 * i as f64, 0.005),
+            })
+            .collect();
+        let (mut whole, mut each) = (Plant::new(&r), Plant::new(&r));
+        for k in 0..50 {
+            whole.step(k, &controls);
+            let before = each.states().to_vec();
+            for i in (0..n).rev() {
+                each.advance(k, i, &controls[i]);
+                assert_eq!(each.states(), &before[..]);
+            }
+            each.commit();
+            assert_eq!(whole.states(), each.states(), "step {k}");
+            assert_ne!(each.states(), &before[..]);
         }
     }
 }

@@ -8,10 +8,11 @@
 //! {"agents":10,"steps":6000,"us_per_step":201.3,"p50_us":..,"p99_us":..,"pin":"none","wait":"block",...}
 //! ```
 //! As in a real run, every agent has its own broadcast service, subscribed by its neighbours
-//! and the coordinator; each step every agent drains its neighbours' services and the
-//! coordinator drains all N after the release. With `--broadcast-every P` each agent
-//! publishes a sample every P steps (staggered by id); `swarm bench` passes the rate its
-//! multi-process run of the same N really had.
+//! and the coordinator. With `--broadcast-every P` each agent publishes a sample every P steps
+//! (staggered by id); `swarm bench` passes the rate its multi-process run of the same N really
+//! had. Each step an agent drains the services of the neighbours that sent in the step before,
+//! and the coordinator those of every agent that did, after the release (a real run reads who
+//! sent off the states' quiet set; here the schedule says it), then all of them at the end.
 //!
 //! The launcher re-executes itself once per process (`--role coordinator|plant|agent`), reaps
 //! every child, kills the others as soon as one fails, and removes the run's stale resources.
@@ -365,9 +366,14 @@ fn coordinator(
         let t = Instant::now();
         control.send(&k.to_le_bytes())?;
         wake_agents.notify()?;
-        // Count the previous step's broadcasts while the agents work (as the real one does).
-        for sub in broadcasts.iter_mut() {
-            received += sub.drain(|_| {})? as u64;
+        // Count the previous step's broadcasts while the agents work, polling only the
+        // senders that broadcast then (the real coordinator reads that off the states header).
+        if k > 0 {
+            for (j, sub) in (1..).zip(broadcasts.iter_mut()) {
+                if sends_at(k - 1, j, cli.broadcast_every) {
+                    received += sub.drain(|_| {})? as u64;
+                }
+            }
         }
         // wait for the plant's states of step k
         let mut got = false;
@@ -382,6 +388,10 @@ fn coordinator(
     let elapsed = timed_start.elapsed();
     control.send(&STOP.to_le_bytes())?;
     wake_agents.notify()?;
+    // The last step's broadcasts (and any the schedule did not announce: there must be none).
+    for sub in broadcasts.iter_mut() {
+        received += sub.drain(|_| {})? as u64;
+    }
 
     lat_ns.sort_unstable();
     let pct = |p: f64| {
@@ -451,10 +461,14 @@ fn agent(
         drain_discard(&mut states)?;
         for step in released.iter().flatten().copied() {
             first = false;
-            for sub in inbound.iter_mut() {
-                drain_discard(sub)?;
+            // Only the neighbours that broadcast in the previous step (a real agent reads that
+            // off the states header).
+            for (sub, &j) in inbound.iter_mut().zip(neighbours) {
+                if step != STOP && step > 0 && sends_at(step - 1, j, broadcast_every) {
+                    drain_discard(sub)?;
+                }
             }
-            if broadcast_every > 0 && step != STOP && (step + id as u64).is_multiple_of(broadcast_every) {
+            if step != STOP && sends_at(step, id, broadcast_every) {
                 outbound.send_with(BROADCAST_LEN, |buf| {
                     buf[..4].copy_from_slice(&id.to_le_bytes());
                     buf[4..12].copy_from_slice(&step.to_le_bytes());
@@ -472,6 +486,11 @@ fn agent(
             }
         }
     }
+}
+
+/// Whether agent `id` publishes a broadcast at `step` (every `every` steps, staggered by id).
+fn sends_at(step: u64, id: u32, every: u64) -> bool {
+    every > 0 && (step + id as u64).is_multiple_of(every)
 }
 
 fn drain_discard(sub: &mut Subscriber) -> Result<usize> {
