@@ -391,7 +391,8 @@ mod tests {
         let quiet: Vec<bool> = (0..19).map(|i| i % 3 == 0 || i == 18).collect();
         let mut buf = vec![0u8; StatesMsg::max_len(19)];
         let n = StatesMsg::encode(7, 2, StatesKind::States, &states, [0; 4], &quiet, &mut buf).unwrap();
-        assert_eq!(n, StatesMsg::max_len(19) - 64 + encoded_head_len(&buf));
+        // The head, 19 states, then ⌈19/8⌉ = 3 bytes of quiet set.
+        assert_eq!(n, encoded_head_len(&buf) + 19 * STATE_BYTES + 3);
         let bits = StatesMsg::quiet(&buf[..n], &ex).unwrap();
         assert_eq!(bits.len(), 3);
         for (i, q) in quiet.iter().enumerate() {
