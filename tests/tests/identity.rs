@@ -196,3 +196,15 @@ fn random30_multi_process_equals_in_process() {
         30,
     );
 }
+
+/// A broadcast due three steps after it is sent: it is read from its sender's service the step
+/// after (the quiet set lets receivers skip senders that sent nothing) and held in the inbox
+/// until due, exactly as in-process.
+#[test]
+fn ring10_three_step_delay_multi_process_equals_in_process() {
+    check_identity(
+        "id-delay3",
+        &["--agents", "10", "--topology", "ring", "--delay", "3"],
+        10,
+    );
+}
