@@ -34,14 +34,46 @@ fn counts_every_broadcast_it_publishes() {
         "5",
     ]);
     let got = v["broadcasts"].as_u64().unwrap();
-    // The coordinator counts after each release: all but the last step's are in.
-    let total = warmup + steps;
-    assert!(
-        (published(n, every, total - 1)..=published(n, every, total)).contains(&got),
-        "{v}"
-    );
+    // The coordinator reads the senders of each step after the next release, and every
+    // service once more at the end: each broadcast is counted.
+    assert_eq!(got, published(n, every, warmup + steps), "{v}");
     assert_eq!(v["broadcast_every"], 5);
     assert_eq!(v["topology"], "Ring");
+    // Its samples are as long as a real agent's (the run tag's varint takes 1–10 bytes).
+    let (lo, hi) = (real_lens(0), real_lens(u64::MAX));
+    let (c, b) = (
+        v["control_bytes"].as_u64().unwrap(),
+        v["broadcast_bytes"].as_u64().unwrap(),
+    );
+    assert!((lo.0..=hi.0).contains(&c) && (lo.1..=hi.1).contains(&b), "{v}");
+    assert!(c > 300, "a control carries the row's telemetry: {v}");
+}
+
+/// Encoded lengths of a real control and broadcast of agent 1 at step 1000 in run `run`.
+fn real_lens(run: u64) -> (u64, u64) {
+    use common::msg::{AgentMsg, ControlsMsg, Header};
+    let mut buf = [0u8; 4096];
+    let header = Header {
+        run,
+        step: 1000,
+        sender: 1,
+    };
+    let c = ControlsMsg {
+        header,
+        controls: Default::default(),
+        telemetry: Default::default(),
+        violation: None,
+    }
+    .encode(&mut buf)
+    .unwrap();
+    let b = common::control::Broadcast {
+        uav: 1,
+        step: 1000,
+        mask: 0b1111,
+        values: [0.0; 4],
+    };
+    let bl = AgentMsg::broadcast(run, &b).encode(&mut buf).unwrap();
+    (c as u64, bl as u64)
 }
 
 #[test]

@@ -25,6 +25,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, ValueEnum};
+use common::control::Broadcast;
+use common::msg::{AgentMsg, ControlsMsg, Header};
 use common::scenario::{Topology, TopologyKind};
 use common::transport::{
     cleanup_run, dead_nodes, Endpoint, Role, Subscriber, Topic, TransportConfig, WaitOutcome, WaitPolicy, Waiter, Wake,
@@ -32,10 +34,32 @@ use common::transport::{
 
 /// The step number that tells everybody to stop.
 const STOP: u64 = u64::MAX;
-/// Size of an agent's control message (id + step + padding), like a postcard-encoded control.
-const CONTROL_LEN: usize = 100;
-/// Size of a broadcast sample (header, channel mask, four values), like a postcard-encoded one.
-const BROADCAST_LEN: usize = 56;
+/// Bytes of a real agent's samples in a run tagged `run` at step `step`: its control (header,
+/// controls and the telemetry of the row, ≈ 310 B) and a broadcast (header, mask, four
+/// values), as `common::msg` encodes them. Floor samples are this long (the floor writes only
+/// id and step into them; decoding them is the real run's work, not IPC).
+fn real_sample_lens(run: u64, id: u32, step: u64) -> Result<(usize, usize)> {
+    let mut buf = [0u8; 4096];
+    let header = Header { run, step, sender: id };
+    let control = ControlsMsg {
+        header,
+        controls: Default::default(),
+        telemetry: Default::default(),
+        violation: None,
+    }
+    .encode(&mut buf)
+    .map_err(|e| anyhow!("encode a control: {e}"))?;
+    let b = Broadcast {
+        uav: id,
+        step,
+        mask: 0b1111,
+        values: [0.0; 4],
+    };
+    let broadcast = AgentMsg::broadcast(run, &b)
+        .encode(&mut buf)
+        .map_err(|e| anyhow!("encode a broadcast: {e}"))?;
+    Ok((control.max(12), broadcast.max(12)))
+}
 /// f64 per UAV state.
 const STATE_F64: usize = 12;
 
@@ -403,8 +427,9 @@ fn coordinator(
         WaitMode::Block => "block".to_string(),
         WaitMode::SpinThenBlock => format!("spin-then-block-{}us", cli.spin_us),
     };
+    let (control_bytes, broadcast_bytes) = real_sample_lens(common::msg::run_tag(&cfg.run_id), 1, 1000)?;
     println!(
-        "{{\"agents\":{n},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\",\"topology\":\"{:?}\",\"broadcast_every\":{},\"broadcasts\":{received}}}",
+        "{{\"agents\":{n},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\",\"topology\":\"{:?}\",\"broadcast_every\":{},\"broadcasts\":{received},\"control_bytes\":{control_bytes},\"broadcast_bytes\":{broadcast_bytes}}}",
         cli.steps,
         elapsed.as_secs_f64() * 1e6 / cli.steps as f64,
         pct(0.5),
@@ -424,6 +449,8 @@ fn agent(
     timeout: Duration,
     startup: Duration,
 ) -> Result<()> {
+    // A step number of the same varint length as the paper run's (128..16384).
+    let (control_len, broadcast_len) = real_sample_lens(common::msg::run_tag(&cfg.run_id), id, 1000)?;
     let ep = Endpoint::open(cfg, Role::Agent(id))?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
@@ -469,16 +496,16 @@ fn agent(
                 }
             }
             if step != STOP && sends_at(step, id, broadcast_every) {
-                outbound.send_with(BROADCAST_LEN, |buf| {
+                outbound.send_with(broadcast_len, |buf| {
                     buf[..4].copy_from_slice(&id.to_le_bytes());
                     buf[4..12].copy_from_slice(&step.to_le_bytes());
-                    Ok::<_, std::convert::Infallible>(BROADCAST_LEN)
+                    Ok::<_, std::convert::Infallible>(broadcast_len)
                 })?;
             }
-            controls.send_with(CONTROL_LEN, |buf| {
+            controls.send_with(control_len, |buf| {
                 buf[..4].copy_from_slice(&id.to_le_bytes());
                 buf[4..12].copy_from_slice(&step.to_le_bytes());
-                Ok::<_, std::convert::Infallible>(CONTROL_LEN)
+                Ok::<_, std::convert::Infallible>(control_len)
             })?;
             wake_plant.notify()?;
             if step == STOP {
