@@ -49,9 +49,6 @@ struct Hosted {
     graph: Vec<(u32, f64)>,
     neighbour_ids: Vec<u32>,
     inbound: Vec<Subscriber>,
-    /// Per neighbour: read its broadcast service this step (it is not in the quiet set of the
-    /// step before, see `StatesMsg`).
-    poll: Vec<bool>,
     outbound: Publisher,
     rep: AgentReport,
     /// Keeps the node (and so every port above) alive.
@@ -101,7 +98,6 @@ fn run(a: &Args) -> Result<()> {
             id,
             slot,
             graph,
-            poll: vec![true; neighbour_ids.len()],
             neighbour_ids,
             inbound,
             outbound,
@@ -159,6 +155,8 @@ fn run(a: &Args) -> Result<()> {
     }
 
     let mut own: Vec<Option<UavState>> = vec![None; hosted.len()];
+    // The quiet set of this step's states (see `StatesMsg`): whose services need no read.
+    let mut quiet: Vec<u8> = Vec::new();
     let mut k: u64 = a.rejoin_at.unwrap_or(0);
     loop {
         // Wait for the release of step k (or a stop).
@@ -238,17 +236,15 @@ fn run(a: &Args) -> Result<()> {
             // One sample holds every hosted agent's state: stop at the first of step k.
             states.drain_until(|bytes| match StatesMsg::head(bytes, &ex) {
                 Ok((h, StatesKind::States, _)) if h.step == k => {
-                    // Checked by `head` already; an empty set (read everything) if not.
-                    let quiet = StatesMsg::quiet(bytes, &ex).unwrap_or_default();
-                    for (o, hd) in own.iter_mut().zip(hosted.iter_mut()) {
+                    for (o, hd) in own.iter_mut().zip(&hosted) {
                         match StatesMsg::state_of(bytes, &ex, hd.id) {
                             Ok((_, st)) => *o = Some(st),
                             Err(_) => rejected += 1,
                         }
-                        for (p, &j) in hd.poll.iter_mut().zip(&hd.neighbour_ids) {
-                            *p = !is_quiet(quiet, j);
-                        }
                     }
+                    // Checked by `head` already; an empty set (read everything) if not.
+                    quiet.clear();
+                    quiet.extend_from_slice(StatesMsg::quiet(bytes, &ex).unwrap_or_default());
                     true
                 }
                 // The plant re-publishes a step's states when an agent rejoins: the copy of an
@@ -281,7 +277,7 @@ fn run(a: &Args) -> Result<()> {
         let mut violated = false;
         for (h, state) in hosted.iter_mut().zip(&own) {
             let Some(state) = state else { continue };
-            violated |= agent_step(h, &mut controls, &ex, run, k, t, &cmd, state, last)?;
+            violated |= agent_step(h, &mut controls, &ex, &quiet, run, k, t, &cmd, state, last)?;
         }
         plant.notify()?;
         if last || violated {
@@ -303,6 +299,7 @@ fn agent_step(
     h: &mut Hosted,
     controls: &mut Publisher,
     ex: &Expect,
+    quiet: &[u8],
     run: u64,
     k: u64,
     t: f64,
@@ -314,7 +311,7 @@ fn agent_step(
     take_broadcasts(
         &mut h.inbound,
         &h.neighbour_ids,
-        &h.poll,
+        quiet,
         ex,
         h.id,
         k,
@@ -362,7 +359,7 @@ fn agent_step(
     Ok(msg.violation.is_some())
 }
 
-/// Drains the broadcast services of the neighbours that may have sent at step `k − 1` (`poll`):
+/// Drains the broadcast services of the neighbours not in the `quiet` set of step `k − 1`:
 /// their broadcasts of steps ≤ k go to the inbox (released when due), anything else is
 /// rejected. A quiet neighbour's service is empty of everything due, so it is not read: a
 /// sample it sends at step k is read at k + 1, when it is due (one-step delay, §9.1).
@@ -370,14 +367,14 @@ fn agent_step(
 fn take_broadcasts(
     inbound: &mut [Subscriber],
     from: &[u32],
-    poll: &[bool],
+    quiet: &[u8],
     ex: &Expect,
     me: u32,
     k: u64,
     slot: &mut AgentSlot,
     rep: &mut AgentReport,
 ) -> Result<()> {
-    for ((sub, &j), _) in inbound.iter_mut().zip(from).zip(poll).filter(|(_, p)| **p) {
+    for (sub, &j) in inbound.iter_mut().zip(from).filter(|(_, &j)| !is_quiet(quiet, j)) {
         sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
             Ok(m) => {
                 let b = m.as_broadcast();

@@ -356,7 +356,8 @@ fn coordinator(
     wake_me.set_policy(policy);
     let mut control = ep.publisher(Topic::Control)?;
     let wake_agents = ep.notifier(Wake::Agents)?;
-    // As the real coordinator: every agent's broadcast service, drained (counted) each step.
+    // As the real coordinator: every agent's broadcast service, counted after each step its
+    // sender sent in.
     let mut broadcasts = (1..=n as u32)
         .map(|id| ep.subscriber(Topic::BroadcastFrom(id)))
         .collect::<Result<Vec<_>, _>>()?;
@@ -455,7 +456,7 @@ fn agent(
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut controls = ep.publisher(Topic::Controls)?;
-    // As a real agent: its own broadcast service, and its neighbours' (drained every step).
+    // As a real agent: its own broadcast service, and its neighbours' (read after their sends).
     let mut outbound = ep.publisher(Topic::BroadcastFrom(id))?;
     let mut inbound = neighbours
         .iter()
