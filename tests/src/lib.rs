@@ -239,6 +239,22 @@ pub fn iox2_entries_of_pids(pids: &BTreeSet<u32>) -> Vec<PathBuf> {
     out
 }
 
+/// iceoryx2's service records (`<root>/services/*.service`, one per service, holding its name)
+/// that name a service of run `run_id` — e.g. one whose creator died half-way (its record then
+/// stays writable and is never removed). Records carry no pid, so they are found by content.
+pub fn iox2_service_records_of_run(run_id: &str) -> Vec<PathBuf> {
+    let needle = format!("{run_id}/");
+    let mut out: Vec<PathBuf> = iox2_roots()
+        .iter()
+        .filter_map(|r| fs::read_dir(r.join("services")).ok())
+        .flat_map(|rd| rd.flatten().map(|e| e.path()))
+        .filter(|p| fs::read(p).is_ok_and(|b| b.windows(needle.len()).any(|w| w == needle.as_bytes())))
+        .collect();
+    out.sort();
+    out.dedup();
+    out
+}
+
 /// A spawned process, killed and reaped on drop together with the processes it started.
 pub struct Proc {
     pub child: Child,

@@ -185,6 +185,11 @@ fn census_of_a_paced_ten_uav_run() {
         census.max_owned_iox2,
         &leaked[..leaked.len().min(10)]
     );
+    let records = iox2_service_records_of_run(&run_id);
+    assert!(
+        records.is_empty(),
+        "iceoryx2 service records of run {run_id} left behind: {records:?}{ctx}"
+    );
 }
 
 #[test]
@@ -387,6 +392,17 @@ fn interrupt_run(tag: &str, args: &[&str], agents: usize, ready: impl Fn(&Census
         census.max_owned_iox2,
         &leaked[..leaked.len().min(10)]
     );
+    // Service records carry no pid: a service whose creator was killed half-way (a signal
+    // before iceoryx2's handler was installed) left its record behind, found by its name.
+    for run_id in &census.run_ids {
+        let records = iox2_service_records_of_run(run_id);
+        assert!(
+            records.is_empty(),
+            "{} iceoryx2 service records of the interrupted run {run_id} still exist: {:?}{ctx}",
+            records.len(),
+            &records[..records.len().min(10)]
+        );
+    }
 }
 
 #[test]

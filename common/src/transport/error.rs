@@ -25,6 +25,11 @@ pub enum TransportError {
     #[error("opening service {service:?} failed: {detail}")]
     ServiceOpen { service: String, detail: String },
 
+    /// SIGINT/SIGTERM arrived (with `TransportConfig::handle_signals`) before the node or
+    /// service `opening` was opened: the process is asked to stop.
+    #[error("interrupted (SIGINT/SIGTERM) before opening {opening:?}")]
+    Interrupted { opening: String },
+
     /// Creating a port (publisher, subscriber, notifier, listener, wait set) failed.
     #[error("creating {port} on service {service:?} failed: {detail}")]
     PortCreate {

@@ -17,6 +17,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 use super::config::TransportConfig;
 use super::error::TransportError;
 use super::logging::init_logging;
+use super::signals;
 use super::{PortCounts, Role, Topic, WaitOutcome, WaitPolicy, Wake};
 
 type PubSubFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], u64>;
@@ -77,6 +78,13 @@ impl Endpoint {
         cfg.validate()?;
         init_logging();
         let node_name = format!("{}/{role}", cfg.run_id);
+        if cfg.handle_signals {
+            // Before the node exists: a signal during its creation must not kill us half-way.
+            signals::install();
+            if signals::requested() {
+                return Err(TransportError::Interrupted { opening: node_name });
+            }
+        }
         let name = NodeName::new(&node_name).map_err(|e| TransportError::NodeCreate {
             node: node_name.clone(),
             detail: format!("invalid node name: {e:?}"),
@@ -114,7 +122,18 @@ impl Endpoint {
     /// True once SIGINT/SIGTERM was received (with `handle_signals`). Costs a syscall; check it
     /// between steps, not in a hot loop.
     pub fn termination_requested(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_err()
+        self.cfg.handle_signals && signals::requested()
+    }
+
+    /// Fails with [`TransportError::Interrupted`] once SIGINT/SIGTERM arrived, so that an
+    /// interrupted start-up stops before the next service instead of after the last.
+    fn check_interrupted(&self, service: &str) -> Result<(), TransportError> {
+        if self.termination_requested() {
+            return Err(TransportError::Interrupted {
+                opening: service.to_string(),
+            });
+        }
+        Ok(())
     }
 
     fn service_name(&self, name: &str) -> Result<ServiceName, TransportError> {
@@ -128,23 +147,27 @@ impl Endpoint {
         let name = topic.service_name(&self.cfg.run_id);
         let l = self.cfg.pubsub_limits(topic);
         let service = self.service_name(&name)?;
-        let factory = retry_while_in_creation(&name, || {
-            self.node
-                .service_builder(&service)
-                .publish_subscribe::<[u8]>()
-                .user_header::<u64>()
-                .max_publishers(l.max_publishers)
-                .max_subscribers(l.max_subscribers)
-                .max_nodes(l.max_nodes)
-                .subscriber_max_buffer_size(l.buffer_size)
-                .subscriber_max_borrowed_samples(l.max_borrowed)
-                .history_size(l.history)
-                // A full buffer is never overwritten: overflow is made impossible by sizing,
-                // and if it happens anyway (a stuck reader) the sender learns it.
-                .enable_safe_overflow(false)
-                .open_or_create()
-                .map_err(|e| format!("{e:?}"))
-        })?;
+        let factory = retry_while_in_creation(
+            &name,
+            || self.check_interrupted(&name),
+            || {
+                self.node
+                    .service_builder(&service)
+                    .publish_subscribe::<[u8]>()
+                    .user_header::<u64>()
+                    .max_publishers(l.max_publishers)
+                    .max_subscribers(l.max_subscribers)
+                    .max_nodes(l.max_nodes)
+                    .subscriber_max_buffer_size(l.buffer_size)
+                    .subscriber_max_borrowed_samples(l.max_borrowed)
+                    .history_size(l.history)
+                    // A full buffer is never overwritten: overflow is made impossible by sizing,
+                    // and if it happens anyway (a stuck reader) the sender learns it.
+                    .enable_safe_overflow(false)
+                    .open_or_create()
+                    .map_err(|e| format!("{e:?}"))
+            },
+        )?;
         Ok((name, factory))
     }
 
@@ -152,19 +175,23 @@ impl Endpoint {
         let name = wake.service_name(&self.cfg.run_id);
         let l = self.cfg.event_limits(wake);
         let service = self.service_name(&name)?;
-        let factory = retry_while_in_creation(&name, || {
-            self.node
-                .service_builder(&service)
-                .event()
-                // Only EventId 0 is ever sent. The default (255) makes every `try_wait` swap 256
-                // shared atomics (32 cache lines), which showed up as the agents' top symbol.
-                .event_id_max_value(0)
-                .max_listeners(l.max_listeners)
-                .max_notifiers(l.max_notifiers)
-                .max_nodes(l.max_nodes)
-                .open_or_create()
-                .map_err(|e| format!("{e:?}"))
-        })?;
+        let factory = retry_while_in_creation(
+            &name,
+            || self.check_interrupted(&name),
+            || {
+                self.node
+                    .service_builder(&service)
+                    .event()
+                    // Only EventId 0 is ever sent. The default (255) makes every `try_wait` swap 256
+                    // shared atomics (32 cache lines), which showed up as the agents' top symbol.
+                    .event_id_max_value(0)
+                    .max_listeners(l.max_listeners)
+                    .max_notifiers(l.max_notifiers)
+                    .max_nodes(l.max_nodes)
+                    .open_or_create()
+                    .map_err(|e| format!("{e:?}"))
+            },
+        )?;
         Ok((name, factory))
     }
 
@@ -542,6 +569,10 @@ impl Waiter {
             }
         }
         loop {
+            // A request an earlier check consumed is gone from iceoryx2: ask our copy.
+            if signals::noted() {
+                return Ok(WaitOutcome::Interrupted);
+            }
             let elapsed = start.elapsed();
             if elapsed >= timeout {
                 return Ok(WaitOutcome::TimedOut);
@@ -565,7 +596,10 @@ impl Waiter {
                     detail: format!("wait set: {e:?}"),
                 })?;
             match result {
-                WaitSetRunResult::TerminationRequest => return Ok(WaitOutcome::Interrupted),
+                WaitSetRunResult::TerminationRequest => {
+                    signals::note();
+                    return Ok(WaitOutcome::Interrupted);
+                }
                 // EINTR: SIGINT/SIGTERM show up as TerminationRequest on the next round; any
                 // other signal just restarts the wait.
                 WaitSetRunResult::Interrupt => continue,
@@ -581,9 +615,15 @@ impl Waiter {
 /// Runs `open` until it succeeds, retrying for up to 5 s while another process is still
 /// creating the service (`HangsInCreation`, `IsBeingCreatedByAnotherInstance`: under load,
 /// 100 processes open the same services at once and `open_or_create` gives up early).
-fn retry_while_in_creation<T>(name: &str, mut open: impl FnMut() -> Result<T, String>) -> Result<T, TransportError> {
+/// `interrupted` is asked before every retry: SIGTERM ends the wait.
+fn retry_while_in_creation<T>(
+    name: &str,
+    interrupted: impl Fn() -> Result<(), TransportError>,
+    mut open: impl FnMut() -> Result<T, String>,
+) -> Result<T, TransportError> {
     let start = std::time::Instant::now();
     loop {
+        interrupted()?;
         match open() {
             Ok(f) => return Ok(f),
             Err(e)

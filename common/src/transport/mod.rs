@@ -49,6 +49,7 @@ mod config;
 mod error;
 mod ipc;
 mod logging;
+mod signals;
 
 #[cfg(test)]
 mod tests;
