@@ -289,6 +289,7 @@ pub fn run(
     // Every child is reaped: whatever their nodes left behind can go.
     let pids: Vec<u32> = procs.iter().map(|p| p.child.id()).collect();
     common::transport::sweep_nodes_of(&pids);
+    common::transport::sweep_service_records_of(&run_id);
     let first_failure = outcome?;
     // Agents that ended by themselves before the end: when, for the detection latency.
     for p in procs.iter() {

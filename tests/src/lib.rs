@@ -243,7 +243,7 @@ pub fn iox2_entries_of_pids(pids: &BTreeSet<u32>) -> Vec<PathBuf> {
 /// that name a service of run `run_id` — e.g. one whose creator died half-way (its record then
 /// stays writable and is never removed). Records carry no pid, so they are found by content.
 pub fn iox2_service_records_of_run(run_id: &str) -> Vec<PathBuf> {
-    let needle = format!("{run_id}/");
+    let needle = format!("\"{run_id}/");
     let mut out: Vec<PathBuf> = iox2_roots()
         .iter()
         .filter_map(|r| fs::read_dir(r.join("services")).ok())

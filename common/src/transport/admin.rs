@@ -131,6 +131,34 @@ pub fn sweep_nodes_of(pids: &[u32]) -> usize {
     removed
 }
 
+/// Removes iceoryx2's service records (`<root>/services/*.service`) that name a service of
+/// `run_id` — for the launcher once every process of the run has exited and been reaped, when
+/// no service of the run can be in use. A process killed while it created a service leaves its
+/// record behind (still writable, and without a pid in its name), and no cleanup of dead
+/// nodes removes it. Returns how many were removed.
+pub fn sweep_service_records_of(run_id: &str) -> usize {
+    if validate_run_id(run_id).is_err() {
+        return 0;
+    }
+    let c = iox_config();
+    use iceoryx2::prelude::SemanticString;
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    let dir = std::path::PathBuf::from(text(c.global.service_dir().as_bytes()));
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return 0;
+    };
+    // A record is TOML and holds the name in clear: `service_name = "<run-id>/<topic>"`.
+    let needle = format!("service_name = \"{run_id}/");
+    let names_run = |b: &[u8]| b.windows(needle.len()).any(|w| w == needle.as_bytes());
+    entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "service"))
+        .filter(|p| std::fs::read(p).is_ok_and(|b| names_run(&b)))
+        .filter(|p| std::fs::remove_file(p).is_ok())
+        .count()
+}
+
 /// Removes node directories that hold neither a node monitor nor node details — what an
 /// interrupted stale-resource cleanup leaves behind (orphaned port tags that iceoryx2 0.10 never
 /// removes and that slow down every later node listing) — once they are `min_age` old.

@@ -54,7 +54,7 @@ mod signals;
 #[cfg(test)]
 mod tests;
 
-pub use admin::{cleanup_run, dead_nodes, list_dead_nodes, live_nodes, sweep_nodes_of};
+pub use admin::{cleanup_run, dead_nodes, list_dead_nodes, live_nodes, sweep_nodes_of, sweep_service_records_of};
 pub use config::{validate_run_id, TransportConfig, MAX_RUN_ID_LEN};
 pub use error::TransportError;
 pub use ipc::{Endpoint, Notifier, Publisher, Subscriber, Waiter};

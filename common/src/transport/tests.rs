@@ -256,6 +256,44 @@ fn node_inspection_of_a_clean_run() {
 }
 
 #[test]
+fn service_records_of_a_run_are_swept_and_no_others() {
+    let other = cfg("records-other", 2);
+    let cfg = cfg("records", 2);
+    let dir = std::path::PathBuf::from("/tmp/iceoryx2/services");
+    let record = |run: &str, tag: &str| {
+        let p = dir.join(format!("iox2_{run}-{tag}.service"));
+        std::fs::write(&p, format!("service_hash = \"0\"\nservice_name = \"{run}/states\"\n")).expect("write");
+        p
+    };
+    {
+        // A live service's real record names the run, and the sweep finds it.
+        let ep = Endpoint::open(&cfg, Role::Plant).expect("plant");
+        let _p = ep.publisher(Topic::States).expect("pub");
+        let named = std::fs::read_dir(&dir)
+            .expect("services dir")
+            .flatten()
+            .filter(|e| {
+                std::fs::read_to_string(e.path()).is_ok_and(|t| t.contains(&format!("\"{}/states\"", cfg.run_id)))
+            })
+            .count();
+        assert_eq!(named, 1, "the states service's record");
+    }
+    // What a creator killed half-way leaves: a record, with no service behind it.
+    let mine = record(&cfg.run_id, "left");
+    // A run whose id has ours as a suffix, and another run: both stay.
+    let suffixed = record(&format!("x{}", cfg.run_id), "left");
+    let theirs = record(&other.run_id, "left");
+    assert_eq!(sweep_service_records_of(&cfg.run_id), 1);
+    assert!(!mine.exists());
+    assert!(suffixed.exists() && theirs.exists());
+    assert_eq!(sweep_service_records_of(&cfg.run_id), 0);
+    assert_eq!(sweep_service_records_of(&other.run_id), 1);
+    assert!(!theirs.exists());
+    std::fs::remove_file(&suffixed).expect("remove");
+    assert_eq!(sweep_service_records_of("not a run id"), 0);
+}
+
+#[test]
 fn run_ids_and_configs_are_validated() {
     for bad in ["", "a b", "x/y", "iox2_run", &"r".repeat(65)] {
         assert!(validate_run_id(bad).is_err(), "{bad:?}");
