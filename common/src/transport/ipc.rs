@@ -119,8 +119,8 @@ impl Endpoint {
         &self.node_name
     }
 
-    /// True once SIGINT/SIGTERM was received (with `handle_signals`). Costs a syscall; check it
-    /// between steps, not in a hot loop.
+    /// True once SIGINT/SIGTERM was received (with `handle_signals`); it stays true. Takes
+    /// iceoryx2's signal-handler mutex: check it between steps, not in a hot loop.
     pub fn termination_requested(&self) -> bool {
         self.cfg.handle_signals && signals::requested()
     }
