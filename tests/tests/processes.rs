@@ -373,6 +373,12 @@ fn interrupt_run(tag: &str, args: &[&str], agents: usize, ready: impl Fn(&Census
         left.is_empty(),
         "children still running after swarm exited on SIGINT: {left:?}{ctx}"
     );
+    // Every agent stops with "interrupted …" on Ctrl-C: asked for, so not reported as a failure.
+    let stderr = std::fs::read_to_string(out.with_extension("launcher").with_extension("stderr")).unwrap_or_default();
+    assert!(
+        !stderr.contains(" exited with "),
+        "the launcher reported the interrupted children as failures{ctx}"
+    );
     let summary = read_summary(&out).unwrap_or_else(|e| panic!("{e}{ctx}"));
     assert_eq!(
         summary.get("interrupted"),
