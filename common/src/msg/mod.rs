@@ -213,7 +213,7 @@ struct StatesHead {
 /// Bytes of one postcard-encoded `[f64; 12]` (postcard writes f64 as 8 fixed bytes).
 pub const STATE_BYTES: usize = 96;
 
-/// Plant → agents and coordinator ([`crate::transport::Topic::States`]): a [`StatesHead`],
+/// Plant → agents and coordinator ([`crate::transport::Topic::States`]): a `StatesHead`,
 /// `count` postcard-encoded `[f64; 12]` (so an agent decodes only its own state), then the
 /// *quiet set* of the step before: `⌈count/8⌉` bytes, bit `j − 1` set when the plant knows
 /// that agent `j` sent no broadcast at `step − 1` (its control said nothing fired). Receivers

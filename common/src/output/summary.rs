@@ -48,7 +48,7 @@ pub struct Summary {
 /// One process of a multi-process run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ProcessUsage {
-    /// "coordinator", "plant" or "agent-<id>".
+    /// "coordinator", "plant" or `"agent-<id>"`.
     pub name: String,
     pub pid: u32,
     /// Peak resident set size (KiB, `ru_maxrss`).

@@ -18,6 +18,9 @@
 //!   `Listener::timed_wait`, which rounds up to 4 ms ticks) and drains all pending
 //!   notifications; optionally it first polls with `sched_yield` for a bounded time.
 //! * [`dead_nodes`], [`cleanup_run`] and [`live_nodes`] inspect the nodes of one run.
+//! * SIGINT/SIGTERM (with `TransportConfig::handle_signals`) are caught from the first
+//!   [`Endpoint::open`] on: a later service opening fails with [`TransportError::Interrupted`],
+//!   a wait returns [`WaitOutcome::Interrupted`], and nothing is left half-created.
 //!
 //! A lockstep step, seen from one agent:
 //! ```no_run
