@@ -84,16 +84,18 @@ pub fn cleanup_run(run_id: &str) -> Result<usize, TransportError> {
     Ok(n)
 }
 
+/// An iceoryx2 directory (`Config::global.node_dir()`, `service_dir()`) as a std path.
+fn iox_dir(p: iceoryx2::prelude::Path) -> std::path::PathBuf {
+    use iceoryx2::prelude::SemanticString;
+    std::path::PathBuf::from(String::from_utf8_lossy(p.as_bytes()).into_owned())
+}
+
 /// Removes what is left of the nodes created by `pids` — processes of one run that have all
 /// exited and been reaped. iceoryx2 names a node's directory after its `UniqueSystemId`
 /// (a decimal u128 with the creator's pid in bits 64..96); a run interrupted during start-up
 /// can leave such directories holding only port tags, which no cleanup removes.
 pub fn sweep_nodes_of(pids: &[u32]) -> usize {
-    let c = iox_config();
-    use iceoryx2::prelude::SemanticString;
-    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
-    let root =
-        std::path::PathBuf::from(text(c.global.root_path().as_bytes())).join(text(c.global.node.directory.as_bytes()));
+    let root = iox_dir(iox_config().global.node_dir());
     let Ok(entries) = std::fs::read_dir(&root) else {
         return 0;
     };
@@ -140,10 +142,7 @@ pub fn sweep_service_records_of(run_id: &str) -> usize {
     if validate_run_id(run_id).is_err() {
         return 0;
     }
-    let c = iox_config();
-    use iceoryx2::prelude::SemanticString;
-    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
-    let dir = std::path::PathBuf::from(text(c.global.service_dir().as_bytes()));
+    let dir = iox_dir(iox_config().global.service_dir());
     let Ok(entries) = std::fs::read_dir(&dir) else {
         return 0;
     };
@@ -163,11 +162,7 @@ pub fn sweep_service_records_of(run_id: &str) -> usize {
 /// interrupted stale-resource cleanup leaves behind (orphaned port tags that iceoryx2 0.10 never
 /// removes and that slow down every later node listing) — once they are `min_age` old.
 fn sweep_orphan_node_dirs(min_age: Duration) {
-    let c = iox_config();
-    use iceoryx2::prelude::SemanticString;
-    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
-    let root =
-        std::path::PathBuf::from(text(c.global.root_path().as_bytes())).join(text(c.global.node.directory.as_bytes()));
+    let root = iox_dir(iox_config().global.node_dir());
     let Ok(entries) = std::fs::read_dir(&root) else { return };
     for dir in entries.flatten().map(|e| e.path()).filter(|p| p.is_dir()) {
         let Ok(files) = std::fs::read_dir(&dir) else { continue };
