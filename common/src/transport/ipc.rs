@@ -146,53 +146,76 @@ impl Endpoint {
     fn open_pubsub(&self, topic: Topic) -> Result<(String, PubSubFactory), TransportError> {
         let name = topic.service_name(&self.cfg.run_id);
         let l = self.cfg.pubsub_limits(topic);
-        let service = self.service_name(&name)?;
-        let factory = retry_while_in_creation(
-            &name,
-            || self.check_interrupted(&name),
-            || {
-                self.node
-                    .service_builder(&service)
-                    .publish_subscribe::<[u8]>()
-                    .user_header::<u64>()
-                    .max_publishers(l.max_publishers)
-                    .max_subscribers(l.max_subscribers)
-                    .max_nodes(l.max_nodes)
-                    .subscriber_max_buffer_size(l.buffer_size)
-                    .subscriber_max_borrowed_samples(l.max_borrowed)
-                    .history_size(l.history)
-                    // A full buffer is never overwritten: overflow is made impossible by sizing,
-                    // and if it happens anyway (a stuck reader) the sender learns it.
-                    .enable_safe_overflow(false)
-                    .open_or_create()
-                    .map_err(|e| format!("{e:?}"))
-            },
-        )?;
+        let factory = self.open_service(&name, |builder| {
+            builder
+                .publish_subscribe::<[u8]>()
+                .user_header::<u64>()
+                .max_publishers(l.max_publishers)
+                .max_subscribers(l.max_subscribers)
+                .max_nodes(l.max_nodes)
+                .subscriber_max_buffer_size(l.buffer_size)
+                .subscriber_max_borrowed_samples(l.max_borrowed)
+                .history_size(l.history)
+                // A full buffer is never overwritten: overflow is made impossible by sizing,
+                // and if it happens anyway (a stuck reader) the sender learns it.
+                .enable_safe_overflow(false)
+                .open_or_create()
+                .map_err(|e| format!("{e:?}"))
+        })?;
         Ok((name, factory))
     }
 
     fn open_event(&self, wake: Wake) -> Result<(String, EventFactory), TransportError> {
         let name = wake.service_name(&self.cfg.run_id);
         let l = self.cfg.event_limits(wake);
-        let service = self.service_name(&name)?;
-        let factory = retry_while_in_creation(
-            &name,
-            || self.check_interrupted(&name),
-            || {
-                self.node
-                    .service_builder(&service)
-                    .event()
-                    // Only EventId 0 is ever sent. The default (255) makes every `try_wait` swap 256
-                    // shared atomics (32 cache lines), which showed up as the agents' top symbol.
-                    .event_id_max_value(0)
-                    .max_listeners(l.max_listeners)
-                    .max_notifiers(l.max_notifiers)
-                    .max_nodes(l.max_nodes)
-                    .open_or_create()
-                    .map_err(|e| format!("{e:?}"))
-            },
-        )?;
+        let factory = self.open_service(&name, |builder| {
+            builder
+                .event()
+                // Only EventId 0 is ever sent. The default (255) makes every `try_wait` swap 256
+                // shared atomics (32 cache lines), which showed up as the agents' top symbol.
+                .event_id_max_value(0)
+                .max_listeners(l.max_listeners)
+                .max_notifiers(l.max_notifiers)
+                .max_nodes(l.max_nodes)
+                .open_or_create()
+                .map_err(|e| format!("{e:?}"))
+        })?;
         Ok((name, factory))
+    }
+
+    /// Opens (or creates) the service `name` with `open`, retrying for up to 5 s while another
+    /// process is still creating it (`HangsInCreation`, `IsBeingCreatedByAnotherInstance`:
+    /// under load, 100 processes open the same services at once and `open_or_create` gives up
+    /// early). A SIGINT/SIGTERM before or during an attempt ends it with `Interrupted`.
+    fn open_service<T>(
+        &self,
+        name: &str,
+        mut open: impl FnMut(iceoryx2::service::builder::Builder<ipc::Service>) -> Result<T, String>,
+    ) -> Result<T, TransportError> {
+        let service = self.service_name(name)?;
+        let start = Instant::now();
+        loop {
+            self.check_interrupted(name)?;
+            match open(self.node.service_builder(&service)) {
+                Ok(f) => return Ok(f),
+                Err(e)
+                    if (e.contains("InCreation")
+                        || e.contains("BeingCreated")
+                        || e.contains("IsMarkedForDestruction"))
+                        && start.elapsed() < Duration::from_secs(5) =>
+                {
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                Err(detail) => {
+                    // A signal during the attempt fails it with iceoryx2's `Interrupt`: say why.
+                    self.check_interrupted(name)?;
+                    return Err(TransportError::ServiceOpen {
+                        service: name.to_string(),
+                        detail,
+                    });
+                }
+            }
+        }
     }
 
     /// A publisher on `topic`. Messages are at most `max_len()` bytes.
@@ -607,36 +630,6 @@ impl Waiter {
             }
             if fired && self.drain()? > 0 {
                 return Ok(WaitOutcome::Notified);
-            }
-        }
-    }
-}
-
-/// Runs `open` until it succeeds, retrying for up to 5 s while another process is still
-/// creating the service (`HangsInCreation`, `IsBeingCreatedByAnotherInstance`: under load,
-/// 100 processes open the same services at once and `open_or_create` gives up early).
-/// `interrupted` is asked before every retry: SIGTERM ends the wait.
-fn retry_while_in_creation<T>(
-    name: &str,
-    interrupted: impl Fn() -> Result<(), TransportError>,
-    mut open: impl FnMut() -> Result<T, String>,
-) -> Result<T, TransportError> {
-    let start = std::time::Instant::now();
-    loop {
-        interrupted()?;
-        match open() {
-            Ok(f) => return Ok(f),
-            Err(e)
-                if (e.contains("InCreation") || e.contains("BeingCreated") || e.contains("IsMarkedForDestruction"))
-                    && start.elapsed() < Duration::from_secs(5) =>
-            {
-                std::thread::sleep(Duration::from_millis(2));
-            }
-            Err(detail) => {
-                return Err(TransportError::ServiceOpen {
-                    service: name.to_string(),
-                    detail,
-                })
             }
         }
     }
