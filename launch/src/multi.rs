@@ -407,19 +407,24 @@ fn supervise(
         for p in procs.iter_mut().filter(|p| exited && p.status.is_none()) {
             if let Some(st) = p.reap(false)? {
                 let agent = hosted_ids(&p.name).is_some();
-                let why = (agent && !st.success()).then(|| last_error_line(&respawn.logs, &p.name));
-                // On Ctrl-C every agent stops with "interrupted …": that is the request, not news.
-                let asked = interrupted.load(Ordering::SeqCst)
-                    && why
-                        .as_ref()
-                        .is_some_and(|w| w.as_deref().is_some_and(|l| l.contains("interrupted")));
-                if agent && !st.success() && !asked {
-                    // One failure usually takes the others down with it: name the first few
-                    // with their reason, count the rest.
-                    agent_errors += 1;
-                    if agent_errors <= SHOWN_AGENT_ERRORS {
-                        let why = why.flatten().map(|l| format!(": {l}")).unwrap_or_default();
-                        tracing::warn!("{} exited with {st}{why}", p.name);
+                if agent && !st.success() {
+                    let stopping = interrupted.load(Ordering::SeqCst);
+                    let why = (stopping || agent_errors < SHOWN_AGENT_ERRORS)
+                        .then(|| last_error_line(&respawn.logs, &p.name))
+                        .flatten();
+                    // On Ctrl-C every agent stops with "interrupted …", or dies of our SIGTERM
+                    // if it came before its handler: the request, not news.
+                    let asked = stopping
+                        && (std::os::unix::process::ExitStatusExt::signal(&st) == Some(libc::SIGTERM)
+                            || why.as_deref().is_some_and(|l| l.contains("interrupted")));
+                    if !asked {
+                        // One failure usually takes the others down with it: name the first
+                        // few with their reason, count the rest.
+                        agent_errors += 1;
+                        if agent_errors <= SHOWN_AGENT_ERRORS {
+                            let why = why.map(|l| format!(": {l}")).unwrap_or_default();
+                            tracing::warn!("{} exited with {st}{why}", p.name);
+                        }
                     }
                 } else if !st.success() && failure.is_none() && !interrupted.load(Ordering::SeqCst) {
                     failure = Some(format!("{} exited with {st}", p.name));
