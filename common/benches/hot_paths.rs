@@ -195,7 +195,7 @@ fn triggers(c: &mut Criterion) {
 }
 
 fn fuzzy(c: &mut Criterion) {
-    let f = It2Basis::default();
+    let f = It2Basis::default().system();
     let mut g = c.benchmark_group("it2");
     g.bench_function("basis", |b| b.iter(|| f.basis(black_box(0.3), black_box(-0.7))));
     g.bench_function("norm_sq", |b| b.iter(|| f.norm_sq(black_box(0.3), black_box(-0.7))));

@@ -267,7 +267,7 @@ impl AgentController {
         self.omega_d_prev = Some(omega_d);
 
         // Fuzzy bases (§8): Σ_V over the three body axes, S_ωlᵀS_ωl per rate channel.
-        let fz = p.fuzzy;
+        let fz = p.fuzzy.system();
         let v = &s.vel_body_mps;
         let ups_v = ch[0].upsilon;
         let sigma_v = if v_air > 0.0 {
