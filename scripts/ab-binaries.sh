@@ -33,14 +33,19 @@ for r in $(seq "$rounds"); do
             echo "error: $d: run $r failed (see a manual run)" >&2
             exit 1
         fi
-        us=$(python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print(round(s['timing']['us_per_step'], 1))" "$out/summary.json")
-        echo "$d round $r: $us µs/step"
-        echo "$d $us" >>"$results"
+        read -r us cpu < <(python3 -c "
+import json, sys
+s = json.load(open(sys.argv[1]))
+cpu = sum(p['user_s'] + p['sys_s'] for p in s['processes'])
+print(round(s['timing']['us_per_step'], 1), round(1e6 * cpu / s['steps'], 1))" "$out/summary.json")
+        echo "$d round $r: $us µs/step, $cpu µs of CPU/step"
+        echo "$d $us $cpu" >>"$results"
     done
 done
-echo "medians (µs per step, N = $n, $t_end s, $rounds rounds):"
+echo "medians (N = $n, $t_end s, $rounds rounds; CPU = all processes' user + sys, start-up included):"
+median() { sort -n | awk '{ v[NR] = $1 } END { printf "%.1f", (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
 for d in "$@"; do
-    awk -v d="$d" '$1 == d { print $2 }' "$results" | sort -n | awk -v d="$d" '
-        { v[NR] = $1 }
-        END { m = (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2; printf "  %s: %.1f\n", d, m }'
+    us=$(awk -v d="$d" '$1 == d { print $2 }' "$results" | median)
+    cpu=$(awk -v d="$d" '$1 == d { print $3 }' "$results" | median)
+    echo "  $d: $us µs/step, $cpu µs of CPU/step"
 done

@@ -31,11 +31,24 @@ pub fn trajectory_header() -> String {
 #[inline]
 fn put(w: &mut impl Write, buf: &mut ryu::Buffer, x: f64) -> io::Result<()> {
     w.write_all(b",")?;
+    w.write_all(format_f64(buf, x).as_bytes())
+}
+
+/// `x` in shortest round-trip form (`NaN`, `inf`, `-inf` when not finite).
+#[inline]
+fn format_f64(buf: &mut ryu::Buffer, x: f64) -> &str {
     if x.is_finite() {
-        w.write_all(buf.format_finite(x).as_bytes())
+        buf.format_finite(x)
     } else {
-        w.write_all(buf.format(x).as_bytes())
+        buf.format(x)
     }
+}
+
+/// Appends `,x` to a line.
+#[inline]
+fn push(line: &mut Vec<u8>, buf: &mut ryu::Buffer, x: f64) {
+    line.push(b',');
+    line.extend_from_slice(format_f64(buf, x).as_bytes());
 }
 
 /// Writes `trajectory.csv` row by row and hashes the 12 state columns as little-endian f64.
@@ -45,11 +58,16 @@ pub struct TrajectoryWriter {
     rows: u64,
     dt: f64,
     buf: ryu::Buffer,
+    int: itoa::Buffer,
+    /// The row being built (≈ 900 bytes).
+    line: Vec<u8>,
 }
 
 impl TrajectoryWriter {
     pub fn create(path: &Path, dt: f64) -> io::Result<Self> {
-        let mut out = BufWriter::with_capacity(1 << 20, File::create(path)?);
+        // 64 KiB, not more: the buffer is rewritten every ≈ 70 rows, so it stays in the cache
+        // (a 1 MiB one cost a cache miss per 64 bytes written on a busy machine).
+        let mut out = BufWriter::with_capacity(1 << 16, File::create(path)?);
         writeln!(out, "{}", trajectory_header())?;
         Ok(Self {
             out,
@@ -57,35 +75,40 @@ impl TrajectoryWriter {
             rows: 0,
             dt,
             buf: ryu::Buffer::new(),
+            int: itoa::Buffer::new(),
+            line: Vec::with_capacity(1024),
         })
     }
 
-    /// One row: UAV `uav` at step `k`.
+    /// One row: UAV `uav` at step `k`. The row is built in one line buffer and written at
+    /// once: one copy into the file's buffer instead of ≈ 100 small ones.
     pub fn row(&mut self, k: u64, uav: u32, s: &UavState, tel: &Telemetry, u: &Controls) -> io::Result<()> {
         let st = s.to_array();
         for x in st {
             self.sha.update(x.to_le_bytes());
         }
-        let w = &mut self.out;
+        let line = &mut self.line;
         let b = &mut self.buf;
-        write!(w, "{k}")?;
-        put(w, b, k as f64 * self.dt)?;
-        write!(w, ",{uav}")?;
+        line.clear();
+        line.extend_from_slice(self.int.format(k).as_bytes());
+        push(line, b, k as f64 * self.dt);
+        line.push(b',');
+        line.extend_from_slice(self.int.format(uav).as_bytes());
         for x in st {
-            put(w, b, x)?;
+            push(line, b, x);
         }
-        put(w, b, tel.airspeed_mps)?;
-        put(w, b, tel.v_ref_mps)?;
+        push(line, b, tel.airspeed_mps);
+        push(line, b, tel.v_ref_mps);
         for x in tel.att_ref_deg {
-            put(w, b, x)?;
+            push(line, b, x);
         }
         for c in 0..4 {
             for x in [tel.e[c], tel.big_e[c], tel.lower[c], tel.upper[c], tel.upsilon[c]] {
-                put(w, b, x)?;
+                push(line, b, x);
             }
         }
         for x in tel.e_omega_dps.iter().chain(tel.omega_d_dps.iter()) {
-            put(w, b, *x)?;
+            push(line, b, *x);
         }
         for x in [
             tel.phi_hat_v,
@@ -95,9 +118,10 @@ impl TrajectoryWriter {
             u.surfaces_rad.y,
             u.surfaces_rad.z,
         ] {
-            put(w, b, x)?;
+            push(line, b, x);
         }
-        w.write_all(b"\n")?;
+        line.push(b'\n');
+        self.out.write_all(line)?;
         self.rows += 1;
         Ok(())
     }
