@@ -276,6 +276,7 @@ pub fn run(
             &mut kills,
             interrupted,
             progress.as_ref(),
+            plant_grace(r),
         ),
         Err(e) => Err(e),
     };
@@ -326,6 +327,16 @@ struct KillLog {
     died: Vec<(u32, f64)>,
 }
 
+/// How long a child may take to stop after our SIGTERM before it gets SIGKILL.
+const STOP_GRACE: Duration = Duration::from_millis(1500);
+
+/// The plant's [`STOP_GRACE`] plus 10 µs per trajectory row the run can have: after a stop it
+/// writes `trajectory.csv` from its spool (≈ 1.5 µs per row on this project's VM).
+fn plant_grace(r: &Resolved) -> Duration {
+    let rows = r.scenario.agents as u64 * (r.steps + 1);
+    STOP_GRACE + Duration::from_micros(10 * rows)
+}
+
 /// Waits for every child, reaping each at once (an unreaped zombie keeps its iceoryx2 lock and
 /// is never seen as dead). Serves the coordinator's pauses: kills the planned agents there,
 /// reaps them, then lets it go on. An agent's death is a fault, not a failure; the
@@ -339,6 +350,7 @@ fn supervise(
     kills: &mut KillLog,
     interrupted: &Arc<AtomicBool>,
     progress: Option<&indicatif::ProgressBar>,
+    plant_grace: Duration,
 ) -> Result<Option<String>, Failure> {
     let mut failure: Option<String> = None;
     let mut stop_since: Option<Instant> = None;
@@ -450,8 +462,14 @@ fn supervise(
             stop_since = Some(Instant::now());
             procs.iter().for_each(|p| signal(p, libc::SIGTERM));
         }
-        if stop_since.is_some_and(|t| t.elapsed() > Duration::from_millis(1500)) {
-            procs.iter().for_each(|p| signal(p, libc::SIGKILL));
+        // The plant writes the trajectory of the steps flown from its spool before it exits.
+        if let Some(t) = stop_since {
+            for p in procs.iter() {
+                let grace = if p.name == "plant" { plant_grace } else { STOP_GRACE };
+                if t.elapsed() > grace {
+                    signal(p, libc::SIGKILL);
+                }
+            }
         }
         // A pause line from the coordinator ends the wait at once.
         match rx.recv_timeout(Duration::from_millis(2)) {
@@ -532,6 +550,7 @@ fn summarize(
                 } else {
                     0.0
                 },
+                render_s: traj.render_s,
             }
         }
         _ => Timing::default(),

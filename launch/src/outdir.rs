@@ -73,20 +73,33 @@ impl Staged {
 /// shortest round-trip floats).
 pub const TRAJECTORY_ROW_BYTES: u64 = 1000;
 
+/// Bytes per row of the multi-process plant's `trajectory.spool` (raw bits, 404 B), which
+/// exists next to the CSV until the CSV is complete.
+pub const SPOOL_ROW_BYTES: u64 = 404;
+
 impl Staged {
     /// Refuses a run whose trajectory (`uavs × steps` rows) would not fit on the disk of the
-    /// run directory, before anything is spawned; returns the estimated size in bytes.
-    pub fn check_space(&self, uavs: usize, steps: u64) -> Result<u64, Failure> {
-        let need = (uavs as u64).saturating_mul(steps).saturating_mul(TRAJECTORY_ROW_BYTES);
+    /// run directory, before anything is spawned — with the plant's spool beside it when
+    /// `spooled`; returns the estimated size of the CSV in bytes.
+    pub fn check_space(&self, uavs: usize, steps: u64, spooled: bool) -> Result<u64, Failure> {
+        let rows = (uavs as u64).saturating_mul(steps);
+        let csv = rows.saturating_mul(TRAJECTORY_ROW_BYTES);
+        let spool = if spooled {
+            rows.saturating_mul(SPOOL_ROW_BYTES)
+        } else {
+            0
+        };
+        let need = csv.saturating_add(spool);
         match free_bytes(&self.tmp) {
             Some(free) if need > free => Err(Failure::Input(format!(
-                "--out {}: trajectory.csv needs about {} ({uavs} UAVs × {steps} steps × ~1 kB), only {} free there; \
+                "--out {}: trajectory.csv needs about {} ({uavs} UAVs × {steps} steps × ~1 kB{}), only {} free there; \
                  shorten --t-end, fly fewer UAVs or write elsewhere",
                 self.target.display(),
                 human_bytes(need),
+                if spooled { ", 1.4 kB with the plant's spool" } else { "" },
                 human_bytes(free)
             ))),
-            _ => Ok(need),
+            _ => Ok(csv),
         }
     }
 }

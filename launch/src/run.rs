@@ -84,7 +84,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| outdir::default_dir(&r.scenario.name, r.scenario.mechanism.name()));
     let staged = outdir::stage(&target)?;
     // Rows k = 0..=steps of every UAV: refuse a run the disk cannot hold, warn of a big one.
-    let traj_bytes = staged.check_space(r.scenario.agents, r.steps + 1)?;
+    let traj_bytes = staged.check_space(r.scenario.agents, r.steps + 1, !a.in_process)?;
     if traj_bytes > BIG_TRAJECTORY_BYTES && !a.quiet {
         eprintln!(
             "note: trajectory.csv will be about {} ({} UAVs × {} steps)",

@@ -69,7 +69,8 @@ fn run(a: &Args) -> Result<()> {
     let ex = Expect { run, agents: n as u32 };
     let max_len = states_out.max_len();
     let mut plant = Plant::new(&r);
-    let mut rec = TrajectoryRecorder::create(&RunFiles::new(&a.node.dir), &r)?;
+    // Rows are spooled as raw bits and formatted after the last step (`TrajectorySpool`).
+    let mut rec = TrajectoryRecorder::spooled(&RunFiles::new(&a.node.dir), &r)?;
     let mut rep = PlantReport::default();
 
     // Start-up: wait for the coordinator's start.
@@ -304,14 +305,20 @@ fn run(a: &Args) -> Result<()> {
             break;
         }
     }
-    rep.trajectory = rec.finish()?;
-    rep.alive = alive;
-    rep.interrupted = interrupted;
-    write_report(&plant_report_path(&a.node.dir), &rep)?;
-    // Tell the coordinator the record is complete (it waits for this before it finishes).
+    // Tell the coordinator the step loop is over (it waits for this before it finishes); the
+    // trajectory is written after, off the clock of the loop (`timing.render_s`).
     states_out.send_with(max_len, |b| {
         StatesMsg::encode(run, r.steps, StatesKind::Done, &[], [0; 4], &[], b)
     })?;
     coordinator.notify()?;
+    rep.trajectory = rec.finish()?;
+    tracing::info!(
+        rows = rep.trajectory.rows,
+        took_s = rep.trajectory.render_s,
+        "trajectory.csv written"
+    );
+    rep.alive = alive;
+    rep.interrupted = interrupted;
+    write_report(&plant_report_path(&a.node.dir), &rep)?;
     Ok(())
 }

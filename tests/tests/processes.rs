@@ -291,6 +291,10 @@ fn hundred_uavs_complete() {
     );
     let (sha, rows) = trajectory_hash(&run.trajectory());
     assert_eq!(rows as u64, (steps + 1) * 100, "trajectory.csv rows{ctx}");
+    assert!(
+        !run.trajectory().with_extension("spool").exists(),
+        "the plant's trajectory.spool is left{ctx}"
+    );
     assert_eq!(
         sha,
         str_field(s, "trajectory_sha256"),
@@ -390,6 +394,19 @@ fn interrupt_run(tag: &str, args: &[&str], agents: usize, ready: impl Fn(&Census
         "completed",
         "summary.json `status` of an interrupted run{ctx}"
     );
+    // The plant writes the CSV of the steps flown from its spool before it exits.
+    assert!(
+        !out.join("trajectory.spool").exists(),
+        "trajectory.spool left in the run directory{ctx}"
+    );
+    if let Some(rows) = summary.get("trajectory_rows").and_then(|v| v.as_u64()) {
+        let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap_or_default();
+        assert_eq!(
+            text.lines().count() as u64,
+            rows + 1,
+            "trajectory.csv lines (header + summary.json's trajectory_rows){ctx}"
+        );
+    }
     let leaked = iox2_entries_of_pids(&census.pids(pid));
     assert!(
         leaked.is_empty(),

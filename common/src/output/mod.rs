@@ -28,6 +28,47 @@ pub fn trajectory_header() -> String {
     h
 }
 
+/// The values of a trajectory row after `step,t,uav`, in the columns' order: the 12 states
+/// (hashed), then telemetry and controls.
+pub type RowFields = [f64; ROW_FIELDS];
+pub const ROW_FIELDS: usize = 49;
+
+/// The [`RowFields`] of UAV state `s` with what its agent computed from it.
+pub fn row_fields(s: &UavState, tel: &Telemetry, u: &Controls) -> RowFields {
+    let mut f = [0.0; ROW_FIELDS];
+    let mut i = 0;
+    let mut put = |x: f64| {
+        f[i] = x;
+        i += 1;
+    };
+    s.to_array().into_iter().for_each(&mut put);
+    put(tel.airspeed_mps);
+    put(tel.v_ref_mps);
+    tel.att_ref_deg.into_iter().for_each(&mut put);
+    for c in 0..4 {
+        [tel.e[c], tel.big_e[c], tel.lower[c], tel.upper[c], tel.upsilon[c]]
+            .into_iter()
+            .for_each(&mut put);
+    }
+    tel.e_omega_dps
+        .iter()
+        .chain(tel.omega_d_dps.iter())
+        .copied()
+        .for_each(&mut put);
+    [
+        tel.phi_hat_v,
+        tel.phi_hat_omega,
+        u.thrust_n,
+        u.surfaces_rad.x,
+        u.surfaces_rad.y,
+        u.surfaces_rad.z,
+    ]
+    .into_iter()
+    .for_each(&mut put);
+    debug_assert_eq!(i, ROW_FIELDS);
+    f
+}
+
 #[inline]
 fn put(w: &mut impl Write, buf: &mut ryu::Buffer, x: f64) -> io::Result<()> {
     w.write_all(b",")?;
@@ -80,11 +121,15 @@ impl TrajectoryWriter {
         })
     }
 
-    /// One row: UAV `uav` at step `k`. The row is built in one line buffer and written at
-    /// once: one copy into the file's buffer instead of ≈ 100 small ones.
+    /// One row: UAV `uav` at step `k`.
     pub fn row(&mut self, k: u64, uav: u32, s: &UavState, tel: &Telemetry, u: &Controls) -> io::Result<()> {
-        let st = s.to_array();
-        for x in st {
+        self.fields(k, uav, &row_fields(s, tel, u))
+    }
+
+    /// One row from its [`row_fields`]. The row is built in one line buffer and written at
+    /// once: one copy into the file's buffer instead of ≈ 100 small ones.
+    pub fn fields(&mut self, k: u64, uav: u32, f: &RowFields) -> io::Result<()> {
+        for x in &f[..12] {
             self.sha.update(x.to_le_bytes());
         }
         let line = &mut self.line;
@@ -94,30 +139,7 @@ impl TrajectoryWriter {
         push(line, b, k as f64 * self.dt);
         line.push(b',');
         line.extend_from_slice(self.int.format(uav).as_bytes());
-        for x in st {
-            push(line, b, x);
-        }
-        push(line, b, tel.airspeed_mps);
-        push(line, b, tel.v_ref_mps);
-        for x in tel.att_ref_deg {
-            push(line, b, x);
-        }
-        for c in 0..4 {
-            for x in [tel.e[c], tel.big_e[c], tel.lower[c], tel.upper[c], tel.upsilon[c]] {
-                push(line, b, x);
-            }
-        }
-        for x in tel.e_omega_dps.iter().chain(tel.omega_d_dps.iter()) {
-            push(line, b, *x);
-        }
-        for x in [
-            tel.phi_hat_v,
-            tel.phi_hat_omega,
-            u.thrust_n,
-            u.surfaces_rad.x,
-            u.surfaces_rad.y,
-            u.surfaces_rad.z,
-        ] {
+        for &x in f {
             push(line, b, x);
         }
         line.push(b'\n');
@@ -134,6 +156,114 @@ impl TrajectoryWriter {
     pub fn finish(mut self) -> io::Result<String> {
         self.out.flush()?;
         Ok(hex(&self.sha.finalize()))
+    }
+}
+
+/// Spools `trajectory.csv`'s rows as raw bits and writes the CSV from them at the end.
+///
+/// A row costs ≈ 1.4 µs to format in a warm loop and 2–3 µs on a machine whose cores are
+/// saturated by a swarm's processes, where it competes with the agents for the CPUs: the plant
+/// of a multi-process run therefore only copies each row's [`RowFields`] (404 bytes, little
+/// endian, exact) into `trajectory.spool` while the swarm flies, and [`finish`](Self::finish)
+/// formats them with [`TrajectoryWriter`] after the last step — the same bytes, the same hash.
+/// Dropped without `finish` (an error ended the run), it still writes the CSV of the rows it
+/// has, as the direct writer would have left them.
+pub struct TrajectorySpool {
+    inner: Option<Spool>,
+}
+
+struct Spool {
+    out: BufWriter<File>,
+    spool: std::path::PathBuf,
+    csv: std::path::PathBuf,
+    dt: f64,
+    rows: u64,
+}
+
+/// One spooled row: step (u64), UAV (u32), the fields (f64), little endian.
+const SPOOL_RECORD: usize = 8 + 4 + 8 * ROW_FIELDS;
+
+impl TrajectorySpool {
+    /// Spools into `<csv>.spool` (removed once the CSV is written).
+    pub fn create(csv: &Path, dt: f64) -> io::Result<Self> {
+        let spool = csv.with_extension("spool");
+        let out = BufWriter::with_capacity(1 << 16, File::create(&spool)?);
+        Ok(Self {
+            inner: Some(Spool {
+                out,
+                spool,
+                csv: csv.to_path_buf(),
+                dt,
+                rows: 0,
+            }),
+        })
+    }
+
+    /// One row: UAV `uav` at step `k`.
+    pub fn row(&mut self, k: u64, uav: u32, s: &UavState, tel: &Telemetry, u: &Controls) -> io::Result<()> {
+        let Some(sp) = self.inner.as_mut() else {
+            return Err(io::Error::other("trajectory spool already finished"));
+        };
+        let mut rec = [0u8; SPOOL_RECORD];
+        rec[..8].copy_from_slice(&k.to_le_bytes());
+        rec[8..12].copy_from_slice(&uav.to_le_bytes());
+        for (chunk, x) in rec[12..].chunks_exact_mut(8).zip(row_fields(s, tel, u)) {
+            chunk.copy_from_slice(&x.to_le_bytes());
+        }
+        sp.out.write_all(&rec)?;
+        sp.rows += 1;
+        Ok(())
+    }
+
+    pub fn rows(&self) -> u64 {
+        self.inner.as_ref().map_or(0, |sp| sp.rows)
+    }
+
+    /// Writes `trajectory.csv` from the spool, removes the spool, and returns the hex SHA-256
+    /// of the state columns.
+    pub fn finish(mut self) -> io::Result<String> {
+        match self.inner.take() {
+            Some(sp) => sp.render(),
+            None => Err(io::Error::other("trajectory spool already finished")),
+        }
+    }
+}
+
+impl Spool {
+    fn render(self) -> io::Result<String> {
+        let Spool {
+            out,
+            spool,
+            csv,
+            dt,
+            rows,
+            ..
+        } = self;
+        drop(out.into_inner().map_err(|e| e.into_error())?);
+        let mut inp = io::BufReader::with_capacity(1 << 16, File::open(&spool)?);
+        let mut w = TrajectoryWriter::create(&csv, dt)?;
+        let mut rec = [0u8; SPOOL_RECORD];
+        let mut f = [0.0; ROW_FIELDS];
+        for _ in 0..rows {
+            io::Read::read_exact(&mut inp, &mut rec)?;
+            let k = u64::from_le_bytes(rec[..8].try_into().map_err(io::Error::other)?);
+            let uav = u32::from_le_bytes(rec[8..12].try_into().map_err(io::Error::other)?);
+            for (x, chunk) in f.iter_mut().zip(rec[12..].chunks_exact(8)) {
+                *x = f64::from_le_bytes(chunk.try_into().map_err(io::Error::other)?);
+            }
+            w.fields(k, uav, &f)?;
+        }
+        let sha = w.finish()?;
+        std::fs::remove_file(&spool)?;
+        Ok(sha)
+    }
+}
+
+impl Drop for TrajectorySpool {
+    fn drop(&mut self) {
+        if let Some(sp) = self.inner.take() {
+            let _ = sp.render();
+        }
     }
 }
 
@@ -196,5 +326,88 @@ impl TriggerLog {
     pub fn finish(mut self) -> io::Result<Vec<[u64; 4]>> {
         self.out.flush()?;
         Ok(self.counts)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fresh scratch directory (removed by the test).
+    fn scratch(tag: &str) -> std::path::PathBuf {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0);
+        let d = std::env::temp_dir().join(format!("dstc-output-{tag}-{}-{nanos}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// Row `i`: every column different, with the awkward floats (−0, subnormal, huge,
+    /// non-finite) somewhere.
+    fn row(i: u64) -> (UavState, Telemetry, Controls) {
+        let odd = [
+            -0.0,
+            5e-324,
+            1.7976931348623157e308,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut v = (0..ROW_FIELDS).map(|j| (i as f64 + 1.0) * (j as f64 - 20.5) / 3.0);
+        let mut a = [0.0; 12];
+        a.iter_mut().for_each(|x| *x = v.next().unwrap());
+        let mut tel = Telemetry {
+            airspeed_mps: v.next().unwrap(),
+            v_ref_mps: v.next().unwrap(),
+            ..Telemetry::default()
+        };
+        tel.att_ref_deg.iter_mut().for_each(|x| *x = v.next().unwrap());
+        tel.e = [odd[i as usize % odd.len()], 1.0 / 3.0, -2.5e-7, 12.0];
+        tel.upper = [f64::INFINITY, 1.0, 2.0, 3.0];
+        let u = Controls::default();
+        (UavState::from_array(&a), tel, u)
+    }
+
+    #[test]
+    fn spooled_rows_give_the_bytes_and_hash_of_direct_rows() {
+        let d = scratch("spool");
+        let (direct, spooled) = (d.join("direct.csv"), d.join("spooled.csv"));
+        let mut w = TrajectoryWriter::create(&direct, 0.005).unwrap();
+        let mut sp = TrajectorySpool::create(&spooled, 0.005).unwrap();
+        for i in 0..300 {
+            let (s, tel, u) = row(i);
+            w.row(i / 3, (i % 3) as u32 + 1, &s, &tel, &u).unwrap();
+            sp.row(i / 3, (i % 3) as u32 + 1, &s, &tel, &u).unwrap();
+        }
+        assert_eq!(sp.rows(), 300);
+        let (a, b) = (w.finish().unwrap(), sp.finish().unwrap());
+        assert_eq!(a, b, "state hash");
+        let (a_csv, b_csv) = (std::fs::read(&direct).unwrap(), std::fs::read(&spooled).unwrap());
+        assert_eq!(a_csv.iter().filter(|&&c| c == b'\n').count(), 301);
+        assert!(a_csv == b_csv, "spooled CSV differs from the direct one");
+        assert!(!spooled.with_extension("spool").exists(), "spool left behind");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn a_dropped_spool_still_writes_its_rows() {
+        let d = scratch("drop");
+        let csv = d.join("trajectory.csv");
+        {
+            let mut sp = TrajectorySpool::create(&csv, 0.005).unwrap();
+            for i in 0..4 {
+                let (s, tel, u) = row(i);
+                sp.row(i, 1, &s, &tel, &u).unwrap();
+            }
+            assert!(csv.with_extension("spool").exists());
+            assert!(!csv.exists(), "the CSV is written at the end, not row by row");
+        }
+        let text = std::fs::read_to_string(&csv).unwrap();
+        assert_eq!(text.lines().count(), 5, "header and 4 rows");
+        assert!(text.lines().nth(4).unwrap().starts_with("3,0.015,1,"));
+        assert!(!csv.with_extension("spool").exists());
+        std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -67,6 +67,10 @@ pub struct Timing {
     pub loop_s: f64,
     /// `loop_s / steps` in µs.
     pub us_per_step: f64,
+    /// After the loop: the plant writing `trajectory.csv` from its spool (multi-process runs;
+    /// part of `wall_s`, not of `loop_s`).
+    #[serde(default)]
+    pub render_s: f64,
 }
 
 impl Timing {
@@ -76,6 +80,7 @@ impl Timing {
             startup_s: (wall_s - loop_s).max(0.0),
             loop_s,
             us_per_step: if steps > 0 { loop_s * 1e6 / steps as f64 } else { 0.0 },
+            render_s: 0.0,
         }
     }
 }

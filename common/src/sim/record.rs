@@ -5,7 +5,9 @@ use crate::control::{Broadcast, Telemetry};
 use crate::metrics::ChannelMetrics;
 use crate::metrics::SwarmMetrics;
 use crate::model::{Controls, UavState};
-use crate::output::{Channels, Divergence, Messages, Summary, Timing, TrajectoryWriter, TriggerLog, UavSummary};
+use crate::output::{
+    Channels, Divergence, Messages, Summary, Timing, TrajectorySpool, TrajectoryWriter, TriggerLog, UavSummary,
+};
 use crate::scenario::Resolved;
 use serde::{Deserialize, Serialize};
 
@@ -112,8 +114,14 @@ impl StepSink for Trace {
 
 /// Records the trajectory rows and the metrics (the plant's share of a run's outputs).
 pub struct TrajectoryRecorder {
-    traj: TrajectoryWriter,
+    rows: Rows,
     metrics: SwarmMetrics,
+}
+
+/// Where the rows go: formatted at once, or spooled and formatted at the end.
+enum Rows {
+    Direct(TrajectoryWriter),
+    Spooled(TrajectorySpool),
 }
 
 /// What a [`TrajectoryRecorder`] found: the file's hash and row count, per-UAV metrics.
@@ -122,15 +130,36 @@ pub struct TrajectoryReport {
     pub sha256: String,
     pub rows: u64,
     pub uavs: Vec<[ChannelMetrics; 4]>,
+    /// Time spent writing the CSV from the spool after the last step (s; 0 if written row by
+    /// row).
+    #[serde(default)]
+    pub render_s: f64,
 }
 
 impl TrajectoryRecorder {
+    /// Formats every row as it comes (the in-process run: nothing to compete with).
     pub fn create(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
+        Ok(Self::with(
+            Rows::Direct(TrajectoryWriter::create(&files.trajectory(), r.scenario.dt)?),
+            r,
+        ))
+    }
+
+    /// Spools the rows and formats them in [`finish`](Self::finish) (the plant: see
+    /// [`TrajectorySpool`]); the same file.
+    pub fn spooled(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
+        Ok(Self::with(
+            Rows::Spooled(TrajectorySpool::create(&files.trajectory(), r.scenario.dt)?),
+            r,
+        ))
+    }
+
+    fn with(rows: Rows, r: &Resolved) -> Self {
         let s = &r.scenario;
-        Ok(Self {
-            traj: TrajectoryWriter::create(&files.trajectory(), s.dt)?,
+        Self {
+            rows,
             metrics: SwarmMetrics::new(s.agents, s.dt, s.metrics.window_s, s.metrics.settle_band, r.steps),
-        })
+        }
     }
 
     /// Records step `k` of every UAV; the final row (`last`) is not part of the metrics, which
@@ -145,7 +174,11 @@ impl TrajectoryRecorder {
         last: bool,
     ) -> std::io::Result<()> {
         for (i, s) in states.iter().enumerate() {
-            self.traj.row(k, i as u32 + 1, s, &tels[i], &controls[i])?;
+            let uav = i as u32 + 1;
+            match &mut self.rows {
+                Rows::Direct(w) => w.row(k, uav, s, &tels[i], &controls[i])?,
+                Rows::Spooled(w) => w.row(k, uav, s, &tels[i], &controls[i])?,
+            }
             if !last && alive[i] {
                 self.metrics.add(i as u32 + 1, k, &tels[i]);
             }
@@ -154,11 +187,16 @@ impl TrajectoryRecorder {
     }
 
     pub fn finish(self) -> std::io::Result<TrajectoryReport> {
-        let rows = self.traj.rows();
+        let started = std::time::Instant::now();
+        let (rows, sha256, render_s) = match self.rows {
+            Rows::Direct(w) => (w.rows(), w.finish()?, 0.0),
+            Rows::Spooled(w) => (w.rows(), w.finish()?, started.elapsed().as_secs_f64()),
+        };
         Ok(TrajectoryReport {
-            sha256: self.traj.finish()?,
+            sha256,
             rows,
             uavs: self.metrics.finish(),
+            render_s,
         })
     }
 }
