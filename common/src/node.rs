@@ -245,6 +245,32 @@ pub fn pin_to_cpu(cpu: usize) -> std::io::Result<()> {
     Ok(())
 }
 
+/// When the plant formats `trajectory.csv` (`swarm run --trajectory-writes`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrajectoryWrites {
+    /// Each row during the step loop, after the states of the next step are out.
+    Inline,
+    /// Rows spooled as raw bits during the loop, formatted after the last step
+    /// ([`crate::output::TrajectorySpool`]).
+    Deferred,
+}
+
+impl TrajectoryWrites {
+    /// UAVs per CPU from which `auto` defers: there the swarm's processes keep every core busy
+    /// and formatting in the loop takes CPU from the agents (docs/BENCHMARKS.md: −7 to −9 % per
+    /// step at N = 100 on 2 CPUs, nothing measurable at N = 30, +6 % at N = 10).
+    pub const DEFER_FROM_UAVS_PER_CPU: usize = 25;
+
+    /// The `auto` choice for `uavs` UAVs on `cpus` CPUs.
+    pub fn auto(uavs: usize, cpus: usize) -> Self {
+        if uavs >= Self::DEFER_FROM_UAVS_PER_CPU * cpus.max(1) {
+            Self::Deferred
+        } else {
+            Self::Inline
+        }
+    }
+}
+
 /// Where the processes of a run go.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Placement {
@@ -286,5 +312,21 @@ pub fn process_main<E: std::fmt::Display>(name: &str, args: &NodeArgs, run: impl
             eprintln!("{name}: {e:#}");
             std::process::exit(1);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TrajectoryWrites;
+
+    #[test]
+    fn auto_defers_the_trajectory_only_where_the_cores_are_saturated() {
+        // 2 CPUs: N = 3, 10, 30 inline (measured: no gain or a loss), N = 100 deferred.
+        assert_eq!(TrajectoryWrites::auto(3, 2), TrajectoryWrites::Inline);
+        assert_eq!(TrajectoryWrites::auto(30, 2), TrajectoryWrites::Inline);
+        assert_eq!(TrajectoryWrites::auto(50, 2), TrajectoryWrites::Deferred);
+        assert_eq!(TrajectoryWrites::auto(100, 2), TrajectoryWrites::Deferred);
+        assert_eq!(TrajectoryWrites::auto(100, 8), TrajectoryWrites::Inline);
+        assert_eq!(TrajectoryWrites::auto(1000, 0), TrajectoryWrites::Deferred);
     }
 }

@@ -48,6 +48,10 @@ pub struct RunArgs {
     /// How processes wait for each other: auto, block, or spin (poll 30 µs with sched_yield, then block).
     #[arg(long, value_name = "W", default_value = "auto")]
     pub wait: WaitArg,
+    /// When the plant formats trajectory.csv: auto (deferred from 25 UAVs per CPU), inline
+    /// (each row during the loop), or deferred (rows spooled raw, formatted after the last step).
+    #[arg(long, value_name = "W", default_value = "auto")]
+    pub trajectory_writes: TrajectoryWritesArg,
     /// Kill agent ID (SIGKILL) when the run reaches T seconds; repeatable. In-process: the same
     /// fault simulated at the same step.
     #[arg(long, value_name = "ID@T")]
@@ -117,6 +121,13 @@ pub enum PlacementArg {
     None,
     OneCore,
     Spread,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TrajectoryWritesArg {
+    Auto,
+    Inline,
+    Deferred,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

@@ -30,6 +30,8 @@ pub struct MultiOptions {
     pub restarts: Vec<common::sim::Restart>,
     /// `--agents-per-process K`: agent controllers hosted per agent process.
     pub agents_per_process: usize,
+    /// `--trajectory-writes`, resolved.
+    pub trajectory_writes: node::TrajectoryWrites,
 }
 
 /// How to start an agent process again at a `--restart` (everything but its id and step).
@@ -236,6 +238,9 @@ pub fn run(
     coord_args.extend(place(0));
     let mut plant_args = common_args.clone();
     plant_args.extend(place(1));
+    if opt.trajectory_writes == node::TrajectoryWrites::Deferred {
+        plant_args.push("--defer-trajectory".into());
+    }
     let started = (|| -> Result<(), Failure> {
         procs.push(spawn("coordinator", &coord_bin, &coord_args, &logs, true)?);
         procs.push(spawn("plant", &plant_bin, &plant_args, &logs, false)?);
@@ -276,7 +281,7 @@ pub fn run(
             &mut kills,
             interrupted,
             progress.as_ref(),
-            plant_grace(r),
+            plant_grace(r, opt.trajectory_writes),
         ),
         Err(e) => Err(e),
     };
@@ -330,11 +335,16 @@ struct KillLog {
 /// How long a child may take to stop after our SIGTERM before it gets SIGKILL.
 const STOP_GRACE: Duration = Duration::from_millis(1500);
 
-/// The plant's [`STOP_GRACE`] plus 10 µs per trajectory row the run can have: after a stop it
-/// writes `trajectory.csv` from its spool (≈ 1.5 µs per row on this project's VM).
-fn plant_grace(r: &Resolved) -> Duration {
-    let rows = r.scenario.agents as u64 * (r.steps + 1);
-    STOP_GRACE + Duration::from_micros(10 * rows)
+/// The plant's [`STOP_GRACE`]; deferred, plus 10 µs per trajectory row the run can have: after
+/// a stop it writes `trajectory.csv` from its spool (≈ 1.5–2 µs per row on this project's VM).
+fn plant_grace(r: &Resolved, writes: node::TrajectoryWrites) -> Duration {
+    match writes {
+        node::TrajectoryWrites::Inline => STOP_GRACE,
+        node::TrajectoryWrites::Deferred => {
+            let rows = r.scenario.agents as u64 * (r.steps + 1);
+            STOP_GRACE + Duration::from_micros(10 * rows)
+        }
+    }
 }
 
 /// Waits for every child, reaping each at once (an unreaped zombie keeps its iceoryx2 lock and

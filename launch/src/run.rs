@@ -10,7 +10,7 @@ use common::scenario::{Resolved, Scenario};
 use common::sim::{self, Outcome, Recorder, RunFiles};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::cli::{PlacementArg, RunArgs, WaitArg};
+use crate::cli::{PlacementArg, RunArgs, TrajectoryWritesArg, WaitArg};
 use crate::multi;
 use crate::outdir;
 use crate::Failure;
@@ -84,7 +84,9 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| outdir::default_dir(&r.scenario.name, r.scenario.mechanism.name()));
     let staged = outdir::stage(&target)?;
     // Rows k = 0..=steps of every UAV: refuse a run the disk cannot hold, warn of a big one.
-    let traj_bytes = staged.check_space(r.scenario.agents, r.steps + 1, !a.in_process)?;
+    let spooled =
+        !a.in_process && trajectory_writes(a.trajectory_writes, r.scenario.agents) == node::TrajectoryWrites::Deferred;
+    let traj_bytes = staged.check_space(r.scenario.agents, r.steps + 1, spooled)?;
     if traj_bytes > BIG_TRAJECTORY_BYTES && !a.quiet {
         eprintln!(
             "note: trajectory.csv will be about {} ({} UAVs × {} steps)",
@@ -109,6 +111,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             placement,
             spin_us,
             agents_per_process: agents_per_process(a, r.scenario.agents, !kills.is_empty())?,
+            trajectory_writes: trajectory_writes(a.trajectory_writes, r.scenario.agents),
             kills: kills.clone(),
             restarts: restarts.clone(),
         };
@@ -262,6 +265,18 @@ fn step_timeout_ms(r: &Resolved, realtime: f64) -> u64 {
 fn policy(a: &RunArgs, _agents: usize) -> (node::Placement, u64) {
     let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
     resolve_policy(a.placement, a.wait, cpus)
+}
+
+/// `--trajectory-writes`, `auto` resolved by N and the CPUs this process may use.
+pub(crate) fn trajectory_writes(w: TrajectoryWritesArg, uavs: usize) -> node::TrajectoryWrites {
+    match w {
+        TrajectoryWritesArg::Inline => node::TrajectoryWrites::Inline,
+        TrajectoryWritesArg::Deferred => node::TrajectoryWrites::Deferred,
+        TrajectoryWritesArg::Auto => {
+            let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
+            node::TrajectoryWrites::auto(uavs, cpus)
+        }
+    }
 }
 
 /// The placement and the poll budget (µs) of `--placement P --wait W` with `cpus` CPUs, `auto`

@@ -22,6 +22,10 @@ struct Args {
     /// How long after a step's release a missing control makes the plant look for dead nodes (ms).
     #[arg(long, default_value_t = 5)]
     suspect_ms: u64,
+    /// Spool trajectory rows as raw bits and write trajectory.csv after the last step
+    /// (`swarm run --trajectory-writes`); without it, each row is formatted during the loop.
+    #[arg(long)]
+    defer_trajectory: bool,
     #[command(flatten)]
     node: NodeArgs,
 }
@@ -69,8 +73,13 @@ fn run(a: &Args) -> Result<()> {
     let ex = Expect { run, agents: n as u32 };
     let max_len = states_out.max_len();
     let mut plant = Plant::new(&r);
-    // Rows are spooled as raw bits and formatted after the last step (`TrajectorySpool`).
-    let mut rec = TrajectoryRecorder::spooled(&RunFiles::new(&a.node.dir), &r)?;
+    let files = RunFiles::new(&a.node.dir);
+    let mut rec = if a.defer_trajectory {
+        // Rows are spooled as raw bits and formatted after the last step (`TrajectorySpool`).
+        TrajectoryRecorder::spooled(&files, &r)?
+    } else {
+        TrajectoryRecorder::create(&files, &r)?
+    };
     let mut rep = PlantReport::default();
 
     // Start-up: wait for the coordinator's start.
@@ -305,8 +314,8 @@ fn run(a: &Args) -> Result<()> {
             break;
         }
     }
-    // Tell the coordinator the step loop is over (it waits for this before it finishes); the
-    // trajectory is written after, off the clock of the loop (`timing.render_s`).
+    // Tell the coordinator the step loop is over (it waits for this before it finishes); a
+    // deferred trajectory is written after, off the clock of the loop (`timing.render_s`).
     states_out.send_with(max_len, |b| {
         StatesMsg::encode(run, r.steps, StatesKind::Done, &[], [0; 4], &[], b)
     })?;

@@ -10,7 +10,9 @@ use swarm_tests::*;
 /// 2. broadcasts_sent == broadcasts_received_by_coordinator == rows of triggers.csv ==
 ///    in-process broadcasts_sent == sum of per-UAV per-channel triggers; controls ==
 ///    (steps+1)*agents; states == steps+1; triggers.csv equal as a multiset of rows;
-/// 3. `trajectory_sha256` recomputed from trajectory.csv equals the summary's.
+/// 3. `trajectory_sha256` recomputed from trajectory.csv equals the summary's;
+/// 4. trajectory.csv byte for byte the in-process one (whether the plant formats its rows in
+///    the loop or after it: `--trajectory-writes`), and no spool left.
 fn check_identity(tag: &str, args: &[&str], agents: u64) {
     require_binaries();
     let dir = Scratch::new(tag);
@@ -149,6 +151,20 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
         ),
     );
 
+    // 4. The same file.
+    match first_difference(&mp.trajectory(), &ip.trajectory()) {
+        Ok(None) => {}
+        Ok(Some(at)) => check(
+            false,
+            format!("trajectory.csv differs between the modes from byte {at}"),
+        ),
+        Err(e) => check(false, format!("comparing trajectory.csv: {e}")),
+    }
+    check(
+        !mp.trajectory().with_extension("spool").exists(),
+        "the plant's trajectory.spool is left".into(),
+    );
+
     assert!(
         fails.is_empty(),
         "{} check(s) failed:\n - {}\n{}",
@@ -161,6 +177,46 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
 #[test]
 fn paper_dstcm_multi_process_equals_in_process() {
     check_identity("id-dstcm", &["--mechanism", "dstcm"], 3);
+}
+
+/// The plant spools the rows and formats them after the last step: the same file.
+#[test]
+fn paper_dstcm_deferred_trajectory_equals_in_process() {
+    check_identity(
+        "id-deferred",
+        &["--mechanism", "dstcm", "--trajectory-writes", "deferred"],
+        3,
+    );
+}
+
+/// The offset of the first byte where two files differ (None: identical), read in chunks.
+fn first_difference(a: &std::path::Path, b: &std::path::Path) -> std::io::Result<Option<u64>> {
+    use std::io::Read;
+    let (mut fa, mut fb) = (std::fs::File::open(a)?, std::fs::File::open(b)?);
+    let (mut ba, mut bb) = (vec![0u8; 1 << 16], vec![0u8; 1 << 16]);
+    let mut at = 0u64;
+    loop {
+        let na = fa.read(&mut ba)?;
+        let mut nb = 0;
+        while nb < na {
+            let got = fb.read(&mut bb[nb..na])?;
+            if got == 0 {
+                break;
+            }
+            nb += got;
+        }
+        if let Some(i) = (0..na.min(nb)).find(|&i| ba[i] != bb[i]) {
+            return Ok(Some(at + i as u64));
+        }
+        if na != nb {
+            return Ok(Some(at + na.min(nb) as u64));
+        }
+        if na == 0 {
+            // a is done: b must be too.
+            return Ok((fb.read(&mut bb)? != 0).then_some(at));
+        }
+        at += na as u64;
+    }
 }
 
 #[test]
@@ -193,6 +249,24 @@ fn random30_multi_process_equals_in_process() {
     check_identity(
         "id-random30",
         &["--agents", "30", "--topology", "random", "--seed", "1"],
+        30,
+    );
+}
+
+#[test]
+fn random30_deferred_trajectory_equals_in_process() {
+    check_identity(
+        "id-random30-deferred",
+        &[
+            "--agents",
+            "30",
+            "--topology",
+            "random",
+            "--seed",
+            "1",
+            "--trajectory-writes",
+            "deferred",
+        ],
         30,
     );
 }
