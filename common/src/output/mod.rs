@@ -85,13 +85,6 @@ fn format_f64(buf: &mut ryu::Buffer, x: f64) -> &str {
     }
 }
 
-/// Appends `,x` to a line.
-#[inline]
-fn push(line: &mut Vec<u8>, buf: &mut ryu::Buffer, x: f64) {
-    line.push(b',');
-    line.extend_from_slice(format_f64(buf, x).as_bytes());
-}
-
 /// Writes `trajectory.csv` row by row and hashes the 12 state columns as little-endian f64.
 pub struct TrajectoryWriter {
     out: BufWriter<File>,
@@ -99,16 +92,11 @@ pub struct TrajectoryWriter {
     rows: u64,
     dt: f64,
     buf: ryu::Buffer,
-    int: itoa::Buffer,
-    /// The row being built (≈ 900 bytes).
-    line: Vec<u8>,
 }
 
 impl TrajectoryWriter {
     pub fn create(path: &Path, dt: f64) -> io::Result<Self> {
-        // 64 KiB, not more: the buffer is rewritten every ≈ 70 rows, so it stays in the cache
-        // (a 1 MiB one cost a cache miss per 64 bytes written on a busy machine).
-        let mut out = BufWriter::with_capacity(1 << 16, File::create(path)?);
+        let mut out = BufWriter::with_capacity(1 << 20, File::create(path)?);
         writeln!(out, "{}", trajectory_header())?;
         Ok(Self {
             out,
@@ -116,8 +104,6 @@ impl TrajectoryWriter {
             rows: 0,
             dt,
             buf: ryu::Buffer::new(),
-            int: itoa::Buffer::new(),
-            line: Vec::with_capacity(1024),
         })
     }
 
@@ -126,24 +112,20 @@ impl TrajectoryWriter {
         self.fields(k, uav, &row_fields(s, tel, u))
     }
 
-    /// One row from its [`row_fields`]. The row is built in one line buffer and written at
-    /// once: one copy into the file's buffer instead of ≈ 100 small ones.
+    /// One row from its [`row_fields`].
     pub fn fields(&mut self, k: u64, uav: u32, f: &RowFields) -> io::Result<()> {
         for x in &f[..12] {
             self.sha.update(x.to_le_bytes());
         }
-        let line = &mut self.line;
+        let w = &mut self.out;
         let b = &mut self.buf;
-        line.clear();
-        line.extend_from_slice(self.int.format(k).as_bytes());
-        push(line, b, k as f64 * self.dt);
-        line.push(b',');
-        line.extend_from_slice(self.int.format(uav).as_bytes());
+        write!(w, "{k}")?;
+        put(w, b, k as f64 * self.dt)?;
+        write!(w, ",{uav}")?;
         for &x in f {
-            push(line, b, x);
+            put(w, b, x)?;
         }
-        line.push(b'\n');
-        self.out.write_all(line)?;
+        w.write_all(b"\n")?;
         self.rows += 1;
         Ok(())
     }
