@@ -256,9 +256,9 @@ pub enum TrajectoryWrites {
 }
 
 impl TrajectoryWrites {
-    /// UAVs per CPU from which `auto` defers: there the swarm's processes keep every core busy
-    /// and formatting in the loop takes CPU from the agents (docs/BENCHMARKS.md: −7 to −9 % per
-    /// step at N = 100 on 2 CPUs, nothing measurable at N = 30, +6 % at N = 10).
+    /// UAVs per CPU from which `auto` defers: one plant formatting that many rows per step
+    /// holds up the loop (docs/BENCHMARKS.md, 2 CPUs: N = 1000 5.2–6.3 → 2.4–4.3 ms per step;
+    /// N = 100 within noise; N = 10 6 % slower deferred).
     pub const DEFER_FROM_UAVS_PER_CPU: usize = 25;
 
     /// The `auto` choice for `uavs` UAVs on `cpus` CPUs.
