@@ -48,8 +48,9 @@ pub struct RunArgs {
     /// How processes wait for each other: auto, block, or spin (poll 30 µs with sched_yield, then block).
     #[arg(long, value_name = "W", default_value = "auto")]
     pub wait: WaitArg,
-    /// When the plant formats trajectory.csv: auto (deferred from 25 UAVs per CPU), inline
-    /// (each row during the loop), or deferred (rows spooled raw, formatted after the last step).
+    /// When the plant of a multi-process run formats trajectory.csv: auto (deferred from 25 UAVs
+    /// per CPU), inline (each row during the loop), or deferred (rows spooled raw, formatted
+    /// after the last step). The in-process run always writes inline.
     #[arg(long, value_name = "W", default_value = "auto")]
     pub trajectory_writes: TrajectoryWritesArg,
     /// Kill agent ID (SIGKILL) when the run reaches T seconds; repeatable. In-process: the same
