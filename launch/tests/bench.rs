@@ -66,8 +66,14 @@ fn tiny_bench_writes_every_output() {
     }
     assert_eq!(b["fits"].as_array().unwrap().len(), 3);
     assert!(b["machine"]["cpus"].as_u64().unwrap() >= 1);
+    // Multi-process rows say when their plant wrote the trajectory (`auto`: inline at N ≤ 3).
+    for r in b["rows"].as_array().unwrap() {
+        let want = (r["mode"] == "multi-process").then_some("inline");
+        assert_eq!(r["trajectory"].as_str(), want, "{r}");
+    }
     let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
     assert_eq!(csv.lines().count(), 7, "{csv}");
+    assert!(csv.lines().next().unwrap().contains(",trajectory,"), "{csv}");
     assert!(std::fs::read_to_string(out.join("bench-steps.svg"))
         .unwrap()
         .contains("<svg"));

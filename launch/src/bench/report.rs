@@ -71,6 +71,9 @@ pub struct Row {
     pub agents: usize,
     pub placement: Option<&'static str>,
     pub wait: Option<&'static str>,
+    /// Multi-process: when its plant formatted `trajectory.csv` (`swarm run`'s default
+    /// `--trajectory-writes auto` for this N on these CPUs: "inline" or "deferred").
+    pub trajectory: Option<&'static str>,
     pub main: bool,
     pub runs: usize,
     pub failed: usize,
@@ -170,6 +173,12 @@ fn row(m: &Measurement, dt_s: f64) -> Row {
         agents: m.agents,
         placement: m.policy.map(Policy::placement_name),
         wait: m.policy.map(Policy::wait_name),
+        trajectory: (m.mode == Mode::MultiProcess).then(|| {
+            match crate::run::trajectory_writes(crate::cli::TrajectoryWritesArg::Auto, m.agents) {
+                common::node::TrajectoryWrites::Inline => "inline",
+                common::node::TrajectoryWrites::Deferred => "deferred",
+            }
+        }),
         main: m.main,
         runs: m.samples.len(),
         failed: m.failures.len(),
@@ -371,7 +380,7 @@ impl Report {
         let json = serde_json::to_string_pretty(self).map_err(|e| Failure::Run(format!("encoding bench.json: {e}")))?;
         std::fs::write(dir.join("bench.json"), json + "\n")?;
         let mut csv = String::from(
-            "mode,agents,placement,wait,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\
+            "mode,agents,placement,wait,trajectory,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\
              cpu_us_per_step,max_rss_kib,agent_rss_mean_kib,agent_rss_max_kib,plant_rss_kib,coordinator_rss_kib,agents_cpu_us_per_step,\
              plant_cpu_us_per_step,coordinator_cpu_us_per_step,launcher_cpu_us_per_step,p50_us,p99_us,floor_ratio,load1_mean,other_cores_mean\n",
         );
@@ -379,11 +388,12 @@ impl Report {
         for r in &self.rows {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.mode.name(),
                 r.agents,
                 r.placement.unwrap_or(""),
                 r.wait.unwrap_or(""),
+                r.trajectory.unwrap_or(""),
                 r.main,
                 r.runs,
                 r.failed,
