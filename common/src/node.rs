@@ -261,6 +261,14 @@ impl TrajectoryWrites {
     /// N = 100 within noise; N = 10 6 % slower deferred).
     pub const DEFER_FROM_UAVS_PER_CPU: usize = 25;
 
+    /// `inline` or `deferred`, as `--trajectory-writes` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Inline => "inline",
+            Self::Deferred => "deferred",
+        }
+    }
+
     /// The `auto` choice for `uavs` UAVs on `cpus` CPUs.
     pub fn auto(uavs: usize, cpus: usize) -> Self {
         if uavs >= Self::DEFER_FROM_UAVS_PER_CPU * cpus.max(1) {

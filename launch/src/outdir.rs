@@ -73,10 +73,6 @@ impl Staged {
 /// shortest round-trip floats).
 pub const TRAJECTORY_ROW_BYTES: u64 = 1000;
 
-/// Bytes per row of the multi-process plant's `trajectory.spool` (raw bits, 404 B), which
-/// exists next to the CSV until the CSV is complete.
-pub const SPOOL_ROW_BYTES: u64 = 404;
-
 impl Staged {
     /// Refuses a run whose trajectory (`uavs × steps` rows) would not fit on the disk of the
     /// run directory, before anything is spawned — with the plant's spool beside it when
@@ -85,7 +81,8 @@ impl Staged {
         let rows = (uavs as u64).saturating_mul(steps);
         let csv = rows.saturating_mul(TRAJECTORY_ROW_BYTES);
         let spool = if spooled {
-            rows.saturating_mul(SPOOL_ROW_BYTES)
+            // The plant's `trajectory.spool` exists next to the CSV until the CSV is complete.
+            rows.saturating_mul(common::output::SPOOL_RECORD as u64)
         } else {
             0
         };

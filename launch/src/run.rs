@@ -84,8 +84,8 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| outdir::default_dir(&r.scenario.name, r.scenario.mechanism.name()));
     let staged = outdir::stage(&target)?;
     // Rows k = 0..=steps of every UAV: refuse a run the disk cannot hold, warn of a big one.
-    let spooled =
-        !a.in_process && trajectory_writes(a.trajectory_writes, r.scenario.agents) == node::TrajectoryWrites::Deferred;
+    let writes = trajectory_writes(a.trajectory_writes, r.scenario.agents);
+    let spooled = !a.in_process && writes == node::TrajectoryWrites::Deferred;
     let traj_bytes = staged.check_space(r.scenario.agents, r.steps + 1, spooled)?;
     if traj_bytes > BIG_TRAJECTORY_BYTES && !a.quiet {
         eprintln!(
@@ -111,7 +111,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             placement,
             spin_us,
             agents_per_process: agents_per_process(a, r.scenario.agents, !kills.is_empty())?,
-            trajectory_writes: trajectory_writes(a.trajectory_writes, r.scenario.agents),
+            trajectory_writes: writes,
             kills: kills.clone(),
             restarts: restarts.clone(),
         };

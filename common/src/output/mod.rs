@@ -72,16 +72,10 @@ pub fn row_fields(s: &UavState, tel: &Telemetry, u: &Controls) -> RowFields {
 #[inline]
 fn put(w: &mut impl Write, buf: &mut ryu::Buffer, x: f64) -> io::Result<()> {
     w.write_all(b",")?;
-    w.write_all(format_f64(buf, x).as_bytes())
-}
-
-/// `x` in shortest round-trip form (`NaN`, `inf`, `-inf` when not finite).
-#[inline]
-fn format_f64(buf: &mut ryu::Buffer, x: f64) -> &str {
     if x.is_finite() {
-        buf.format_finite(x)
+        w.write_all(buf.format_finite(x).as_bytes())
     } else {
-        buf.format(x)
+        w.write_all(buf.format(x).as_bytes())
     }
 }
 
@@ -162,8 +156,8 @@ struct Spool {
     rows: u64,
 }
 
-/// One spooled row: step (u64), UAV (u32), the fields (f64), little endian.
-const SPOOL_RECORD: usize = 8 + 4 + 8 * ROW_FIELDS;
+/// Bytes of one spooled row: step (u64), UAV (u32), the fields (f64), little endian.
+pub const SPOOL_RECORD: usize = 8 + 4 + 8 * ROW_FIELDS;
 
 impl TrajectorySpool {
     /// Spools into `<csv>.spool` (removed once the CSV is written).
@@ -219,7 +213,6 @@ impl Spool {
             csv,
             dt,
             rows,
-            ..
         } = self;
         drop(out.into_inner().map_err(|e| e.into_error())?);
         let mut inp = io::BufReader::with_capacity(1 << 16, File::open(&spool)?);

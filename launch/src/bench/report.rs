@@ -173,12 +173,8 @@ fn row(m: &Measurement, dt_s: f64) -> Row {
         agents: m.agents,
         placement: m.policy.map(Policy::placement_name),
         wait: m.policy.map(Policy::wait_name),
-        trajectory: (m.mode == Mode::MultiProcess).then(|| {
-            match crate::run::trajectory_writes(crate::cli::TrajectoryWritesArg::Auto, m.agents) {
-                common::node::TrajectoryWrites::Inline => "inline",
-                common::node::TrajectoryWrites::Deferred => "deferred",
-            }
-        }),
+        trajectory: (m.mode == Mode::MultiProcess)
+            .then(|| crate::run::trajectory_writes(crate::cli::TrajectoryWritesArg::Auto, m.agents).name()),
         main: m.main,
         runs: m.samples.len(),
         failed: m.failures.len(),
