@@ -374,9 +374,74 @@ fn output(c: &mut Criterion) {
     });
 }
 
+/// The agent step as one of 50 agent processes per core meets it: its data comes back from L3.
+/// 64 controllers, each in its own allocation, step round-robin, and before every timed step a
+/// 4 MiB buffer (twice the VM's L2 per core) is read, untimed, evicting the last step's data.
+/// Each call: inbox release, sense, act, and the control message encoded into a buffer.
+fn agent_cold(c: &mut Criterion) {
+    const AGENTS: usize = 64;
+    let rp = Replay::record(MechanismKind::Dstcm);
+    let dt = rp.r.scenario.dt;
+    let fresh = rp.controller();
+    let mut agents: Vec<Box<(AgentController, NeighbourValues, Inbox)>> =
+        (0..AGENTS).map(|_| Box::new(fresh.clone())).collect();
+    let evict: Vec<u64> = (0..(4 << 20) / 8).map(|i| i as u64).collect();
+    let mut buf = vec![0u8; 4096];
+    let (mut i, mut k) = (0usize, 0usize);
+    let mut g = c.benchmark_group("agent_step_cold");
+    g.warm_up_time(Duration::from_millis(50))
+        .measurement_time(Duration::from_millis(200))
+        .sample_size(10);
+    g.bench_function("dstcm", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let mut sum = 0u64;
+                for x in evict.iter().step_by(8) {
+                    sum = sum.wrapping_add(*x);
+                }
+                black_box(sum);
+                if k == rp.states.len() {
+                    agents.iter_mut().for_each(|a| **a = fresh.clone());
+                    k = 0;
+                }
+                let a = &mut *agents[i];
+                let (ctl, nbv, inbox) = (&mut a.0, &mut a.1, &mut a.2);
+                let t0 = std::time::Instant::now();
+                inbox.release(k as u64, nbv);
+                let out = ctl.sense(k as u64, k as f64 * dt, &rp.states[k], &rp.commands[k]);
+                let (u, tel) = ctl.act(nbv);
+                let m = ControlsMsg {
+                    header: Header {
+                        run: 7,
+                        step: k as u64,
+                        sender: 1,
+                    },
+                    controls: u,
+                    telemetry: tel,
+                    violation: None,
+                };
+                let len = m.encode(&mut buf).expect("encode");
+                black_box((out.is_ok(), len));
+                total += t0.elapsed();
+                for bc in &rp.inbound[k] {
+                    inbox.push(*bc);
+                }
+                i += 1;
+                if i == AGENTS {
+                    i = 0;
+                    k += 1;
+                }
+            }
+            total
+        })
+    });
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = config();
-    targets = plant, agent, triggers, fuzzy, messages, output
+    targets = plant, agent, agent_cold, triggers, fuzzy, messages, output
 }
 criterion_main!(benches);

@@ -11,6 +11,7 @@
 
 pub mod control;
 pub mod fuzzy;
+pub mod math;
 pub mod metrics;
 pub mod model;
 pub mod msg;

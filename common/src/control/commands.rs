@@ -1,3 +1,4 @@
+use crate::math;
 use serde::{Deserialize, Serialize};
 
 /// The global command and its derivative at one instant (Assumption 2: known to every UAV).
@@ -37,22 +38,22 @@ impl CommandProfile {
                 let (v, v_dot) = if t <= 7.0 {
                     (45.0, 0.0)
                 } else if t <= 17.0 {
-                    let x = (-2.0 * (t - 7.0)).exp();
+                    let x = math::exp(-2.0 * (t - 7.0));
                     (50.0 - 5.0 * x, 10.0 * x)
                 } else {
-                    let x = (-2.0 * (t - 17.0)).exp();
+                    let x = math::exp(-2.0 * (t - 17.0));
                     (55.0 - 5.0 * x, 10.0 * x)
                 };
                 let (roll, roll_dot) = if t <= 6.0 {
                     (4.0, 0.0)
                 } else {
-                    let x = 4.0 * (-(t - 6.0)).exp();
+                    let x = 4.0 * math::exp(-(t - 6.0));
                     (x, -x)
                 };
                 let (pitch, pitch_dot) = if t <= 15.0 {
                     (5.0, 0.0)
                 } else {
-                    let x = 5.0 * (-(t - 15.0)).exp();
+                    let x = 5.0 * math::exp(-(t - 15.0));
                     (x, -x)
                 };
                 Commands {

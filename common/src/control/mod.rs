@@ -9,6 +9,7 @@ mod inbox;
 pub use commands::{CommandProfile, Commands};
 pub use inbox::{Broadcast, Inbox, NeighbourValues};
 
+use crate::math;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -372,8 +373,8 @@ impl AgentController {
 
         // Velocity layer (P38, P39).
         let v = &s.vel_body_mps;
-        let (st, ct) = s.euler_rad.y.sin_cos();
-        let (sf, cf) = s.euler_rad.x.sin_cos();
+        let (st, ct) = math::sin_cos(s.euler_rad.y);
+        let (sf, cf) = math::sin_cos(s.euler_rad.x);
         let g_body = Vector3::new(-st, ct * sf, ct * cf) * af.gravity_mps2;
         let vel = &ch[0];
         let (f_v, ups_v) = (vel.gain_f, vel.upsilon);

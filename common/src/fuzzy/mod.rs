@@ -1,6 +1,7 @@
 //! Interval type-2 fuzzy basis (spec §8, P13–P14): 2 inputs × 3 Gaussian sets = 9 rules with
 //! uncertain widths; type reduction by the average of the lower and upper normalised firings.
 
+use crate::math;
 use serde::{Deserialize, Serialize};
 
 /// Shape of the IT2 fuzzy logic system (chosen, D10).
@@ -34,7 +35,7 @@ impl It2Basis {
         let h = c1 - c0;
         let spacing = (h > 0.0 && c2 - c1 == h).then(|| {
             let side = |k: f64| {
-                let c = (k * h * h).exp();
+                let c = math::exp(k * h * h);
                 EvenSide {
                     slope: 2.0 * k * h,
                     c,
@@ -102,7 +103,7 @@ impl EvenSide {
     #[inline]
     fn normalised(&self, d: f64) -> [f64; 3] {
         // slope < 0: y ≤ 1; the far set has C·y, the middle 1, the near set C/y.
-        let y = (self.slope * d.abs()).exp();
+        let y = math::exp(self.slope * d.abs());
         let (far, mid, near) = if y >= self.c {
             (self.c * y, 1.0, self.c / y)
         } else {
@@ -151,7 +152,7 @@ impl It2System {
     fn general(&self, x: f64, k: f64) -> [f64; 3] {
         let q = self.centres.map(|c| k * (x - c) * (x - c));
         let top = q[0].max(q[1]).max(q[2]);
-        let m = q.map(|v| (v - top).exp());
+        let m = q.map(|v| math::exp(v - top));
         let sum: f64 = m.iter().sum();
         m.map(|v| v / sum)
     }
@@ -178,7 +179,7 @@ mod tests {
     /// The memberships of §8 as written: three Gaussians per width, normalised.
     fn direct(b: &It2Basis, x1: f64, x2: f64) -> [f64; 9] {
         let m = |x: f64, sigma: f64| {
-            let g = b.centres.map(|c| (-(x - c) * (x - c) / (2.0 * sigma * sigma)).exp());
+            let g = b.centres.map(|c| math::exp(-(x - c) * (x - c) / (2.0 * sigma * sigma)));
             let sum: f64 = g.iter().sum();
             g.map(|v| v / sum)
         };

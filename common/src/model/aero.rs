@@ -1,3 +1,4 @@
+use crate::math;
 use nalgebra::{Matrix3, Vector3};
 
 use super::{FixedWingParams, UavState};
@@ -20,7 +21,7 @@ impl AirData {
         let v = &s.vel_body_mps;
         let airspeed = v.norm();
         let (alpha, beta) = if airspeed > 0.0 {
-            (v.z.atan2(v.x), (v.y / airspeed).clamp(-1.0, 1.0).asin())
+            (math::atan2(v.z, v.x), math::asin((v.y / airspeed).clamp(-1.0, 1.0)))
         } else {
             (0.0, 0.0)
         };
@@ -48,8 +49,8 @@ pub struct Aerodynamics {
 impl Aerodynamics {
     pub fn of(p: &FixedWingParams, s: &UavState) -> Self {
         let air = AirData::of(p, s);
-        let (sa, ca) = air.alpha_rad.sin_cos();
-        let (sb, cb) = air.beta_rad.sin_cos();
+        let (sa, ca) = math::sin_cos(air.alpha_rad);
+        let (sb, cb) = math::sin_cos(air.beta_rad);
         let qs = air.qbar_pa * p.wing_area_m2;
         let c_l = p.c_l0 + p.c_l_alpha * air.alpha_rad;
         let c_d = p.c_d0;

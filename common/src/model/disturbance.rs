@@ -1,3 +1,4 @@
+use crate::math;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -56,9 +57,9 @@ impl Disturbance {
         }
         let s = self.scale;
         Vector3::new(
-            s * self.amplitude[0] * (self.freq_radps[0] * t).cos(),
-            s * self.amplitude[1] * (self.freq_radps[1] * t).cos(),
-            s * self.amplitude[2] * (self.freq_radps[2] * t).cos(),
+            s * self.amplitude[0] * math::cos(self.freq_radps[0] * t),
+            s * self.amplitude[1] * math::cos(self.freq_radps[1] * t),
+            s * self.amplitude[2] * math::cos(self.freq_radps[2] * t),
         )
     }
 }

@@ -1,12 +1,13 @@
+use crate::math;
 use nalgebra::{Matrix3, Vector3};
 
 use super::{Aerodynamics, Controls, Disturbance, DisturbanceLayer, FixedWingParams, StateDerivative, UavState};
 
 /// `R₁(φ)`: body → NED rotation, ZYX Euler angles (spec §2.2).
 pub fn r1_body_to_ned(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    let (sf, cf) = euler_rad.x.sin_cos();
-    let (st, ct) = euler_rad.y.sin_cos();
-    let (sp, cp) = euler_rad.z.sin_cos();
+    let (sf, cf) = math::sin_cos(euler_rad.x);
+    let (st, ct) = math::sin_cos(euler_rad.y);
+    let (sp, cp) = math::sin_cos(euler_rad.z);
     Matrix3::new(
         cp * ct,
         cp * st * sf - sp * cf,
@@ -22,8 +23,8 @@ pub fn r1_body_to_ned(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
 
 /// `R₂(φ)`: Euler-angle rates → body rates, `ω = R₂ φ̇` (spec §2.5).
 pub fn r2_euler_to_rates(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    let (sf, cf) = euler_rad.x.sin_cos();
-    let (st, ct) = euler_rad.y.sin_cos();
+    let (sf, cf) = math::sin_cos(euler_rad.x);
+    let (st, ct) = math::sin_cos(euler_rad.y);
     Matrix3::new(
         1.0,
         0.0,
@@ -39,8 +40,8 @@ pub fn r2_euler_to_rates(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
 
 /// `R₂⁻¹(φ)`: body rates → Euler-angle rates, `φ̇ = R₂⁻¹ ω` (spec §2.5).
 pub fn r2_inv_rates_to_euler(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    let (sf, cf) = euler_rad.x.sin_cos();
-    let (st, ct) = euler_rad.y.sin_cos();
+    let (sf, cf) = math::sin_cos(euler_rad.x);
+    let (st, ct) = math::sin_cos(euler_rad.y);
     let tt = st / ct;
     Matrix3::new(
         1.0,
@@ -68,8 +69,8 @@ pub fn derivative(
     d_omega: &Vector3<f64>,
 ) -> StateDerivative {
     let aero = Aerodynamics::of(p, s);
-    let (st, ct) = s.euler_rad.y.sin_cos();
-    let (sf, cf) = s.euler_rad.x.sin_cos();
+    let (st, ct) = math::sin_cos(s.euler_rad.y);
+    let (sf, cf) = math::sin_cos(s.euler_rad.x);
     let g_body = Vector3::new(-st, ct * sf, ct * cf) * p.gravity_mps2;
     let w = &s.rates_body_radps;
     let v = &s.vel_body_mps;

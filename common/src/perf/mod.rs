@@ -1,6 +1,7 @@
 //! Prescribed-time performance functions, self-adjusting boundaries and the error/state
 //! transformation of one scalar channel (spec §4–§5, P15–P24).
 
+use crate::math;
 use serde::{Deserialize, Serialize};
 
 use crate::sgn;
@@ -93,7 +94,7 @@ impl PerformanceFunction {
         if rem < 1e-9 || t / rem > 700.0 {
             return (self.eta_inf, 0.0);
         }
-        let x = (-t / rem).exp();
+        let x = math::exp(-t / rem);
         let a = self.eta0 - self.eta_inf;
         (a * x + self.eta_inf, -a * x * self.t_f / (rem * rem))
     }
@@ -233,7 +234,7 @@ impl ErrorTransform {
         if n == 1.0 {
             (r, -1.0 / ts)
         } else {
-            (r.powf(n), -n / ts * r.powf(n - 1.0))
+            (math::powf(r, n), -n / ts * math::powf(r, n - 1.0))
         }
     }
 
@@ -260,7 +261,7 @@ impl ErrorTransform {
         let (s, s_dot) = self.shift(tl);
         let big_e = e - self.h * s;
         let [b1, b2] = self.boundary.b;
-        let (th1, th2) = (b1.tanh(), b2.tanh());
+        let (th1, th2) = (math::tanh(b1), math::tanh(b2));
         let upper = env.p1 + p.q1 * th1;
         let lower = env.p2 - p.q2 * th2;
         // Ḃ_j with G_j from the current (E, U, L); the same values `step` then integrates.
@@ -280,7 +281,7 @@ impl ErrorTransform {
             p1: env.p1,
             p2: env.p2,
             pi,
-            upsilon: el.ln() - ue.ln(),
+            upsilon: math::ln(el) - math::ln(ue),
             gain_f: d / (el * ue),
             varsigma: -lower_dot / el - upper_dot / ue,
             h_s_dot: self.h * s_dot,

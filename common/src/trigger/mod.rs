@@ -1,6 +1,7 @@
 //! The communication mechanisms of spec §9 (P25–P30, P52) behind one trait, one instance per
 //! triggered signal (`υ_V`, `e_ωp`, `e_ωq`, `e_ωr` of each UAV).
 
+use crate::math;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -197,7 +198,7 @@ impl TriggerMechanism for Trigger {
                 self.held = x;
                 if !self.first {
                     let elapsed = (k - self.last_k) as f64 * self.dt;
-                    self.zeta *= (-(p.varpi + 1.0) * elapsed).exp();
+                    self.zeta *= math::exp(-(p.varpi + 1.0) * elapsed);
                 }
                 self.first = false;
                 let m = bound();
