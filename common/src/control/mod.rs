@@ -13,7 +13,7 @@ use crate::math;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::fuzzy::It2Basis;
+use crate::fuzzy::{It2Basis, It2System};
 use crate::model::{r2_euler_to_rates, r2_inv_rates_to_euler, Aerodynamics, Controls, FixedWingParams, UavState};
 use crate::perf::{ChannelOutput, ChannelParams, ErrorTransform};
 use crate::trigger::{MechanismKind, Trigger, TriggerMechanism, TriggerOutcome, TriggerParams};
@@ -167,6 +167,8 @@ struct Sensed {
 pub struct AgentController {
     id: u32,
     params: ControllerParams,
+    /// `params.fuzzy` ready to evaluate (its constants computed once).
+    fuzzy: It2System,
     airframe: FixedWingParams,
     inertia: nalgebra::Matrix3<f64>,
     dt: f64,
@@ -195,6 +197,7 @@ impl AgentController {
         Self {
             id,
             params,
+            fuzzy: params.fuzzy.system(),
             airframe,
             inertia: airframe.inertia(),
             dt,
@@ -221,8 +224,8 @@ impl AgentController {
     /// their boundaries), the virtual rate `ω_d`, the rate error, and the triggers. Returns the
     /// broadcast of this step (possibly empty) or the violated channel.
     pub fn sense(&mut self, k: u64, t: f64, s: &UavState, cmd: &Commands) -> Result<Broadcast, Violation> {
-        let p = self.params;
-        let g = p.gains;
+        let p = &self.params;
+        let g = &p.gains;
         let dt = self.dt;
         let aero = Aerodynamics::of(&self.airframe, s);
         let v_air = aero.air.airspeed_mps;
@@ -268,12 +271,14 @@ impl AgentController {
         self.omega_d_prev = Some(omega_d);
 
         // Fuzzy bases (§8): Σ_V over the three body axes, S_ωlᵀS_ωl per rate channel.
-        let fz = p.fuzzy.system();
+        let fz = &self.fuzzy;
         let v = &s.vel_body_mps;
         let ups_v = ch[0].upsilon;
         let sigma_v = if v_air > 0.0 {
+            // The first input is the same on the three axes: its memberships once.
+            let m_ups = fz.memberships(ups_v / 2.0);
             (0..3)
-                .map(|a| v[a] * v[a] * fz.norm_sq(ups_v / 2.0, v[a] / v_air))
+                .map(|a| v[a] * v[a] * fz.norm_sq_with(&m_ups, v[a] / v_air))
                 .sum::<f64>()
                 / (v_air * v_air)
         } else {
@@ -286,7 +291,7 @@ impl AgentController {
 
         // Communication (§9): one trigger per signal; M_k from the current Φ̂ (§13 step 3).
         let lm = self.lambda_max;
-        let tp = p.trigger;
+        let tp = &p.trigger;
         let mut outcomes = [TriggerOutcome::default(); 4];
         let (f_v, phi_v) = (ch[0].gain_f, self.phi_hat_v);
         outcomes[0] = self.triggers[0].evaluate(k, ups_v, &|| {
@@ -352,10 +357,10 @@ impl AgentController {
     /// neighbour values held in `nb` (what arrived by the end of the previous step), then the
     /// Euler step of both adaptive laws (P39, P72). Call once after each successful `sense`.
     pub fn act(&mut self, nb: &NeighbourValues) -> (Controls, Telemetry) {
-        let p = self.params;
-        let g = p.gains;
+        let p = &self.params;
+        let g = &p.gains;
         let dt = self.dt;
-        let se = self.sensed;
+        let se = &self.sensed;
         let Some(s) = se.state else {
             return (Controls::default(), Telemetry::default());
         };

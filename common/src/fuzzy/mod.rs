@@ -67,6 +67,9 @@ impl It2Basis {
     }
 }
 
+/// Normalised (lower, upper) memberships of one input's three sets.
+pub type Memberships = ([f64; 3], [f64; 3]);
+
 /// An [`It2Basis`] ready to evaluate: the Gaussian exponents `k = −1/(2σ²)` and, for evenly
 /// spaced centres (the default −1, 0, 1), the constants that need one `exp` per input and
 /// width instead of three.
@@ -136,12 +139,28 @@ impl It2System {
     /// `SᵀS ∈ [1/9, 1]` — the only quantity the controllers use (§8).
     #[inline]
     pub fn norm_sq(&self, x1: f64, x2: f64) -> f64 {
-        self.basis(x1, x2).iter().map(|v| v * v).sum()
+        self.norm_sq_with(&self.memberships(x1), x2)
+    }
+
+    /// [`Self::norm_sq`] with the memberships of `x1` given (from [`Self::memberships`]), for
+    /// several `x2` against one `x1`; the same bits as `norm_sq(x1, x2)`.
+    #[inline]
+    pub fn norm_sq_with(&self, m1: &Memberships, x2: f64) -> f64 {
+        let (lo1, up1) = m1;
+        let (lo2, up2) = self.memberships(x2);
+        let mut sum = 0.0;
+        for a in 0..3 {
+            for b in 0..3 {
+                let v = 0.5 * (lo1[a] * lo2[b] + up1[a] * up2[b]);
+                sum += v * v;
+            }
+        }
+        sum
     }
 
     /// Normalised lower and upper memberships of the three sets at `x`.
     #[inline]
-    fn memberships(&self, x: f64) -> ([f64; 3], [f64; 3]) {
+    pub fn memberships(&self, x: f64) -> Memberships {
         match &self.even {
             Some(e) => (e.lower.normalised(x - e.mid), e.upper.normalised(x - e.mid)),
             None => (self.general(x, self.kl), self.general(x, self.ku)),
