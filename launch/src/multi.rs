@@ -364,23 +364,34 @@ fn supervise(
 ) -> Result<Option<String>, Failure> {
     let mut failure: Option<String> = None;
     let mut stop_since: Option<Instant> = None;
-    // The coordinator's stdout carries its pauses; a thread turns lines into messages.
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    // The coordinator's stdout carries its pauses; a thread turns lines into messages, and
+    // another reports child exits, so the loop sleeps until something happens (a launcher
+    // waking every few ms costs the swarm's busy cores: see `SUPERVISE_TICK`).
+    let (tx, rx) = std::sync::mpsc::channel::<Event>();
     let mut coord_in = procs[0].child.stdin.take();
     if let Some(out) = procs[0].child.stdout.take() {
+        let tx = tx.clone();
         std::thread::spawn(move || {
             use std::io::BufRead;
             for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
+                if tx.send(Event::Line(line)).is_err() {
                     break;
                 }
             }
         });
     }
-    let mut next_line: Option<String> = None;
+    let reaped = spawn_exit_watch(tx);
+    let mut next: Option<Event> = None;
     let mut agent_errors = 0usize;
     loop {
-        let lines: Vec<String> = next_line.take().into_iter().chain(rx.try_iter()).collect();
+        let mut lines: Vec<String> = Vec::new();
+        let mut exit_seen = false;
+        for e in next.take().into_iter().chain(rx.try_iter()) {
+            match e {
+                Event::Line(l) => lines.push(l),
+                Event::ChildExited => exit_seen = true,
+            }
+        }
         for line in lines {
             // `PAUSE k DEAD a,b|-`: the step boundary and the agents that have left by then.
             let mut words = line.split_whitespace();
@@ -425,7 +436,7 @@ fn supervise(
         }
         // One waitid(2) says whether any child has exited; only then is each one polled (one
         // wait4 per child and millisecond would cost the busy cores ~4 % at N = 100).
-        let exited = some_child_exited() || stop_since.is_some();
+        let exited = exit_seen || some_child_exited() || stop_since.is_some();
         for p in procs.iter_mut().filter(|p| exited && p.status.is_none()) {
             if let Some(st) = p.reap(false)? {
                 let agent = hosted_ids(&p.name).is_some();
@@ -452,6 +463,10 @@ fn supervise(
                     failure = Some(format!("{} exited with {st}", p.name));
                 }
             }
+        }
+        if exit_seen {
+            // The watch may look again (it waits for this, so a zombie is reported once).
+            let _ = reaped.send(());
         }
         if procs.iter().all(|p| p.status.is_some()) {
             if let Some(pb) = progress {
@@ -481,14 +496,59 @@ fn supervise(
                 }
             }
         }
-        // A pause line from the coordinator ends the wait at once.
-        match rx.recv_timeout(Duration::from_millis(2)) {
-            Ok(line) => next_line = Some(line),
+        // A pause line or a child's exit ends the wait at once.
+        match rx.recv_timeout(SUPERVISE_TICK) {
+            Ok(e) => next = Some(e),
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
-            // The coordinator's stdout is closed: it is exiting; keep reaping.
-            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => std::thread::sleep(Duration::from_millis(2)),
+            // Both threads are gone (stdout closed, no child left): keep reaping.
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => std::thread::sleep(SUPERVISE_TICK),
         }
     }
+}
+
+/// What wakes the supervision loop besides its tick.
+enum Event {
+    /// A line of the coordinator's stdout.
+    Line(String),
+    /// Some child has exited (not reaped yet).
+    ChildExited,
+}
+
+/// The longest the supervision loop sleeps without an event: it ticks the progress bar and
+/// the stop grace, and sees Ctrl-C. Pauses and exits wake it at once. At 2 ms this wake-up
+/// alone cost the paper run 8–14 % per step (27.1 → 25.0, 29.9 → 25.8 µs at N = 3, 15
+/// interleaved rounds; N = 10 152 → 137): it preempts a spinning process on a busy core.
+const SUPERVISE_TICK: Duration = Duration::from_millis(50);
+
+/// A thread that blocks in waitid(2) until some child has exited (without reaping it), sends
+/// [`Event::ChildExited`], and waits for the returned channel before it looks again (so the
+/// loop reaps first). It ends with the last child, or when the loop is gone.
+fn spawn_exit_watch(tx: std::sync::mpsc::Sender<Event>) -> std::sync::mpsc::Sender<()> {
+    let (ack_tx, ack_rx) = std::sync::mpsc::channel::<()>();
+    std::thread::spawn(move || {
+        let mut last_pid = 0;
+        loop {
+            // SAFETY: a zeroed siginfo_t is a valid out-parameter; waitid writes at most its size.
+            let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+            let rc = unsafe { libc::waitid(libc::P_ALL, 0, &mut info, libc::WEXITED | libc::WNOWAIT) };
+            if rc != 0 {
+                if std::io::Error::last_os_error().kind() == std::io::ErrorKind::Interrupted {
+                    continue;
+                }
+                break; // ECHILD: no child left
+            }
+            let pid = unsafe { info.si_pid() };
+            if pid == last_pid {
+                // Still unreaped after the loop looked (not one of its processes): pace it.
+                std::thread::sleep(SUPERVISE_TICK);
+            }
+            last_pid = pid;
+            if tx.send(Event::ChildExited).is_err() || ack_rx.recv().is_err() {
+                break;
+            }
+        }
+    });
+    ack_tx
 }
 
 /// Whether some child of this process has exited and is not reaped yet (it stays unreaped:

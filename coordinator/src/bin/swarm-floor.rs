@@ -266,7 +266,9 @@ fn supervise(cli: &Cli, children: &mut [(String, Child)]) -> Result<String> {
         if start.elapsed() > budget {
             bail!("run did not finish within {budget:?}");
         }
-        std::thread::sleep(Duration::from_millis(5));
+        // As quiet as `swarm run`'s launcher (it sleeps up to 50 ms between events): a launcher
+        // waking every few ms preempts the loop it measures.
+        std::thread::sleep(Duration::from_millis(50));
     }
     let (_, coordinator) = children.last_mut().ok_or_else(|| anyhow!("no coordinator"))?;
     let mut out = String::new();
