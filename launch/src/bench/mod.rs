@@ -359,14 +359,19 @@ fn record(m: &mut Measurement, r: Result<Sample, Failure>) -> Result<(), Failure
     let policy = m.policy.map(|p| p.label()).unwrap_or_else(|| "-".into());
     match r {
         Ok(s) => {
+            // Too short a run for /proc/stat to tell (NaN): say so, not "NaN".
+            let others = if s.other_cores.is_finite() {
+                format!("{:.2} cores", s.other_cores)
+            } else {
+                "- (run too short to tell)".into()
+            };
             eprintln!(
-                "  {:<13} N = {:<4} {:<15} {:>10.1} µs/step  load {:.1}, other processes {:.2} cores",
+                "  {:<13} N = {:<4} {:<15} {:>10.1} µs/step  load {:.1}, other processes {others}",
                 m.mode.name(),
                 m.agents,
                 policy,
                 s.us_per_step,
                 s.load1,
-                s.other_cores
             );
             m.samples.push(s);
             Ok(())
