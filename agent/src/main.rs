@@ -158,12 +158,27 @@ fn run(a: &Args) -> Result<()> {
     // The quiet set of this step's states (see `StatesMsg`): whose services need no read.
     let mut quiet: Vec<u8> = Vec::new();
     let mut k: u64 = a.rejoin_at.unwrap_or(0);
+    // From the second step on, a release always comes with a notification not consumed yet
+    // (the coordinator publishes, then notifies; it releases k + 1 only after our controls of
+    // k), so the step starts with the wait, not with an empty read of the control service.
+    let mut read_first = true;
     loop {
         // Wait for the release of step k (or a stop).
         let mut released: Option<bool> = early_release.take();
         let mut stop = false;
         let deadline = Instant::now() + a.node.step_timeout();
         loop {
+            if released.is_none() && !std::mem::take(&mut read_first) {
+                let left = deadline.saturating_duration_since(Instant::now());
+                match wake.wait(left)? {
+                    WaitOutcome::Notified => {}
+                    WaitOutcome::TimedOut => bail!(
+                        "step {k} was not released within {:?} (coordinator gone?)",
+                        a.node.step_timeout()
+                    ),
+                    WaitOutcome::Interrupted => bail!("interrupted at step {k}"),
+                }
+            }
             // Membership changes of step k come before its release: stop at the release.
             control.drain_until(|bytes| match ControlMsg::decode(bytes, &ex) {
                 Ok(ControlMsg {
@@ -209,15 +224,6 @@ fn run(a: &Args) -> Result<()> {
             })?;
             if released.is_some() || stop {
                 break;
-            }
-            let left = deadline.saturating_duration_since(Instant::now());
-            match wake.wait(left)? {
-                WaitOutcome::Notified => {}
-                WaitOutcome::TimedOut => bail!(
-                    "step {k} was not released within {:?} (coordinator gone?)",
-                    a.node.step_timeout()
-                ),
-                WaitOutcome::Interrupted => bail!("interrupted at step {k}"),
             }
         }
         if stop {
