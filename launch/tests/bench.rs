@@ -65,6 +65,17 @@ fn tiny_bench_writes_every_output() {
         assert_eq!(fl["broadcast_every"].as_u64(), Some(every), "{fl}");
     }
     assert_eq!(b["fits"].as_array().unwrap().len(), 3);
+    // What the multi-process run adds to the floor, fitted over the same N: least squares is
+    // linear, so its line is the difference of the two modes' lines.
+    let fit = |m: &str| b["fits"].as_array().unwrap().iter().find(|f| f["mode"] == m).unwrap()["fit"].clone();
+    let (mp, fl, over) = (fit("multi-process"), fit("floor"), b["over_floor"]["fit"].clone());
+    for k in ["a", "b"] {
+        let (o, d) = (
+            over[k].as_f64().unwrap(),
+            mp[k].as_f64().unwrap() - fl[k].as_f64().unwrap(),
+        );
+        assert!((o - d).abs() <= 1e-9 * (1.0 + d.abs()), "{k}: {o} vs {d}");
+    }
     assert!(b["machine"]["cpus"].as_u64().unwrap() >= 1);
     // Multi-process rows say when their plant wrote the trajectory (`auto`: inline at N ≤ 3).
     for r in b["rows"].as_array().unwrap() {

@@ -113,6 +113,14 @@ pub struct ModeFit {
     pub tail_exponent: Option<f64>,
 }
 
+/// The fit of (multi-process − floor) µs per step against N.
+#[derive(Clone, Debug, Serialize)]
+pub struct OverFloor {
+    pub fit: LinearFit,
+    /// Growth exponent between the two largest N (1 = linear).
+    pub tail_exponent: Option<f64>,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct Target {
     pub what: String,
@@ -142,6 +150,10 @@ pub struct Report {
     pub topology: String,
     pub rows: Vec<Row>,
     pub fits: Vec<ModeFit>,
+    /// What the multi-process run adds to the floor at each N (main policy), fitted the same
+    /// way: the growth of our own work, apart from the IPC floor's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub over_floor: Option<OverFloor>,
     pub targets: Vec<Target>,
     /// `--policy-sweep`: the fastest policy per N.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -238,6 +250,18 @@ impl Report {
                 })
             })
             .collect::<Vec<_>>();
+        let over: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.mode == Mode::MultiProcess && r.main)
+            .filter_map(|r| {
+                let f = floor_of(&rows, r.agents, r.placement, r.wait, false)?;
+                Some((r.agents as f64, r.us_per_step? - f))
+            })
+            .collect();
+        let over_floor = LinearFit::of(&over).map(|fit| OverFloor {
+            fit,
+            tail_exponent: stats::tail_exponent(&over),
+        });
         let best = best_policies(&rows);
         let targets = targets(&rows, &fits, p);
         Self {
@@ -251,6 +275,7 @@ impl Report {
                 .unwrap_or_else(|| "star (the paper's) for N = 3, ring otherwise".into()),
             rows,
             fits,
+            over_floor,
             targets,
             best,
             measurements,
@@ -351,6 +376,18 @@ impl Report {
         let _ = writeln!(t, "\nleast-squares fit µs/step = a + b·N:");
         for f in &self.fits {
             let _ = writeln!(t, "  {}", fit_label(f));
+        }
+        if let Some(o) = &self.over_floor {
+            let _ = writeln!(
+                t,
+                "  multi-process − floor: µs = {} + {}·N (R² = {:.3}){}",
+                sig(o.fit.a),
+                sig(o.fit.b),
+                o.fit.r2,
+                o.tail_exponent
+                    .map(|e| format!(", growth exponent {e:.2} at the largest N"))
+                    .unwrap_or_default()
+            );
         }
         let _ = writeln!(t, "\ntargets:");
         for g in &self.targets {
