@@ -1,5 +1,6 @@
-use crate::math;
 use serde::{Deserialize, Serialize};
+
+use crate::math;
 
 /// The global command and its derivative at one instant (Assumption 2: known to every UAV).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -9,11 +9,11 @@ mod inbox;
 pub use commands::{CommandProfile, Commands};
 pub use inbox::{Broadcast, Inbox, NeighbourValues};
 
-use crate::math;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::fuzzy::{It2Basis, It2System};
+use crate::math;
 use crate::model::{r2_euler_to_rates, r2_inv_rates_to_euler, Aerodynamics, Controls, FixedWingParams, UavState};
 use crate::perf::{ChannelOutput, ChannelParams, ErrorTransform};
 use crate::trigger::{MechanismKind, Trigger, TriggerMechanism, TriggerOutcome, TriggerParams};

@@ -1,8 +1,9 @@
 //! Interval type-2 fuzzy basis (spec §8, P13–P14): 2 inputs × 3 Gaussian sets = 9 rules with
 //! uncertain widths; type reduction by the average of the lower and upper normalised firings.
 
-use crate::math;
 use serde::{Deserialize, Serialize};
+
+use crate::math;
 
 /// Shape of the IT2 fuzzy logic system (chosen, D10).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,7 +1,7 @@
-use crate::math;
 use nalgebra::{Matrix3, Vector3};
 
 use super::{FixedWingParams, UavState};
+use crate::math;
 
 /// Air data of §2.3: airspeed, angle of attack, sideslip, dynamic pressure.
 #[derive(Clone, Copy, Debug, PartialEq)]

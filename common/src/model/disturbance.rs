@@ -1,6 +1,7 @@
-use crate::math;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+
+use crate::math;
 
 /// Which equation of motion a [`Disturbance`] enters (spec §2.2, §2.5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

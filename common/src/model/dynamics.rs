@@ -1,7 +1,7 @@
-use crate::math;
 use nalgebra::{Matrix3, Vector3};
 
 use super::{Aerodynamics, Controls, Disturbance, DisturbanceLayer, FixedWingParams, StateDerivative, UavState};
+use crate::math;
 
 /// `R₁(φ)`: body → NED rotation, ZYX Euler angles (spec §2.2).
 pub fn r1_body_to_ned(euler_rad: &Vector3<f64>) -> Matrix3<f64> {

@@ -1,9 +1,9 @@
 //! Prescribed-time performance functions, self-adjusting boundaries and the error/state
 //! transformation of one scalar channel (spec §4–§5, P15–P24).
 
-use crate::math;
 use serde::{Deserialize, Serialize};
 
+use crate::math;
 use crate::sgn;
 
 /// Parameters of one channel's performance envelope and transform (spec §5.5 table).

@@ -1,10 +1,11 @@
 //! The communication mechanisms of spec §9 (P25–P30, P52) behind one trait, one instance per
 //! triggered signal (`υ_V`, `e_ωp`, `e_ωq`, `e_ωr` of each UAV).
 
-use crate::math;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
+
+use crate::math;
 
 /// Parameters shared by every triggered signal (spec §9.1, §9.6).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
