@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the per-step hot paths: the plant (derivative, RK4), the agent step
-//! per mechanism (release, sense, act), the triggers alone, the IT2 fuzzy basis, and every wire
+//! per mechanism (release, sense, act; warm, and DSTCM on cold caches as in a run with many
+//! agent processes per core), the triggers alone, the IT2 fuzzy basis, and every wire
 //! message encoded into a sample loaned from a real iceoryx2 service, sent, received and
 //! decoded, and one row of `trajectory.csv`. `cargo bench -p dstc-common --bench hot_paths` (≈ 30 s once built).
 //!
