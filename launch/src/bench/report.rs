@@ -378,16 +378,7 @@ impl Report {
             let _ = writeln!(t, "  {}", fit_label(f));
         }
         if let Some(o) = &self.over_floor {
-            let _ = writeln!(
-                t,
-                "  multi-process − floor: µs = {} + {}·N (R² = {:.3}){}",
-                sig(o.fit.a),
-                sig(o.fit.b),
-                o.fit.r2,
-                o.tail_exponent
-                    .map(|e| format!(", growth exponent {e:.2} at the largest N"))
-                    .unwrap_or_default()
-            );
+            let _ = writeln!(t, "  {}", line_label("multi-process − floor", &o.fit, o.tail_exponent));
         }
         let _ = writeln!(t, "\ntargets:");
         for g in &self.targets {
@@ -459,13 +450,17 @@ impl Report {
 
 /// `multi-process: µs = 12.3 + 20.1·N (R² = 0.998)`.
 pub fn fit_label(f: &ModeFit) -> String {
+    line_label(f.mode.name(), &f.fit, f.tail_exponent)
+}
+
+/// `<what>: µs = a + b·N (R² = …)`, with the growth exponent at the largest N when known.
+fn line_label(what: &str, fit: &LinearFit, tail_exponent: Option<f64>) -> String {
     format!(
-        "{}: µs = {} + {}·N (R² = {:.3}){}",
-        f.mode.name(),
-        sig(f.fit.a),
-        sig(f.fit.b),
-        f.fit.r2,
-        f.tail_exponent
+        "{what}: µs = {} + {}·N (R² = {:.3}){}",
+        sig(fit.a),
+        sig(fit.b),
+        fit.r2,
+        tail_exponent
             .map(|e| format!(", growth exponent {e:.2} at the largest N"))
             .unwrap_or_default()
     )
