@@ -291,6 +291,15 @@ pub enum Placement {
 }
 
 impl Placement {
+    /// `none`, `one-core` or `spread`, as `--placement` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Placement::None => "none",
+            Placement::OneCore => "one-core",
+            Placement::Spread => "spread",
+        }
+    }
+
     /// The CPU of the process with index `i` (coordinator 0, plant 1, agent id → id + 1).
     pub fn cpu_for(self, i: usize, cpus: &[usize]) -> Option<usize> {
         match self {

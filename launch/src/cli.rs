@@ -45,9 +45,14 @@ pub struct RunArgs {
     /// Where the processes run: auto (chosen by N and the CPUs), none, one-core, spread.
     #[arg(long, value_name = "P", default_value = "auto")]
     pub placement: PlacementArg,
-    /// How processes wait for each other: auto, block, or spin (poll 30 µs with sched_yield, then block).
+    /// How processes wait for each other: auto, block, or spin (poll with sched_yield for
+    /// --spin-us, then block).
     #[arg(long, value_name = "W", default_value = "auto")]
     pub wait: WaitArg,
+    /// Poll budget of a spinning wait in µs (default: chosen by N and the CPUs, see
+    /// docs/BENCHMARKS.md). Needs --wait spin or auto.
+    #[arg(long, value_name = "US")]
+    pub spin_us: Option<u64>,
     /// When the plant of a multi-process run formats trajectory.csv: auto (deferred from 25 UAVs
     /// per CPU), inline (each row during the loop), or deferred (rows spooled raw, formatted
     /// after the last step). The in-process run always writes inline.

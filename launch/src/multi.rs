@@ -311,6 +311,12 @@ pub fn run(
     let was_interrupted = interrupted.load(Ordering::SeqCst);
     let mut summary = summarize(r, dir, spawn_unix, wall, first_failure, was_interrupted, &kills)?;
     summary.processes = procs.iter().filter_map(|p| p.usage.clone()).collect();
+    summary.policy = Some(common::output::RunPolicy {
+        placement: opt.placement.name().into(),
+        spin_us: opt.spin_us,
+        agents_per_process: opt.agents_per_process,
+        trajectory_writes: opt.trajectory_writes.name().into(),
+    });
     Ok(summary)
 }
 

@@ -78,6 +78,12 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         ));
     }
     let (kills, restarts) = parse_faults(a, &r)?;
+    let (placement, spin_us) = policy(a, r.scenario.agents)?;
+    if a.in_process && (a.spin_us.is_some() || a.placement != PlacementArg::Auto || a.wait != WaitArg::Auto) {
+        return Err(Failure::Input(
+            "--placement, --wait and --spin-us place processes; they have no effect with --in-process".into(),
+        ));
+    }
     let target = a
         .out
         .clone()
@@ -100,7 +106,6 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         let interrupted = Arc::new(AtomicBool::new(false));
         let flag = interrupted.clone();
         let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-        let (placement, spin_us) = policy(a, r.scenario.agents);
         let opt = multi::MultiOptions {
             realtime: a.realtime,
             step_timeout_ms: match a.step_timeout_ms {
@@ -258,13 +263,11 @@ fn step_timeout_ms(r: &Resolved, realtime: f64) -> u64 {
     (paced.ceil() as u64).max(2000)
 }
 
-/// The placement and waiting policy. `auto` follows the measurements in docs/BENCHMARKS.md:
-/// with two or more CPUs, processes spread over the CPUs and a 30 µs `sched_yield` poll before
-/// blocking was the fastest at every N measured (3 to 100; e.g. 43 µs per step at N = 3 against
-/// 148 µs unpinned and blocking); with one CPU, everything shares it and blocks at once.
-fn policy(a: &RunArgs, _agents: usize) -> (node::Placement, u64) {
+/// The placement and waiting policy of this run (`auto` resolved by N and the CPUs this
+/// process may use).
+fn policy(a: &RunArgs, agents: usize) -> Result<(node::Placement, u64), Failure> {
     let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
-    resolve_policy(a.placement, a.wait, cpus)
+    resolve_policy(a.placement, a.wait, a.spin_us, agents, cpus).map_err(Failure::Input)
 }
 
 /// `--trajectory-writes`, `auto` resolved by N and the CPUs this process may use.
@@ -279,9 +282,19 @@ pub(crate) fn trajectory_writes(w: TrajectoryWritesArg, uavs: usize) -> node::Tr
     }
 }
 
-/// The placement and the poll budget (µs) of `--placement P --wait W` with `cpus` CPUs, `auto`
-/// resolved; `swarm bench` resolves its flags with the same rule.
-pub(crate) fn resolve_policy(p: PlacementArg, w: WaitArg, cpus: usize) -> (node::Placement, u64) {
+/// The placement and the poll budget (µs) of `--placement P --wait W --spin-us S` for `n` UAVs
+/// on `cpus` CPUs, `auto` resolved; `swarm bench` resolves its flags with the same rule. `auto`
+/// follows the measurements in docs/BENCHMARKS.md: with two or more CPUs, processes spread
+/// over the CPUs and poll with `sched_yield` for [`auto_spin_us`] before blocking (at N = 3,
+/// 43 µs per step against 148 µs unpinned and blocking); with one CPU, everything shares it
+/// and blocks at once.
+pub(crate) fn resolve_policy(
+    p: PlacementArg,
+    w: WaitArg,
+    spin_us: Option<u64>,
+    n: usize,
+    cpus: usize,
+) -> Result<(node::Placement, u64), String> {
     let placement = match p {
         PlacementArg::None => node::Placement::None,
         PlacementArg::OneCore => node::Placement::OneCore,
@@ -289,14 +302,48 @@ pub(crate) fn resolve_policy(p: PlacementArg, w: WaitArg, cpus: usize) -> (node:
         PlacementArg::Auto if cpus < 2 => node::Placement::OneCore,
         PlacementArg::Auto => node::Placement::Spread,
     };
+    if let Some(us) = spin_us {
+        if w == WaitArg::Block {
+            return Err(format!("--spin-us {us}: --wait block never polls (use --wait spin)"));
+        }
+        if !(1..=MAX_SPIN_US).contains(&us) {
+            return Err(format!(
+                "--spin-us {us}: must be in 1..={MAX_SPIN_US} (use --wait block to block at once)"
+            ));
+        }
+        return Ok((placement, us));
+    }
     let spin_us = match w {
         WaitArg::Block => 0,
-        WaitArg::Spin => SPIN_US,
-        WaitArg::Auto if cpus < 2 => 0,
-        WaitArg::Auto => SPIN_US,
+        WaitArg::Spin => auto_spin_us(n, cpus.max(2)),
+        WaitArg::Auto => auto_spin_us(n, cpus),
     };
-    (placement, spin_us)
+    Ok((placement, spin_us))
 }
+
+/// The poll budget `auto` chooses for `n` UAVs on `cpus` CPUs (µs; 0 = block at once): with
+/// up to [`FEW_UAVS_PER_CPU`] UAVs per CPU a step is short (≈ 25–200 µs), so a waiting process
+/// polls for [`SPIN_US_FEW`] and rarely pays a block and a wake-up; with more, it polls
+/// [`SPIN_US_MANY`]. From the spin sweeps of docs/BENCHMARKS.md: 100 µs beat 30 µs at N = 3 and
+/// 10 in all three sweeps, and no budget won consistently at N = 30 and 100.
+pub(crate) fn auto_spin_us(n: usize, cpus: usize) -> u64 {
+    if cpus < 2 {
+        0
+    } else if n <= FEW_UAVS_PER_CPU * cpus {
+        SPIN_US_FEW
+    } else {
+        SPIN_US_MANY
+    }
+}
+
+/// `auto` polls [`SPIN_US_FEW`] up to this many UAVs per CPU.
+pub(crate) const FEW_UAVS_PER_CPU: usize = 5;
+/// Poll budgets of `auto` and `--wait spin` (µs), by UAVs per CPU.
+pub(crate) const SPIN_US_FEW: u64 = 100;
+pub(crate) const SPIN_US_MANY: u64 = 30;
+
+/// The longest `--spin-us`: past it a wait burns a core for a step that is not coming.
+pub(crate) const MAX_SPIN_US: u64 = 100_000;
 
 /// `--agents-per-process`: a number in 1..=N, or auto — one process per agent up to
 /// [`AUTO_GROUP_ABOVE`] UAVs (and whenever agents are killed: a kill targets one process), else
@@ -329,9 +376,6 @@ fn agents_per_process(a: &RunArgs, n: usize, faults: bool) -> Result<usize, Fail
 
 /// `--agents-per-process auto` hosts one agent per process up to this many UAVs.
 const AUTO_GROUP_ABOVE: usize = 128;
-
-/// Poll budget of `--wait spin` (µs).
-pub(crate) const SPIN_US: u64 = 30;
 
 fn write_summary(files: &RunFiles, s: &Summary) -> Result<(), Failure> {
     let text = serde_json::to_string_pretty(s).map_err(|e| Failure::Run(format!("cannot encode summary: {e}")))?;
@@ -388,4 +432,40 @@ fn report(a: &RunArgs, s: &Summary, dir: &std::path::Path, outcome: &Outcome) ->
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod policy_tests {
+    use super::*;
+
+    fn resolve(w: WaitArg, spin: Option<u64>, n: usize, cpus: usize) -> Result<u64, String> {
+        resolve_policy(PlacementArg::Auto, w, spin, n, cpus).map(|(_, us)| us)
+    }
+
+    #[test]
+    fn auto_spins_longer_with_few_uavs_per_cpu_and_blocks_on_one_cpu() {
+        assert_eq!(resolve(WaitArg::Auto, None, 3, 2), Ok(SPIN_US_FEW));
+        assert_eq!(resolve(WaitArg::Auto, None, 10, 2), Ok(SPIN_US_FEW));
+        assert_eq!(resolve(WaitArg::Auto, None, 11, 2), Ok(SPIN_US_MANY));
+        assert_eq!(resolve(WaitArg::Auto, None, 100, 2), Ok(SPIN_US_MANY));
+        assert_eq!(resolve(WaitArg::Auto, None, 20, 4), Ok(SPIN_US_FEW));
+        assert_eq!(resolve(WaitArg::Auto, None, 3, 1), Ok(0));
+        assert_eq!(resolve(WaitArg::Spin, None, 3, 1), Ok(SPIN_US_FEW));
+        assert_eq!(resolve(WaitArg::Block, None, 3, 2), Ok(0));
+        assert_eq!(
+            resolve_policy(PlacementArg::Auto, WaitArg::Auto, None, 3, 1).map(|(p, _)| p),
+            Ok(node::Placement::OneCore)
+        );
+    }
+
+    #[test]
+    fn an_explicit_budget_wins_and_is_checked() {
+        assert_eq!(resolve(WaitArg::Auto, Some(250), 100, 2), Ok(250));
+        assert_eq!(resolve(WaitArg::Spin, Some(7), 3, 1), Ok(7));
+        assert!(resolve(WaitArg::Block, Some(7), 3, 2)
+            .unwrap_err()
+            .contains("--wait block"));
+        assert!(resolve(WaitArg::Spin, Some(0), 3, 2).is_err());
+        assert!(resolve(WaitArg::Spin, Some(MAX_SPIN_US + 1), 3, 2).is_err());
+    }
 }

@@ -77,6 +77,12 @@ fn tiny_bench_writes_every_output() {
         assert!((o - d).abs() <= 1e-9 * (1.0 + d.abs()), "{k}: {o} vs {d}");
     }
     assert!(b["machine"]["cpus"].as_u64().unwrap() >= 1);
+    // The machine's wake-up probe ran at both ends: a round trip takes µs, not ns or ms.
+    for when in ["switch_start", "switch_end"] {
+        let us = b["machine"][when]["same_cpu_us"].as_f64().unwrap_or(f64::NAN);
+        assert!((0.1..10_000.0).contains(&us), "{when}: {us} µs");
+    }
+    assert!(stdout.contains("wake-up round trip"), "{stdout}");
     // Multi-process rows say when their plant wrote the trajectory (`auto`: inline at N ≤ 3).
     for r in b["rows"].as_array().unwrap() {
         let want = (r["mode"] == "multi-process").then_some("inline");
@@ -124,6 +130,55 @@ fn policy_sweep_measures_every_combination() {
 }
 
 #[test]
+fn spin_sweep_measures_each_budget_against_its_own_floor() {
+    require_binaries();
+    let d = scratch("bench", "spin");
+    let out = d.join("b");
+    let o = swarm(&[
+        "bench",
+        "--agents",
+        "2",
+        "--t-end",
+        "0.05",
+        "--modes",
+        "multi-process,floor",
+        "--placement",
+        "spread",
+        "--spin-us",
+        "7",
+        "--spin-sweep",
+        "20,40",
+        "--out",
+        out.to_str().unwrap(),
+        "--repeat",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b = json(&out.join("bench.json"));
+    let rows = b["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6, "3 budgets × 2 modes: {rows:?}");
+    for us in [7, 20, 40] {
+        let of = |mode: &str| {
+            rows.iter()
+                .find(|r| r["mode"] == mode && r["spin_us"] == us)
+                .unwrap_or_else(|| panic!("no {mode} row at {us} µs: {rows:?}"))
+        };
+        let (multi, floor) = (of("multi-process"), of("floor"));
+        assert_eq!(multi["main"], us == 7, "{multi:?}");
+        assert_eq!(multi["placement"], "spread");
+        let ratio = multi["floor_ratio"].as_f64().unwrap();
+        let want = multi["us_per_step"].as_f64().unwrap() / floor["us_per_step"].as_f64().unwrap();
+        assert!(
+            (ratio - want).abs() < 1e-9,
+            "{us} µs: ratio {ratio} is not to its own floor ({want})"
+        );
+    }
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("spread+spin40us"), "{text}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn bad_flags_exit_2_with_one_line() {
     let d = scratch("bench", "bad");
     let out = d.join("b");
@@ -134,6 +189,18 @@ fn bad_flags_exit_2_with_one_line() {
         vec!["bench", "--agents", "3", "--repeat", "0", "--out", out],
         vec!["bench", "--agents", "3", "--topology", "edges", "--out", out],
         vec!["bench", "--agents", "3", "--timeout", "0", "--out", out],
+        vec!["bench", "--agents", "3", "--spin-sweep", "0", "--out", out],
+        vec![
+            "bench",
+            "--agents",
+            "3",
+            "--wait",
+            "block",
+            "--spin-us",
+            "40",
+            "--out",
+            out,
+        ],
     ] {
         let o = swarm(&args);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -216,6 +216,12 @@ fn bad_input_is_refused_cleanly() {
         (vec!["--mechanism", "fast"], "mechanism"),
         (vec!["--topology", "torus"], "topology"),
         (vec!["--scenario", "/nonexistent/x.toml"], "x.toml"),
+        (vec!["--wait", "block", "--spin-us", "50"], "--spin-us 50"),
+        (vec!["--spin-us", "0"], "--spin-us 0"),
+        (vec!["--spin-us", "1000000"], "--spin-us 1000000"),
+        // The harness runs in-process: nothing to place.
+        (vec!["--spin-us", "50"], "in-process"),
+        (vec!["--placement", "one-core"], "in-process"),
         // ≈ 20 TB of trajectory: refused before anything runs or is written.
         (
             vec!["--agents", "1000", "--topology", "ring", "--t-end", "1e5"],

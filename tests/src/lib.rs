@@ -144,9 +144,14 @@ pub fn cmdline(pid: i32) -> Vec<String> {
 
 /// The value following `--run-id` on a process's command line.
 pub fn run_id_of(pid: i32) -> Option<String> {
+    flag_of(pid, "--run-id")
+}
+
+/// The value after `flag` on a process's command line.
+pub fn flag_of(pid: i32, flag: &str) -> Option<String> {
     let args = cmdline(pid);
     args.iter()
-        .position(|a| a == "--run-id")
+        .position(|a| a == flag)
         .and_then(|i| args.get(i + 1).cloned())
 }
 

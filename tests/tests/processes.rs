@@ -18,6 +18,8 @@ struct Census {
     full_snapshot: bool,
     /// `--run-id` of every child.
     run_ids: BTreeSet<String>,
+    /// `--spin-us` of every child.
+    spin_us: BTreeSet<String>,
     /// iceoryx2 files the children had open or mapped.
     iox2_files: BTreeSet<PathBuf>,
     /// The most iceoryx2 entries attributable to the run's pids seen at once.
@@ -39,6 +41,7 @@ impl Census {
             }
             *per_role.entry(k.comm.clone()).or_insert(0) += 1;
             self.run_ids.extend(run_id_of(k.pid));
+            self.spin_us.extend(flag_of(k.pid, "--spin-us"));
             self.iox2_files.extend(iox2_files_of(k.pid));
         }
         for (role, n) in &per_role {
@@ -90,7 +93,16 @@ fn census_of_a_paced_ten_uav_run() {
     require_binaries();
     let dir = Scratch::new("census");
     let out = dir.join("run");
-    let args = ["--agents", "10", "--topology", "ring", "--realtime", "4"];
+    let args = [
+        "--agents",
+        "10",
+        "--topology",
+        "ring",
+        "--realtime",
+        "4",
+        "--spin-us",
+        "77",
+    ];
     let start = Instant::now();
     let mut p = spawn_run(&out, &args);
     let pid = p.pid();
@@ -145,6 +157,15 @@ fn census_of_a_paced_ten_uav_run() {
         run_id.starts_with(&format!("swarm-{pid}-")),
         "run id {run_id} is not swarm-<launcher pid {pid}>-<hex>{ctx}"
     );
+
+    // `--spin-us` reached every child, and the summary says which policy ran.
+    assert_eq!(
+        census.spin_us,
+        BTreeSet::from(["77".to_string()]),
+        "children's --spin-us{ctx}"
+    );
+    assert_eq!(run.summary["policy"]["spin_us"], 77, "summary policy{ctx}");
+    assert_eq!(run.summary["policy"]["agents_per_process"], 1, "summary policy{ctx}");
 
     // Paced at 4x real time: the 30 s scenario cannot take less than 7.5 s.
     assert!(

@@ -3,7 +3,7 @@
 
 mod summary;
 
-pub use summary::{Channels, Divergence, Messages, ProcessUsage, Summary, Timing, UavSummary};
+pub use summary::{Channels, Divergence, Messages, ProcessUsage, RunPolicy, Summary, Timing, UavSummary};
 
 use sha2::{Digest, Sha256};
 use std::fs::File;

@@ -42,7 +42,23 @@ pub struct Summary {
     /// Multi-process runs: each child's resource use as wait4(2) reported it when reaped.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub processes: Vec<ProcessUsage>,
+    /// Multi-process runs: how the processes were placed and waited (`auto` resolved).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub policy: Option<RunPolicy>,
     pub uavs: Vec<UavSummary>,
+}
+
+/// The process policy of a multi-process run, as resolved from `--placement`, `--wait`,
+/// `--spin-us`, `--agents-per-process` and `--trajectory-writes`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunPolicy {
+    /// "none", "one-core" or "spread".
+    pub placement: String,
+    /// Poll budget of every wait before it blocks (µs; 0 = block at once).
+    pub spin_us: u64,
+    pub agents_per_process: usize,
+    /// "inline" or "deferred".
+    pub trajectory_writes: String,
 }
 
 /// One process of a multi-process run.

@@ -310,6 +310,7 @@ pub fn compose_summary(
         failure: None,
         faults: vec![],
         processes: vec![],
+        policy: None,
         divergence,
         uavs: report
             .uavs

@@ -9,6 +9,7 @@ mod plot;
 pub mod policy;
 mod report;
 mod stats;
+mod switch;
 
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -30,7 +31,9 @@ pub struct BenchArgs {
     /// Simulated seconds per run (default 30, the paper's horizon; 1 with --quick).
     #[arg(long, value_name = "SECS", allow_negative_numbers = true)]
     pub t_end: Option<f64>,
-    /// Runs per measurement; tables show the median (default 3; 1 with --quick).
+    /// Runs per measurement; tables show the median (default: at least 3, and as many more,
+    /// up to 15, as fit 6 s of wall time per measurement — short runs are noisy and cheap;
+    /// 1 with --quick).
     #[arg(long, value_name = "K")]
     pub repeat: Option<usize>,
     /// Directory for bench.json, bench.csv and bench-steps.{svg,png} (must not exist, or be
@@ -54,9 +57,15 @@ pub struct BenchArgs {
     /// Waiting of the multi-process run and the floor (as `swarm run --wait`).
     #[arg(long, value_name = "W", default_value = "auto")]
     pub wait: WaitArg,
+    /// Poll budget of a spinning wait in µs (as `swarm run --spin-us`; default: chosen by N).
+    #[arg(long, value_name = "US")]
+    pub spin_us: Option<u64>,
     /// Also measure the multi-process run and the floor under every placement × wait per N.
     #[arg(long)]
     pub policy_sweep: bool,
+    /// Also measure the main placement spinning for each of these budgets (µs, comma-separated).
+    #[arg(long, value_name = "US,…", value_delimiter = ',')]
+    pub spin_sweep: Vec<u64>,
     /// Graph: star, line, ring, complete, random (default: the paper's star for N = 3, a ring
     /// otherwise).
     #[arg(long, value_name = "T")]
@@ -67,6 +76,12 @@ pub struct BenchArgs {
     /// Internal: run one compute-only in-process run and print its timing as JSON.
     #[arg(long, hide = true)]
     pub in_process_child: bool,
+    /// Internal: the far end of the machine's wake-up probe (echoes stdin to stdout).
+    #[arg(long, hide = true)]
+    pub switch_probe_child: bool,
+    /// Internal: the CPU of --switch-probe-child.
+    #[arg(long, hide = true)]
+    pub probe_cpu: Option<usize>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, ValueEnum, Serialize)]
@@ -114,11 +129,16 @@ impl Measurement {
 pub struct Plan {
     pub agents: Vec<usize>,
     pub t_end_s: f64,
+    /// Runs per measurement (with `repeat_auto`, the least).
     pub repeat: usize,
+    /// More runs where they are short ([`auto_repeats`]).
+    pub repeat_auto: bool,
     pub modes: Vec<Mode>,
-    /// The policy of the main rows (`auto` resolved as `swarm run` resolves it: by the CPUs).
-    pub main_policy: Policy,
+    /// The policy of the main rows per N (`auto` resolved as `swarm run` resolves it: by N and
+    /// the CPUs), in the order of `agents`.
+    pub main_policies: Vec<Policy>,
     pub sweep: bool,
+    pub spin_sweep: Vec<u64>,
     pub topology: Option<String>,
     pub timeout_s: Option<f64>,
     pub cpus: usize,
@@ -142,7 +162,8 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
     if !(t_end_s.is_finite() && t_end_s > 0.0) {
         return bad(format!("--t-end must be a positive number of seconds (got {t_end_s})"));
     }
-    let repeat = a.repeat.unwrap_or(if a.quick { 1 } else { 3 });
+    let repeat = a.repeat.unwrap_or(if a.quick { 1 } else { AUTO_REPEATS_MIN });
+    let repeat_auto = a.repeat.is_none() && !a.quick;
     if repeat == 0 {
         return bad("--repeat must be at least 1".into());
     }
@@ -181,19 +202,61 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
         dt_s = r.scenario.dt;
     }
     let cpus = common::node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
-    let main_policy = Policy::from_flags(a.placement, a.wait, cpus);
+    let main_policies = agents
+        .iter()
+        .map(|&n| Policy::from_flags(a.placement, a.wait, a.spin_us, n, cpus))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(Failure::Input)?;
+    let mut spin_sweep = a.spin_sweep.clone();
+    spin_sweep.sort_unstable();
+    spin_sweep.dedup();
+    if let Some(&us) = spin_sweep
+        .iter()
+        .find(|&&us| !(1..=crate::run::MAX_SPIN_US).contains(&us))
+    {
+        return bad(format!(
+            "--spin-sweep {us}: every budget must be in 1..={} µs",
+            crate::run::MAX_SPIN_US
+        ));
+    }
     Ok(Plan {
         agents,
         t_end_s,
         repeat,
+        repeat_auto,
         modes,
-        main_policy,
+        main_policies,
         sweep: a.policy_sweep,
+        spin_sweep,
         topology: a.topology.clone(),
         timeout_s: a.timeout,
         cpus,
         dt_s,
     })
+}
+
+/// The fewest and the most runs per measurement of the default `--repeat`.
+const AUTO_REPEATS_MIN: usize = 3;
+const AUTO_REPEATS_MAX: usize = 15;
+/// The wall time the default `--repeat` spends per measurement, at most (unless 3 runs take
+/// longer): at N = 3 a 30 s run is over in ≈ 0.3 s and a median of 3 still moves by ±10 %.
+const AUTO_REPEATS_BUDGET_S: f64 = 6.0;
+
+/// Runs per measurement when the slowest run of the first round took `wall_s`.
+fn auto_repeats(wall_s: f64) -> usize {
+    if !(wall_s.is_finite() && wall_s > 0.0) {
+        return AUTO_REPEATS_MIN;
+    }
+    ((AUTO_REPEATS_BUDGET_S / wall_s).floor() as usize).clamp(AUTO_REPEATS_MIN, AUTO_REPEATS_MAX)
+}
+
+/// How many runs a measurement gets after its first round, whose slowest run took `wall_s`.
+fn rounds_after_first(p: &Plan, wall_s: f64) -> usize {
+    if p.repeat_auto {
+        auto_repeats(wall_s)
+    } else {
+        p.repeat
+    }
 }
 
 /// The deadline of one run: start-up (60 s covers N = 1000 node creation) plus 50 ms per step
@@ -206,6 +269,9 @@ fn deadline(p: &Plan, n: usize, steps: u64) -> Duration {
 }
 
 pub fn run(a: &BenchArgs) -> Result<(), Failure> {
+    if a.switch_probe_child {
+        return switch::child(a.probe_cpu);
+    }
     if a.in_process_child {
         let n = match a.agents.as_slice() {
             [n] => *n,
@@ -233,18 +299,19 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
 
     let machine = report::Machine::probe(p.cpus);
     eprintln!(
-        "swarm bench: N = {:?}, {} s simulated ({} steps), {} repeat(s), on {} ({} CPUs), load {:.2}",
+        "swarm bench: N = {:?}, {} s simulated ({} steps), {} run(s) per measurement, on {} ({} CPUs), load {:.2}, {}",
         p.agents,
         p.t_end_s,
         (p.t_end_s / p.dt_s).round(),
-        p.repeat,
+        report::repeat_text(&p),
         machine.cpu_model,
         p.cpus,
-        machine.load_start[0]
+        machine.load_start[0],
+        report::switch_text(&machine.switch_start),
     );
     let mut results: Vec<Measurement> = Vec::new();
     let mut interrupted = None;
-    'outer: for &n in &p.agents {
+    'outer: for (&n, &main) in p.agents.iter().zip(&p.main_policies) {
         let topo = p.topology.clone();
         let r = measure::resolve(n, p.t_end_s, topo.as_deref().or((n != 3).then_some("ring")))?;
         let case = Case {
@@ -263,72 +330,99 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                 samples: vec![],
                 failures: vec![],
             };
-            for _ in 0..p.repeat {
+            let mut rounds = p.repeat;
+            let mut round = 0;
+            while round < rounds {
                 if let Err(f) = record(&mut m, measure::in_process(&case)) {
                     interrupted = Some(f);
                     results.push(m);
                     break 'outer;
                 }
+                if round == 0 {
+                    rounds = rounds_after_first(&p, m.samples.last().map_or(f64::NAN, |s| s.wall_s));
+                }
+                round += 1;
             }
             results.push(m);
         }
-        let main = p.main_policy;
         let mut policies = vec![main];
         if p.sweep {
-            policies.extend(Policy::ALL.iter().copied().filter(|q| *q != main));
+            let spin_us = match main.wait {
+                policy::Wait::Spin(us) => us,
+                policy::Wait::Block => crate::run::auto_spin_us(n, p.cpus.max(2)),
+            };
+            policies.extend(Policy::all(spin_us));
         }
-        for pol in policies {
-            let mut floor = Measurement {
-                mode: Mode::Floor,
-                agents: n,
-                policy: Some(pol),
-                main: pol == main,
-                samples: vec![],
-                failures: vec![],
-            };
-            let mut multi = Measurement {
-                mode: Mode::MultiProcess,
-                ..floor.clone()
-            };
-            // Interleaved, so a change of load during the measurement hits both alike. The
-            // multi-process run goes first: the floor then carries as many broadcasts per
-            // step as it really had (none if it is not measured).
-            let mut every = 0;
-            for _ in 0..p.repeat {
-                let steps = [
-                    (Mode::MultiProcess, p.modes.contains(&Mode::MultiProcess)),
-                    (Mode::Floor, p.modes.contains(&Mode::Floor)),
-                ];
-                for (mode, wanted) in steps {
-                    if !wanted {
-                        continue;
-                    }
-                    let res = match mode {
-                        Mode::Floor => record(&mut floor, measure::floor(&case, pol, every)),
-                        _ => record(&mut multi, measure::multi_process(&case, pol, &scratch)),
-                    };
-                    if mode == Mode::MultiProcess {
-                        if let Some(s) = multi.samples.last() {
-                            every = measure::broadcast_every(n, case.steps, s.broadcast_samples.unwrap_or(0));
-                        }
+        policies.extend(p.spin_sweep.iter().map(|&us| main.with_wait(policy::Wait::Spin(us))));
+        let mut seen = Vec::new();
+        policies.retain(|q| {
+            let new = !seen.contains(q);
+            seen.push(*q);
+            new
+        });
+        // (floor, multi-process, broadcast rate of the floor) per policy.
+        let mut per: Vec<(Measurement, Measurement, u64)> = policies
+            .iter()
+            .map(|&pol| {
+                let floor = Measurement {
+                    mode: Mode::Floor,
+                    agents: n,
+                    policy: Some(pol),
+                    main: pol == main,
+                    samples: vec![],
+                    failures: vec![],
+                };
+                let multi = Measurement {
+                    mode: Mode::MultiProcess,
+                    ..floor.clone()
+                };
+                (floor, multi, 0)
+            })
+            .collect();
+        // Interleaved round by round, so a change of load during the measurement hits every
+        // policy and both modes alike. The multi-process run goes first: the floor then
+        // carries as many broadcasts per step as it really had (none if it is not measured).
+        let mut rounds = p.repeat;
+        let mut round = 0;
+        'rounds: while round < rounds {
+            for (floor, multi, every) in per.iter_mut() {
+                let pol = multi.policy.unwrap_or(main);
+                if p.modes.contains(&Mode::MultiProcess) {
+                    let res = record(multi, measure::multi_process(&case, pol, &scratch));
+                    if let Some(s) = multi.samples.last() {
+                        *every = measure::broadcast_every(n, case.steps, s.broadcast_samples.unwrap_or(0));
                     }
                     if let Err(f) = res {
                         interrupted = Some(f);
-                        break;
+                        break 'rounds;
                     }
                 }
-                if interrupted.is_some() {
-                    break;
+                if p.modes.contains(&Mode::Floor) {
+                    if let Err(f) = record(floor, measure::floor(&case, pol, *every)) {
+                        interrupted = Some(f);
+                        break 'rounds;
+                    }
                 }
             }
+            if round == 0 {
+                let slowest = per
+                    .iter()
+                    .flat_map(|(f, m, _)| f.samples.iter().chain(&m.samples))
+                    .map(|s| s.wall_s)
+                    .fold(f64::NAN, f64::max);
+                rounds = rounds_after_first(&p, slowest);
+            }
+            round += 1;
+        }
+        for (floor, multi, _) in per {
             for m in [floor, multi] {
                 if !m.samples.is_empty() || !m.failures.is_empty() {
                     results.push(m);
                 }
             }
-            if interrupted.is_some() {
-                break 'outer;
-            }
+        }
+        if interrupted.is_some() {
+            break 'outer;
         }
     }
     let _ = std::fs::remove_dir_all(&scratch);
@@ -366,7 +460,7 @@ fn record(m: &mut Measurement, r: Result<Sample, Failure>) -> Result<(), Failure
                 "- (run too short to tell)".into()
             };
             eprintln!(
-                "  {:<13} N = {:<4} {:<15} {:>10.1} µs/step  load {:.1}, other processes {others}",
+                "  {:<13} N = {:<4} {:<18} {:>10.1} µs/step  load {:.1}, other processes {others}",
                 m.mode.name(),
                 m.agents,
                 policy,
@@ -378,7 +472,7 @@ fn record(m: &mut Measurement, r: Result<Sample, Failure>) -> Result<(), Failure
         }
         Err(f @ Failure::Interrupted(_)) => Err(f),
         Err(Failure::Input(e) | Failure::Run(e)) => {
-            eprintln!("  {:<13} N = {:<4} {:<15} FAILED: {e}", m.mode.name(), m.agents, policy);
+            eprintln!("  {:<13} N = {:<4} {:<18} FAILED: {e}", m.mode.name(), m.agents, policy);
             m.failures.push(e);
             Ok(())
         }
@@ -392,4 +486,19 @@ fn default_dir() -> PathBuf {
         .replace([':', '-'], "")
         .replace('T', "-");
     PathBuf::from("runs").join(format!("bench-{}", stamp.trim_end_matches('Z')))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn short_runs_get_more_repeats_within_bounds() {
+        assert_eq!(auto_repeats(0.2), AUTO_REPEATS_MAX);
+        assert_eq!(auto_repeats(1.0), 6);
+        assert_eq!(auto_repeats(2.5), AUTO_REPEATS_MIN);
+        assert_eq!(auto_repeats(60.0), AUTO_REPEATS_MIN);
+        assert_eq!(auto_repeats(f64::NAN), AUTO_REPEATS_MIN);
+        assert_eq!(auto_repeats(0.0), AUTO_REPEATS_MIN);
+    }
 }

@@ -1,11 +1,9 @@
 //! Placement and waiting policies, spelled once for both programs measured: `swarm run`
-//! (`--placement`, `--wait`) and `swarm-floor` (`--pin`, `--wait`, `--spin-us`).
+//! (`--placement`, `--wait`, `--spin-us`) and `swarm-floor` (`--pin`, `--wait`, `--spin-us`).
 
 use serde::Serialize;
 
 use crate::cli::{PlacementArg, WaitArg};
-
-use crate::run::SPIN_US;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -19,7 +17,8 @@ pub enum Placement {
 #[serde(rename_all = "kebab-case")]
 pub enum Wait {
     Block,
-    Spin,
+    /// Poll with `sched_yield` for this many µs, then block.
+    Spin(u64),
 }
 
 /// One concrete policy (no `auto`).
@@ -30,31 +29,45 @@ pub struct Policy {
 }
 
 impl Policy {
-    /// Every placement × wait combination, for `--policy-sweep`.
-    pub const ALL: [Policy; 6] = [
-        Policy::new(Placement::None, Wait::Block),
-        Policy::new(Placement::None, Wait::Spin),
-        Policy::new(Placement::OneCore, Wait::Block),
-        Policy::new(Placement::OneCore, Wait::Spin),
-        Policy::new(Placement::Spread, Wait::Block),
-        Policy::new(Placement::Spread, Wait::Spin),
-    ];
+    /// Every placement × {block, spin `spin_us`}, for `--policy-sweep`.
+    pub fn all(spin_us: u64) -> [Policy; 6] {
+        let spin = Wait::Spin(spin_us);
+        [
+            Policy::new(Placement::None, Wait::Block),
+            Policy::new(Placement::None, spin),
+            Policy::new(Placement::OneCore, Wait::Block),
+            Policy::new(Placement::OneCore, spin),
+            Policy::new(Placement::Spread, Wait::Block),
+            Policy::new(Placement::Spread, spin),
+        ]
+    }
 
     pub const fn new(placement: Placement, wait: Wait) -> Self {
         Self { placement, wait }
     }
 
-    /// The flags' policy, `auto` resolved by `swarm run`'s own rule.
-    pub fn from_flags(p: PlacementArg, w: WaitArg, cpus: usize) -> Self {
-        let (placement, spin_us) = crate::run::resolve_policy(p, w, cpus);
-        Self {
+    /// The flags' policy for `n` UAVs on `cpus` CPUs, `auto` resolved by `swarm run`'s own rule.
+    pub fn from_flags(
+        p: PlacementArg,
+        w: WaitArg,
+        spin_us: Option<u64>,
+        n: usize,
+        cpus: usize,
+    ) -> Result<Self, String> {
+        let (placement, spin_us) = crate::run::resolve_policy(p, w, spin_us, n, cpus)?;
+        Ok(Self {
             placement: match placement {
                 common::node::Placement::None => Placement::None,
                 common::node::Placement::OneCore => Placement::OneCore,
                 common::node::Placement::Spread => Placement::Spread,
             },
-            wait: if spin_us > 0 { Wait::Spin } else { Wait::Block },
-        }
+            wait: if spin_us > 0 { Wait::Spin(spin_us) } else { Wait::Block },
+        })
+    }
+
+    /// The same placement, waiting `wait`.
+    pub fn with_wait(self, wait: Wait) -> Self {
+        Self { wait, ..self }
     }
 
     pub fn placement_name(self) -> &'static str {
@@ -68,30 +81,45 @@ impl Policy {
     pub fn wait_name(self) -> &'static str {
         match self.wait {
             Wait::Block => "block",
-            Wait::Spin => "spin",
+            Wait::Spin(_) => "spin",
         }
     }
 
-    /// `spread+spin`.
+    /// The poll budget (µs; 0 = block at once).
+    pub fn spin_us(self) -> u64 {
+        match self.wait {
+            Wait::Block => 0,
+            Wait::Spin(us) => us,
+        }
+    }
+
+    /// `spread+spin30us`, `one-core+block`.
     pub fn label(self) -> String {
-        format!("{}+{}", self.placement_name(), self.wait_name())
+        match self.wait {
+            Wait::Block => format!("{}+block", self.placement_name()),
+            Wait::Spin(us) => format!("{}+spin{us}us", self.placement_name()),
+        }
     }
 
     /// `swarm run` flags.
-    pub fn run_args(self) -> [String; 4] {
-        [
+    pub fn run_args(self) -> Vec<String> {
+        let mut v = vec![
             "--placement".into(),
             self.placement_name().into(),
             "--wait".into(),
             self.wait_name().into(),
-        ]
+        ];
+        if let Wait::Spin(us) = self.wait {
+            v.extend(["--spin-us".into(), us.to_string()]);
+        }
+        v
     }
 
     /// `swarm-floor` flags for the same policy.
     pub fn floor_args(self) -> Vec<String> {
         let wait = match self.wait {
             Wait::Block => "block",
-            Wait::Spin => "spin-then-block",
+            Wait::Spin(_) => "spin-then-block",
         };
         vec![
             "--pin".into(),
@@ -99,7 +127,7 @@ impl Policy {
             "--wait".into(),
             wait.into(),
             "--spin-us".into(),
-            SPIN_US.to_string(),
+            self.spin_us().to_string(),
         ]
     }
 }

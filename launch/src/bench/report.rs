@@ -24,6 +24,47 @@ pub struct Machine {
     pub load_end: [f64; 3],
     pub started_unix_s: f64,
     pub finished_unix_s: f64,
+    /// µs per process-to-process round trip over pipes, at the start and at the end: the
+    /// machine's wake-up cost, which every step pays many times.
+    pub switch_start: super::switch::SwitchCost,
+    pub switch_end: Option<super::switch::SwitchCost>,
+}
+
+/// `3` or `3–15 (more where runs are short)`.
+pub fn repeat_text(p: &Plan) -> String {
+    if p.repeat_auto {
+        format!(
+            "{}–{} (as many as fit {} s)",
+            super::AUTO_REPEATS_MIN,
+            super::AUTO_REPEATS_MAX,
+            super::AUTO_REPEATS_BUDGET_S
+        )
+    } else {
+        p.repeat.to_string()
+    }
+}
+
+/// `wake-up round trip 11.0 µs on one CPU, 17.8 µs across two`.
+pub fn switch_text(c: &super::switch::SwitchCost) -> String {
+    let us = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.1} µs")
+        } else {
+            "-".into()
+        }
+    };
+    match c.across_cpus_us {
+        Some(x) => format!(
+            "wake-up round trip {} on one CPU, {} across two",
+            us(c.same_cpu_us),
+            us(x)
+        ),
+        None => format!("wake-up round trip {} on one CPU", us(c.same_cpu_us)),
+    }
+}
+
+fn allowed() -> Vec<usize> {
+    common::node::allowed_cpus().unwrap_or_default()
 }
 
 fn loadavg() -> [f64; 3] {
@@ -54,12 +95,15 @@ impl Machine {
             load_end: [f64::NAN; 3],
             started_unix_s: common::node::unix_s(),
             finished_unix_s: 0.0,
+            switch_start: super::switch::probe(&allowed()),
+            switch_end: None,
         }
     }
 
     pub fn finish(mut self) -> Self {
         self.load_end = loadavg();
         self.finished_unix_s = common::node::unix_s();
+        self.switch_end = Some(super::switch::probe(&allowed()));
         self
     }
 }
@@ -71,6 +115,10 @@ pub struct Row {
     pub agents: usize,
     pub placement: Option<&'static str>,
     pub wait: Option<&'static str>,
+    /// The poll budget of a spinning wait (µs).
+    pub spin_us: Option<u64>,
+    #[serde(skip)]
+    pub policy: Option<Policy>,
     /// Multi-process: when its plant formatted `trajectory.csv` (`swarm run`'s default
     /// `--trajectory-writes auto` for this N on these CPUs: "inline" or "deferred").
     pub trajectory: Option<&'static str>,
@@ -146,7 +194,8 @@ pub struct Report {
     pub machine: Machine,
     pub t_end_s: f64,
     pub dt_s: f64,
-    pub repeat: usize,
+    /// Runs per measurement: `3`, or `3–15 (as many as fit 6 s)`.
+    pub repeat: String,
     pub topology: String,
     pub rows: Vec<Row>,
     pub fits: Vec<ModeFit>,
@@ -185,6 +234,8 @@ fn row(m: &Measurement, dt_s: f64) -> Row {
         agents: m.agents,
         placement: m.policy.map(Policy::placement_name),
         wait: m.policy.map(Policy::wait_name),
+        spin_us: m.policy.map(Policy::spin_us).filter(|&us| us > 0),
+        policy: m.policy,
         trajectory: (m.mode == Mode::MultiProcess)
             .then(|| crate::run::trajectory_writes(crate::cli::TrajectoryWritesArg::Auto, m.agents).name()),
         main: m.main,
@@ -216,21 +267,17 @@ fn row(m: &Measurement, dt_s: f64) -> Row {
 impl Report {
     pub fn new(p: &Plan, machine: Machine, measurements: Vec<Measurement>) -> Self {
         let mut rows: Vec<Row> = measurements.iter().map(|m| row(m, p.dt_s)).collect();
-        let floor_of = |rows: &[Row], n: usize, pl: Option<&str>, w: Option<&str>, main: bool| {
+        let floor_of = |rows: &[Row], n: usize, pol: Option<Policy>, main: bool| {
             rows.iter()
-                .find(|r| {
-                    r.mode == Mode::Floor
-                        && r.agents == n
-                        && if main { r.main } else { r.placement == pl && r.wait == w }
-                })
+                .find(|r| r.mode == Mode::Floor && r.agents == n && if main { r.main } else { r.policy == pol })
                 .and_then(|r| r.us_per_step)
         };
         for i in 0..rows.len() {
             let r = &rows[i];
             let f = match r.mode {
                 Mode::Floor => None,
-                Mode::InProcess => floor_of(&rows, r.agents, None, None, true),
-                Mode::MultiProcess => floor_of(&rows, r.agents, r.placement, r.wait, false),
+                Mode::InProcess => floor_of(&rows, r.agents, None, true),
+                Mode::MultiProcess => floor_of(&rows, r.agents, r.policy, false),
             };
             let ratio = f.zip(r.us_per_step).map(|(f, u)| u / f);
             rows[i].floor_ratio = ratio;
@@ -254,7 +301,7 @@ impl Report {
             .iter()
             .filter(|r| r.mode == Mode::MultiProcess && r.main)
             .filter_map(|r| {
-                let f = floor_of(&rows, r.agents, r.placement, r.wait, false)?;
+                let f = floor_of(&rows, r.agents, r.policy, false)?;
                 Some((r.agents as f64, r.us_per_step? - f))
             })
             .collect();
@@ -268,7 +315,7 @@ impl Report {
             machine,
             t_end_s: p.t_end_s,
             dt_s: p.dt_s,
-            repeat: p.repeat,
+            repeat: repeat_text(p),
             topology: p
                 .topology
                 .clone()
@@ -293,7 +340,8 @@ impl Report {
         let _ = writeln!(
             t,
             "\n{} CPUs ({}), kernel {}; load {:.2} → {:.2}; {} s simulated, dt = {} ms, median of {}\n\
-             (cores: CPU time of the run's processes / its wall time; others: cores other processes kept busy meanwhile;
+             machine: {} at the start, {} at the end\n\
+             (cores: CPU time of the run's processes / its wall time; others: cores other processes kept busy meanwhile;\n\
              floor: the same hops and broadcast services, as many broadcasts per step as the multi-process run had)",
             m.cpus,
             m.cpu_model,
@@ -302,11 +350,13 @@ impl Report {
             m.load_end[0],
             self.t_end_s,
             self.dt_s * 1e3,
-            self.repeat
+            self.repeat,
+            switch_text(&m.switch_start),
+            m.switch_end.as_ref().map_or("-".into(), switch_text),
         );
         let _ = writeln!(
             t,
-            "{:<13} {:>4}  {:<15} {:>10} {:>9} {:>6}  {:<36} {:>7} {:>7}",
+            "{:<13} {:>4}  {:<18} {:>10} {:>9} {:>6}  {:<36} {:>7} {:>7}",
             "mode", "N", "policy", "µs/step", "RT factor", "cores", "peak RSS MiB", "× floor", "others"
         );
         for r in self.main_rows() {
@@ -324,20 +374,24 @@ impl Report {
             );
             let _ = writeln!(
                 t,
-                "{:>4}  {:<15} {:>10} {:>10} {:>7} {:>11} {:>11} {:>6} {:>7}",
+                "{:>4}  {:<18} {:>10} {:>10} {:>7} {:>11} {:>11} {:>6} {:>7}",
                 "N", "policy", "floor", "multi", "ratio", "floor CPU", "multi CPU", "cores", "others"
             );
             let mut ns: Vec<usize> = self.rows.iter().map(|r| r.agents).collect();
             ns.dedup();
             for n in ns {
-                for pol in Policy::ALL {
+                // The policies measured at this N, in the order they ran.
+                let mut pols: Vec<Policy> = Vec::new();
+                for r in self.rows.iter().filter(|r| r.agents == n) {
+                    if let Some(q) = r.policy.filter(|q| !pols.contains(q)) {
+                        pols.push(q);
+                    }
+                }
+                for pol in pols {
                     let find = |mode| {
-                        self.rows.iter().find(|r| {
-                            r.mode == mode
-                                && r.agents == n
-                                && r.placement == Some(pol.placement_name())
-                                && r.wait == Some(pol.wait_name())
-                        })
+                        self.rows
+                            .iter()
+                            .find(|r| r.mode == mode && r.agents == n && r.policy == Some(pol))
                     };
                     let (f, mp) = (find(Mode::Floor), find(Mode::MultiProcess));
                     if f.is_none() && mp.is_none() {
@@ -346,7 +400,7 @@ impl Report {
                     let main = f.or(mp).is_some_and(|r| r.main);
                     let _ = writeln!(
                         t,
-                        "{:>4}  {:<15} {:>10} {:>10} {:>7} {:>11} {:>11} {:>6} {:>7}",
+                        "{:>4}  {:<18} {:>10} {:>10} {:>7} {:>11} {:>11} {:>6} {:>7}",
                         n,
                         format!("{}{}", pol.label(), if main { " *" } else { "" }),
                         num(f.and_then(|r| r.us_per_step), 1),
@@ -404,7 +458,7 @@ impl Report {
         let json = serde_json::to_string_pretty(self).map_err(|e| Failure::Run(format!("encoding bench.json: {e}")))?;
         std::fs::write(dir.join("bench.json"), json + "\n")?;
         let mut csv = String::from(
-            "mode,agents,placement,wait,trajectory,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\
+            "mode,agents,placement,wait,spin_us,trajectory,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\
              cpu_us_per_step,max_rss_kib,agent_rss_mean_kib,agent_rss_max_kib,plant_rss_kib,coordinator_rss_kib,agents_cpu_us_per_step,\
              plant_cpu_us_per_step,coordinator_cpu_us_per_step,launcher_cpu_us_per_step,p50_us,p99_us,floor_ratio,load1_mean,other_cores_mean\n",
         );
@@ -412,11 +466,12 @@ impl Report {
         for r in &self.rows {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.mode.name(),
                 r.agents,
                 r.placement.unwrap_or(""),
                 r.wait.unwrap_or(""),
+                r.spin_us.map_or(String::new(), |us| us.to_string()),
                 r.trajectory.unwrap_or(""),
                 r.main,
                 r.runs,
@@ -494,10 +549,7 @@ fn mib(kib: Option<f64>) -> String {
 }
 
 fn line(r: &Row) -> String {
-    let policy = match (r.placement, r.wait) {
-        (Some(p), Some(w)) => format!("{p}+{w}"),
-        _ => "-".into(),
-    };
+    let policy = r.policy.map_or("-".into(), Policy::label);
     let rss = match r.mode {
         Mode::MultiProcess => format!(
             "agent {}/{} plant {} coord {}",
@@ -514,7 +566,7 @@ fn line(r: &Row) -> String {
         String::new()
     };
     format!(
-        "{:<13} {:>4}  {:<15} {:>10} {:>9} {:>6}  {:<36} {:>7} {:>7}{failed}",
+        "{:<13} {:>4}  {:<18} {:>10} {:>9} {:>6}  {:<36} {:>7} {:>7}{failed}",
         r.mode.name(),
         r.agents,
         policy,
@@ -546,9 +598,7 @@ fn best_policies(rows: &[Row]) -> Vec<Best> {
                     .unwrap_or(f64::MAX)
                     .total_cmp(&b.us_per_step.unwrap_or(f64::MAX))
             })?;
-            let policy = Policy::ALL
-                .into_iter()
-                .find(|p| Some(p.placement_name()) == b.placement && Some(p.wait_name()) == b.wait)?;
+            let policy = b.policy?;
             let best_us = b.us_per_step?;
             let main = multi.iter().find(|r| r.main).and_then(|r| r.us_per_step);
             Some(Best {
