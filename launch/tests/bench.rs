@@ -82,7 +82,7 @@ fn tiny_bench_writes_every_output() {
         let us = b["machine"][when]["same_cpu_us"].as_f64().unwrap_or(f64::NAN);
         assert!((0.1..10_000.0).contains(&us), "{when}: {us} µs");
     }
-    assert!(stdout.contains("wake-up round trip"), "{stdout}");
+    assert!(stdout.contains("wake-up round trip between two processes"), "{stdout}");
     // Multi-process rows say when their plant wrote the trajectory (`auto`: inline at N ≤ 3).
     for r in b["rows"].as_array().unwrap() {
         let want = (r["mode"] == "multi-process").then_some("inline");

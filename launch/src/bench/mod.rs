@@ -299,7 +299,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
 
     let machine = report::Machine::probe(p.cpus);
     eprintln!(
-        "swarm bench: N = {:?}, {} s simulated ({} steps), {} run(s) per measurement, on {} ({} CPUs), load {:.2}, {}",
+        "swarm bench: N = {:?}, {} s simulated ({} steps), {} run(s) per measurement, on {} ({} CPUs), load {:.2}, wake-up round trip {}",
         p.agents,
         p.t_end_s,
         (p.t_end_s / p.dt_s).round(),

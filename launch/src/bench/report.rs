@@ -44,7 +44,7 @@ pub fn repeat_text(p: &Plan) -> String {
     }
 }
 
-/// `wake-up round trip 11.0 µs on one CPU, 17.8 µs across two`.
+/// `11.6 µs on one CPU, 17.2 µs across two`.
 pub fn switch_text(c: &super::switch::SwitchCost) -> String {
     let us = |v: f64| {
         if v.is_finite() {
@@ -54,12 +54,8 @@ pub fn switch_text(c: &super::switch::SwitchCost) -> String {
         }
     };
     match c.across_cpus_us {
-        Some(x) => format!(
-            "wake-up round trip {} on one CPU, {} across two",
-            us(c.same_cpu_us),
-            us(x)
-        ),
-        None => format!("wake-up round trip {} on one CPU", us(c.same_cpu_us)),
+        Some(x) => format!("{} on one CPU, {} across two", us(c.same_cpu_us), us(x)),
+        None => format!("{} on one CPU", us(c.same_cpu_us)),
     }
 }
 
@@ -340,7 +336,7 @@ impl Report {
         let _ = writeln!(
             t,
             "\n{} CPUs ({}), kernel {}; load {:.2} → {:.2}; {} s simulated, dt = {} ms, median of {}\n\
-             machine: {} at the start, {} at the end\n\
+             wake-up round trip between two processes: {} at the start; {} at the end\n\
              (cores: CPU time of the run's processes / its wall time; others: cores other processes kept busy meanwhile;\n\
              floor: the same hops and broadcast services, as many broadcasts per step as the multi-process run had)",
             m.cpus,
