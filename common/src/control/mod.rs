@@ -13,8 +13,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::fuzzy::{It2Basis, It2System};
-use crate::math;
-use crate::model::{r2_euler_to_rates, r2_inv_rates_to_euler, Aerodynamics, Controls, FixedWingParams, UavState};
+use crate::model::{Aerodynamics, Controls, FixedWingParams, RollPitchTrig, UavState};
 use crate::perf::{ChannelOutput, ChannelParams, ErrorTransform};
 use crate::trigger::{MechanismKind, Trigger, TriggerMechanism, TriggerOutcome, TriggerParams};
 use crate::{D2R, R2D};
@@ -159,6 +158,8 @@ struct Sensed {
     moment: Vector3<f64>,
     control_matrix: nalgebra::Matrix3<f64>,
     omega_d: Vector3<f64>,
+    /// sin/cos of the state's roll and pitch, for `R₂`, `R₂⁻¹` and gravity.
+    trig: Option<RollPitchTrig>,
 }
 
 /// The controller of one UAV with all its internal state (transforms, adaptive estimates,
@@ -262,7 +263,8 @@ impl AgentController {
             let o = &ch[l + 1];
             att_dot_star[l] = cmd.att_ref_rate_dps[l] + o.h_s_dot + (-g.k1 * o.upsilon - o.varsigma) / o.gain_f;
         }
-        let omega_d = r2_euler_to_rates(&s.euler_rad) * att_dot_star;
+        let trig = RollPitchTrig::of(&s.euler_rad);
+        let omega_d = trig.r2_euler_to_rates() * att_dot_star;
         let e_omega = s.rates_body_radps * R2D - omega_d;
         let omega_d_dot = match self.omega_d_prev {
             Some(prev) => (omega_d - prev) / dt,
@@ -349,6 +351,7 @@ impl AgentController {
             moment: aero.moment_body_nm,
             control_matrix: aero.control_effectiveness,
             omega_d,
+            trig: Some(trig),
         };
         Ok(b)
     }
@@ -361,7 +364,7 @@ impl AgentController {
         let g = &p.gains;
         let dt = self.dt;
         let se = &self.sensed;
-        let Some(s) = se.state else {
+        let (Some(s), Some(trig)) = (se.state, se.trig) else {
             return (Controls::default(), Telemetry::default());
         };
         let ch = &se.ch;
@@ -378,9 +381,7 @@ impl AgentController {
 
         // Velocity layer (P38, P39).
         let v = &s.vel_body_mps;
-        let (st, ct) = math::sin_cos(s.euler_rad.y);
-        let (sf, cf) = math::sin_cos(s.euler_rad.x);
-        let g_body = Vector3::new(-st, ct * sf, ct * cf) * af.gravity_mps2;
+        let g_body = trig.gravity_body(af.gravity_mps2);
         let vel = &ch[0];
         let (f_v, ups_v) = (vel.gain_f, vel.upsilon);
         let omega_v = v.dot(&(g_body + se.aero_force / af.mass_kg)) / v_air - se.cmd.v_ref_rate_mps2 - vel.h_s_dot;
@@ -406,7 +407,7 @@ impl AgentController {
         );
         let eta_phi = upsilon_w * (self.phi_hat_omega / (2.0 * g.l_omega1 * g.l_omega1))
             + e_w / (2.0 * g.l_omega2 * g.l_omega2)
-            + r2_inv_rates_to_euler(&s.euler_rad).transpose() * f_ups;
+            + trig.r2_inv_rates_to_euler().transpose() * f_ups;
         let c_w = Vector3::new(cons[1], cons[2], cons[3]);
         let w_dot_cmd = -e_w * g.k2 - eta_phi - c_w * g.lambda_omega + se.omega_d_dot;
         let w = &s.rates_body_radps;

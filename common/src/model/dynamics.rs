@@ -3,57 +3,99 @@ use nalgebra::{Matrix3, Vector3};
 use super::{Aerodynamics, Controls, Disturbance, DisturbanceLayer, FixedWingParams, StateDerivative, UavState};
 use crate::math;
 
+/// `sin` and `cos` of roll φ and pitch θ, computed once per state for `R₁`, `R₂`, `R₂⁻¹` and
+/// gravity in the body frame: `sincos` was 23 % of the in-process paper run when each of them
+/// took its own.
+#[derive(Clone, Copy, Debug)]
+pub struct RollPitchTrig {
+    pub sin_roll: f64,
+    pub cos_roll: f64,
+    pub sin_pitch: f64,
+    pub cos_pitch: f64,
+}
+
+impl RollPitchTrig {
+    pub fn of(euler_rad: &Vector3<f64>) -> Self {
+        let (sin_roll, cos_roll) = math::sin_cos(euler_rad.x);
+        let (sin_pitch, cos_pitch) = math::sin_cos(euler_rad.y);
+        Self {
+            sin_roll,
+            cos_roll,
+            sin_pitch,
+            cos_pitch,
+        }
+    }
+
+    /// `R₁ᵀ g`: gravity `[0, 0, g]` (NED) in the body frame (spec §2.2).
+    pub fn gravity_body(&self, gravity_mps2: f64) -> Vector3<f64> {
+        let (sf, cf, st, ct) = (self.sin_roll, self.cos_roll, self.sin_pitch, self.cos_pitch);
+        Vector3::new(-st, ct * sf, ct * cf) * gravity_mps2
+    }
+
+    /// `R₁(φ)` with yaw `ψ`: body → NED rotation, ZYX Euler angles (spec §2.2).
+    pub fn r1_body_to_ned(&self, yaw_rad: f64) -> Matrix3<f64> {
+        let (sf, cf, st, ct) = (self.sin_roll, self.cos_roll, self.sin_pitch, self.cos_pitch);
+        let (sp, cp) = math::sin_cos(yaw_rad);
+        Matrix3::new(
+            cp * ct,
+            cp * st * sf - sp * cf,
+            cp * st * cf + sp * sf, //
+            sp * ct,
+            sp * st * sf + cp * cf,
+            sp * st * cf - cp * sf, //
+            -st,
+            ct * sf,
+            ct * cf,
+        )
+    }
+
+    /// `R₂(φ)`: Euler-angle rates → body rates, `ω = R₂ φ̇` (spec §2.5).
+    pub fn r2_euler_to_rates(&self) -> Matrix3<f64> {
+        let (sf, cf, st, ct) = (self.sin_roll, self.cos_roll, self.sin_pitch, self.cos_pitch);
+        Matrix3::new(
+            1.0,
+            0.0,
+            -st, //
+            0.0,
+            cf,
+            sf * ct, //
+            0.0,
+            -sf,
+            cf * ct,
+        )
+    }
+
+    /// `R₂⁻¹(φ)`: body rates → Euler-angle rates, `φ̇ = R₂⁻¹ ω` (spec §2.5).
+    pub fn r2_inv_rates_to_euler(&self) -> Matrix3<f64> {
+        let (sf, cf, st, ct) = (self.sin_roll, self.cos_roll, self.sin_pitch, self.cos_pitch);
+        let tt = st / ct;
+        Matrix3::new(
+            1.0,
+            sf * tt,
+            cf * tt, //
+            0.0,
+            cf,
+            -sf, //
+            0.0,
+            sf / ct,
+            cf / ct,
+        )
+    }
+}
+
 /// `R₁(φ)`: body → NED rotation, ZYX Euler angles (spec §2.2).
 pub fn r1_body_to_ned(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    let (sf, cf) = math::sin_cos(euler_rad.x);
-    let (st, ct) = math::sin_cos(euler_rad.y);
-    let (sp, cp) = math::sin_cos(euler_rad.z);
-    Matrix3::new(
-        cp * ct,
-        cp * st * sf - sp * cf,
-        cp * st * cf + sp * sf, //
-        sp * ct,
-        sp * st * sf + cp * cf,
-        sp * st * cf - cp * sf, //
-        -st,
-        ct * sf,
-        ct * cf,
-    )
+    RollPitchTrig::of(euler_rad).r1_body_to_ned(euler_rad.z)
 }
 
 /// `R₂(φ)`: Euler-angle rates → body rates, `ω = R₂ φ̇` (spec §2.5).
 pub fn r2_euler_to_rates(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    let (sf, cf) = math::sin_cos(euler_rad.x);
-    let (st, ct) = math::sin_cos(euler_rad.y);
-    Matrix3::new(
-        1.0,
-        0.0,
-        -st, //
-        0.0,
-        cf,
-        sf * ct, //
-        0.0,
-        -sf,
-        cf * ct,
-    )
+    RollPitchTrig::of(euler_rad).r2_euler_to_rates()
 }
 
 /// `R₂⁻¹(φ)`: body rates → Euler-angle rates, `φ̇ = R₂⁻¹ ω` (spec §2.5).
 pub fn r2_inv_rates_to_euler(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    let (sf, cf) = math::sin_cos(euler_rad.x);
-    let (st, ct) = math::sin_cos(euler_rad.y);
-    let tt = st / ct;
-    Matrix3::new(
-        1.0,
-        sf * tt,
-        cf * tt, //
-        0.0,
-        cf,
-        -sf, //
-        0.0,
-        sf / ct,
-        cf / ct,
-    )
+    RollPitchTrig::of(euler_rad).r2_inv_rates_to_euler()
 }
 
 /// Right-hand side of P1, P2, P6 and the moment equation (spec §2.2, §2.5):
@@ -69,9 +111,8 @@ pub fn derivative(
     d_omega: &Vector3<f64>,
 ) -> StateDerivative {
     let aero = Aerodynamics::of(p, s);
-    let (st, ct) = math::sin_cos(s.euler_rad.y);
-    let (sf, cf) = math::sin_cos(s.euler_rad.x);
-    let g_body = Vector3::new(-st, ct * sf, ct * cf) * p.gravity_mps2;
+    let trig = RollPitchTrig::of(&s.euler_rad);
+    let g_body = trig.gravity_body(p.gravity_mps2);
     let w = &s.rates_body_radps;
     let v = &s.vel_body_mps;
     let vel_dot =
@@ -80,9 +121,9 @@ pub fn derivative(
     let moment = -w.cross(&jw) + aero.moment_body_nm + aero.control_effectiveness * u.surfaces_rad;
     let rates_dot = j_inv * moment + d_omega;
     StateDerivative {
-        pos_ned_m: r1_body_to_ned(&s.euler_rad) * v,
+        pos_ned_m: trig.r1_body_to_ned(s.euler_rad.z) * v,
         vel_body_mps: vel_dot,
-        euler_rad: r2_inv_rates_to_euler(&s.euler_rad) * w,
+        euler_rad: trig.r2_inv_rates_to_euler() * w,
         rates_body_radps: rates_dot,
     }
 }
