@@ -138,13 +138,16 @@ where
             ),
             None => mode.name().to_string(),
         };
-        // The fit drawn as a curve on log–log axes, over the measured N only.
+        // The fit drawn as a curve on log–log axes, over the measured N only, and only where it
+        // is at least half the smallest measured value: a line with a negative intercept would
+        // otherwise plunge towards 0 on the log axis at small N.
         let (lo, hi) = (p.first().map_or(1.0, |q| q.0), p.last().map_or(1.0, |q| q.0));
+        let shown_from = 0.5 * p.iter().map(|q| q.1).fold(f64::INFINITY, f64::min);
         let line: Vec<(f64, f64)> = match fit {
             Some(f) => (0..=60)
                 .map(|i| lo * (hi / lo).powf(i as f64 / 60.0))
                 .map(|x| (x, f.fit.at(x)))
-                .filter(|q| q.1 > 0.0)
+                .filter(|q| q.1 > 0.0 && q.1 >= shown_from)
                 .collect(),
             None => p.clone(),
         };
