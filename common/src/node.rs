@@ -280,7 +280,8 @@ impl TrajectoryWrites {
 }
 
 /// Where the processes of a run go.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Placement {
     /// Wherever the scheduler puts them.
     None,

@@ -4,14 +4,7 @@
 use serde::Serialize;
 
 use crate::cli::{PlacementArg, WaitArg};
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Placement {
-    None,
-    OneCore,
-    Spread,
-}
+use common::node::Placement;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -56,11 +49,7 @@ impl Policy {
     ) -> Result<Self, String> {
         let (placement, spin_us) = crate::run::resolve_policy(p, w, spin_us, n, cpus)?;
         Ok(Self {
-            placement: match placement {
-                common::node::Placement::None => Placement::None,
-                common::node::Placement::OneCore => Placement::OneCore,
-                common::node::Placement::Spread => Placement::Spread,
-            },
+            placement,
             wait: if spin_us > 0 { Wait::Spin(spin_us) } else { Wait::Block },
         })
     }
@@ -71,11 +60,7 @@ impl Policy {
     }
 
     pub fn placement_name(self) -> &'static str {
-        match self.placement {
-            Placement::None => "none",
-            Placement::OneCore => "one-core",
-            Placement::Spread => "spread",
-        }
+        self.placement.name()
     }
 
     pub fn wait_name(self) -> &'static str {
