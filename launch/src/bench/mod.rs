@@ -250,12 +250,33 @@ fn auto_repeats(wall_s: f64) -> usize {
     ((AUTO_REPEATS_BUDGET_S / wall_s).floor() as usize).clamp(AUTO_REPEATS_MIN, AUTO_REPEATS_MAX)
 }
 
-/// How many runs a measurement gets after its first round, whose slowest run took `wall_s`.
-fn rounds_after_first(p: &Plan, wall_s: f64) -> usize {
-    if p.repeat_auto {
-        auto_repeats(wall_s)
-    } else {
-        p.repeat
+/// The rounds of one measurement: `--repeat K`, or by default as many as [`auto_repeats`]
+/// gives once the first round's slowest run is known.
+struct Rounds<'p> {
+    plan: &'p Plan,
+    done: usize,
+    total: usize,
+}
+
+impl<'p> Rounds<'p> {
+    fn new(plan: &'p Plan) -> Self {
+        Self {
+            plan,
+            done: 0,
+            total: plan.repeat,
+        }
+    }
+
+    fn more(&self) -> bool {
+        self.done < self.total
+    }
+
+    /// Ends a round whose slowest run took `slowest_wall_s`.
+    fn end(&mut self, slowest_wall_s: f64) {
+        if self.done == 0 && self.plan.repeat_auto {
+            self.total = auto_repeats(slowest_wall_s);
+        }
+        self.done += 1;
     }
 }
 
@@ -330,36 +351,32 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                 samples: vec![],
                 failures: vec![],
             };
-            let mut rounds = p.repeat;
-            let mut round = 0;
-            while round < rounds {
+            let mut rounds = Rounds::new(&p);
+            while rounds.more() {
                 if let Err(f) = record(&mut m, measure::in_process(&case)) {
                     interrupted = Some(f);
                     results.push(m);
                     break 'outer;
                 }
-                if round == 0 {
-                    rounds = rounds_after_first(&p, m.samples.last().map_or(f64::NAN, |s| s.wall_s));
-                }
-                round += 1;
+                rounds.end(m.samples.last().map_or(f64::NAN, |s| s.wall_s));
             }
             results.push(m);
         }
-        let mut policies = vec![main];
+        let mut candidates = vec![main];
         if p.sweep {
             let spin_us = match main.wait {
                 policy::Wait::Spin(us) => us,
                 policy::Wait::Block => crate::run::auto_spin_us(n, p.cpus.max(2)),
             };
-            policies.extend(Policy::all(spin_us));
+            candidates.extend(Policy::all(spin_us));
         }
-        policies.extend(p.spin_sweep.iter().map(|&us| main.with_wait(policy::Wait::Spin(us))));
-        let mut seen = Vec::new();
-        policies.retain(|q| {
-            let new = !seen.contains(q);
-            seen.push(*q);
-            new
-        });
+        candidates.extend(p.spin_sweep.iter().map(|&us| main.with_wait(policy::Wait::Spin(us))));
+        let mut policies: Vec<Policy> = Vec::new();
+        for q in candidates {
+            if !policies.contains(&q) {
+                policies.push(q);
+            }
+        }
         // (floor, multi-process, broadcast rate of the floor) per policy.
         let mut per: Vec<(Measurement, Measurement, u64)> = policies
             .iter()
@@ -382,9 +399,8 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
         // Interleaved round by round, so a change of load during the measurement hits every
         // policy and both modes alike. The multi-process run goes first: the floor then
         // carries as many broadcasts per step as it really had (none if it is not measured).
-        let mut rounds = p.repeat;
-        let mut round = 0;
-        'rounds: while round < rounds {
+        let mut rounds = Rounds::new(&p);
+        'rounds: while rounds.more() {
             for (floor, multi, every) in per.iter_mut() {
                 let pol = multi.policy.unwrap_or(main);
                 if p.modes.contains(&Mode::MultiProcess) {
@@ -404,15 +420,12 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                     }
                 }
             }
-            if round == 0 {
-                let slowest = per
-                    .iter()
-                    .flat_map(|(f, m, _)| f.samples.iter().chain(&m.samples))
-                    .map(|s| s.wall_s)
-                    .fold(f64::NAN, f64::max);
-                rounds = rounds_after_first(&p, slowest);
-            }
-            round += 1;
+            let slowest = per
+                .iter()
+                .flat_map(|(f, m, _)| f.samples.iter().chain(&m.samples))
+                .map(|s| s.wall_s)
+                .fold(f64::NAN, f64::max);
+            rounds.end(slowest);
         }
         for (floor, multi, _) in per {
             for m in [floor, multi] {
