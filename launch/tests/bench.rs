@@ -100,12 +100,12 @@ fn tiny_bench_writes_every_output() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-#[test]
-fn policy_sweep_measures_every_combination() {
-    require_binaries();
-    let d = scratch("bench", "sweep");
+/// One run per policy of N = 2 for 0.05 s, multi-process and floor only, with `extra` flags;
+/// asserts success and returns the scratch directory, the output and bench.json.
+fn tiny_sweep(tag: &str, extra: &[&str]) -> (std::path::PathBuf, std::process::Output, serde_json::Value) {
+    let d = scratch("bench", tag);
     let out = d.join("b");
-    let o = swarm(&[
+    let mut args = vec![
         "bench",
         "--agents",
         "2",
@@ -113,14 +113,19 @@ fn policy_sweep_measures_every_combination() {
         "0.05",
         "--modes",
         "multi-process,floor",
-        "--policy-sweep",
-        "--out",
-        out.to_str().unwrap(),
-        "--repeat",
-        "1",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out.to_str().unwrap(), "--repeat", "1"]);
+    let o = swarm(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let b = json(&out.join("bench.json"));
+    (d, o, b)
+}
+
+#[test]
+fn policy_sweep_measures_every_combination() {
+    require_binaries();
+    let (d, o, b) = tiny_sweep("sweep", &["--policy-sweep"]);
     let rows = b["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 12, "6 policies × 2 modes: {rows:?}");
     assert_eq!(rows.iter().filter(|r| r["main"] == true).count(), 2);
@@ -132,29 +137,10 @@ fn policy_sweep_measures_every_combination() {
 #[test]
 fn spin_sweep_measures_each_budget_against_its_own_floor() {
     require_binaries();
-    let d = scratch("bench", "spin");
-    let out = d.join("b");
-    let o = swarm(&[
-        "bench",
-        "--agents",
-        "2",
-        "--t-end",
-        "0.05",
-        "--modes",
-        "multi-process,floor",
-        "--placement",
-        "spread",
-        "--spin-us",
-        "7",
-        "--spin-sweep",
-        "20,40",
-        "--out",
-        out.to_str().unwrap(),
-        "--repeat",
-        "1",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let b = json(&out.join("bench.json"));
+    let (d, o, b) = tiny_sweep(
+        "spin",
+        &["--placement", "spread", "--spin-us", "7", "--spin-sweep", "20,40"],
+    );
     let rows = b["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 6, "3 budgets × 2 modes: {rows:?}");
     for us in [7, 20, 40] {
