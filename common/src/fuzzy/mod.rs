@@ -114,9 +114,10 @@ impl EvenSide {
             // The near set is the largest: scale it to 1.
             (y * y, y * self.inv_c, 1.0)
         };
-        let sum = far + mid + near;
+        // One division: the sum is in [1, 3], so its reciprocal costs at most an ulp.
+        let inv_sum = 1.0 / (far + mid + near);
         let m = if d >= 0.0 { [far, mid, near] } else { [near, mid, far] };
-        m.map(|v| v / sum)
+        m.map(|v| v * inv_sum)
     }
 }
 

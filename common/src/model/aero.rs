@@ -18,19 +18,32 @@ pub struct AirData {
 
 impl AirData {
     pub fn of(p: &FixedWingParams, s: &UavState) -> Self {
+        Self::with_trig(p, s).0
+    }
+
+    /// The air data and `(sin α, cos α, sin β, cos β)`, taken from the velocity components
+    /// (`cos β = √(u²+w²)/V`, `sin α = w/√(u²+w²)`, …) instead of a `sincos` of each angle:
+    /// the same values to rounding, and two `sincos` fewer per evaluation (five evaluations
+    /// per UAV and step).
+    #[inline]
+    pub fn with_trig(p: &FixedWingParams, s: &UavState) -> (Self, [f64; 4]) {
         let v = &s.vel_body_mps;
         let airspeed = v.norm();
-        let (alpha, beta) = if airspeed > 0.0 {
-            (math::atan2(v.z, v.x), math::asin((v.y / airspeed).clamp(-1.0, 1.0)))
+        let (alpha, beta, trig) = if airspeed > 0.0 {
+            let sb = (v.y / airspeed).clamp(-1.0, 1.0);
+            let r = (v.x * v.x + v.z * v.z).sqrt();
+            let (sa, ca) = if r > 0.0 { (v.z / r, v.x / r) } else { (0.0, 1.0) };
+            (math::atan2(v.z, v.x), math::asin(sb), [sa, ca, sb, r / airspeed])
         } else {
-            (0.0, 0.0)
+            (0.0, 0.0, [0.0, 1.0, 0.0, 1.0])
         };
-        Self {
+        let air = Self {
             airspeed_mps: airspeed,
             alpha_rad: alpha,
             beta_rad: beta,
             qbar_pa: 0.5 * p.rho_kgpm3 * airspeed * airspeed,
-        }
+        };
+        (air, trig)
     }
 }
 
@@ -48,9 +61,7 @@ pub struct Aerodynamics {
 
 impl Aerodynamics {
     pub fn of(p: &FixedWingParams, s: &UavState) -> Self {
-        let air = AirData::of(p, s);
-        let (sa, ca) = math::sin_cos(air.alpha_rad);
-        let (sb, cb) = math::sin_cos(air.beta_rad);
+        let (air, [sa, ca, sb, cb]) = AirData::with_trig(p, s);
         let qs = air.qbar_pa * p.wing_area_m2;
         let c_l = p.c_l0 + p.c_l_alpha * air.alpha_rad;
         let c_d = p.c_d0;
@@ -94,5 +105,47 @@ impl Aerodynamics {
             moment_body_nm: moment,
             control_effectiveness: control,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn moving(u: f64, v: f64, w: f64) -> UavState {
+        let mut a = [0.0; 12];
+        a[3..6].copy_from_slice(&[u, v, w]);
+        UavState::from_array(&a)
+    }
+
+    proptest! {
+        /// The trig taken from the velocity components is that of α = atan2(w, u) and
+        /// β = asin(v/V) to within rounding, in every quadrant.
+        #[test]
+        fn trig_from_components_matches_the_angles(
+            u in -40.0f64..40.0, v in -40.0f64..40.0, w in -40.0f64..40.0,
+        ) {
+            let p = FixedWingParams::default();
+            let s = moving(u, v, w);
+            let (air, [sa, ca, sb, cb]) = AirData::with_trig(&p, &s);
+            prop_assume!(air.airspeed_mps > 1e-6);
+            let (sa0, ca0) = math::sin_cos(air.alpha_rad);
+            let (sb0, cb0) = math::sin_cos(air.beta_rad);
+            for (got, want) in [(sa, sa0), (ca, ca0), (sb, sb0), (cb, cb0)] {
+                prop_assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn zero_airspeed_and_pure_sideslip_are_defined() {
+        let p = FixedWingParams::default();
+        let still = moving(0.0, 0.0, 0.0);
+        assert_eq!(AirData::with_trig(&p, &still).1, [0.0, 1.0, 0.0, 1.0]);
+        let side = moving(0.0, 5.0, 0.0);
+        let (air, trig) = AirData::with_trig(&p, &side);
+        assert_eq!((air.alpha_rad, air.beta_rad), (0.0, std::f64::consts::FRAC_PI_2));
+        assert_eq!(trig, [0.0, 1.0, 1.0, 0.0]);
     }
 }

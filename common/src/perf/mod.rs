@@ -281,7 +281,8 @@ impl ErrorTransform {
             p1: env.p1,
             p2: env.p2,
             pi,
-            upsilon: math::ln(el) - math::ln(ue),
+            // ln(Π/(1−Π)) = ln(el/ue): one `ln` (el/ue is exact to rounding; el, ue > 0 when it holds).
+            upsilon: math::ln(el / ue),
             gain_f: d / (el * ue),
             varsigma: -lower_dot / el - upper_dot / ue,
             h_s_dot: self.h * s_dot,
