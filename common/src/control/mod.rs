@@ -147,7 +147,9 @@ pub struct Violation {
 struct Sensed {
     ch: [ChannelOutput; 4],
     aero_force: Vector3<f64>,
-    state: Option<UavState>,
+    /// The sensed state with the sin/cos of its roll and pitch (for `R₂`, `R₂⁻¹` and
+    /// gravity); `None` once `act` has used it.
+    state: Option<(UavState, RollPitchTrig)>,
     e_omega: Vector3<f64>,
     omega_d_dot: Vector3<f64>,
     sigma_v: f64,
@@ -158,8 +160,6 @@ struct Sensed {
     moment: Vector3<f64>,
     control_matrix: nalgebra::Matrix3<f64>,
     omega_d: Vector3<f64>,
-    /// sin/cos of the state's roll and pitch, for `R₂`, `R₂⁻¹` and gravity.
-    trig: Option<RollPitchTrig>,
 }
 
 /// The controller of one UAV with all its internal state (transforms, adaptive estimates,
@@ -340,7 +340,7 @@ impl AgentController {
         self.sensed = Sensed {
             ch,
             aero_force: aero.force_body_n,
-            state: Some(*s),
+            state: Some((*s, trig)),
             e_omega,
             omega_d_dot,
             sigma_v,
@@ -351,7 +351,6 @@ impl AgentController {
             moment: aero.moment_body_nm,
             control_matrix: aero.control_effectiveness,
             omega_d,
-            trig: Some(trig),
         };
         Ok(b)
     }
@@ -364,7 +363,7 @@ impl AgentController {
         let g = &p.gains;
         let dt = self.dt;
         let se = &self.sensed;
-        let (Some(s), Some(trig)) = (se.state, se.trig) else {
+        let Some((s, trig)) = se.state else {
             return (Controls::default(), Telemetry::default());
         };
         let ch = &se.ch;
