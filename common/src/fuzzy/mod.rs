@@ -77,8 +77,9 @@ pub type Memberships = ([f64; 3], [f64; 3]);
 ///
 /// Only *normalised* memberships `μ_i / Σ_j μ_j` enter the basis (§8), so a common factor of
 /// the three cancels: relative to the middle set, `μ_{0,2}/μ_1 = C·e^{±2kh(x−c₁)}` with
-/// `C = e^{kh²}`, so one `y = e^{−2|k|h|x−c₁|}` gives all three. Whichever set is largest is
-/// scaled to 1, so nothing overflows and far out the basis concentrates on the nearest set.
+/// `C = e^{kh²}`, so one `y = e^{−2|k|h|x−c₁|}` gives all three: scaled by `y/C`, the far,
+/// middle and near sets are `(y², y/C, 1)`. As `y ≤ 1` nothing overflows, the sum is at least
+/// 1, and far out (`y` → 0) the basis is exactly the nearest set's.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct It2System {
     centres: [f64; 3],
@@ -106,15 +107,10 @@ impl EvenSide {
     /// Normalised memberships of the three sets at offset `d = x − c₁` from the middle one.
     #[inline]
     fn normalised(&self, d: f64) -> [f64; 3] {
-        // slope < 0: y ≤ 1; the far set has C·y, the middle 1, the near set C/y.
+        // slope < 0: y ≤ 1. Relative to the middle set the far one is C·y and the near one
+        // C/y; times y/C, no branch and one division (the sum is in [1, 1 + 1/C + 1]).
         let y = math::exp(self.slope * d.abs());
-        let (far, mid, near) = if y >= self.c {
-            (self.c * y, 1.0, self.c / y)
-        } else {
-            // The near set is the largest: scale it to 1.
-            (y * y, y * self.inv_c, 1.0)
-        };
-        // One division: the sum is in [1, 3], so its reciprocal costs at most an ulp.
+        let (far, mid, near) = (y * y, y * self.inv_c, 1.0);
         let inv_sum = 1.0 / (far + mid + near);
         let m = if d >= 0.0 { [far, mid, near] } else { [near, mid, far] };
         m.map(|v| v * inv_sum)
