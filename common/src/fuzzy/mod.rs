@@ -108,7 +108,7 @@ impl EvenSide {
     #[inline]
     fn normalised(&self, d: f64) -> [f64; 3] {
         // slope < 0: y ≤ 1. Relative to the middle set the far one is C·y and the near one
-        // C/y; times y/C, no branch and one division (the sum is in [1, 1 + 1/C + 1]).
+        // C/y; times y/C, no branch and one division (the sum is in [1, 2 + 1/C]).
         let y = math::exp(self.slope * d.abs());
         let (far, mid, near) = (y * y, y * self.inv_c, 1.0);
         let inv_sum = 1.0 / (far + mid + near);

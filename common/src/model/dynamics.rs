@@ -83,21 +83,6 @@ impl RollPitchTrig {
     }
 }
 
-/// `R₁(φ)`: body → NED rotation, ZYX Euler angles (spec §2.2).
-pub fn r1_body_to_ned(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    RollPitchTrig::of(euler_rad).r1_body_to_ned(euler_rad.z)
-}
-
-/// `R₂(φ)`: Euler-angle rates → body rates, `ω = R₂ φ̇` (spec §2.5).
-pub fn r2_euler_to_rates(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    RollPitchTrig::of(euler_rad).r2_euler_to_rates()
-}
-
-/// `R₂⁻¹(φ)`: body rates → Euler-angle rates, `φ̇ = R₂⁻¹ ω` (spec §2.5).
-pub fn r2_inv_rates_to_euler(euler_rad: &Vector3<f64>) -> Matrix3<f64> {
-    RollPitchTrig::of(euler_rad).r2_inv_rates_to_euler()
-}
-
 /// Right-hand side of P1, P2, P6 and the moment equation (spec §2.2, §2.5):
 /// `İ = R₁v`, `v̇ = −ω×v + [P_x/m,0,0] + R₁ᵀg + F_a/m + d_v`, `φ̇ = R₂⁻¹ω`,
 /// `ω̇ = J⁻¹(−ω×Jω + N_b + C(q̄)δ) + d_ω`.
@@ -182,7 +167,7 @@ mod tests {
     #[test]
     fn r1_is_orthonormal_with_unit_determinant() {
         for &(f, t, p) in &[(0.1, -0.4, 2.0), (1.2, 0.7, -2.9), (-0.5, 1.3, 0.3)] {
-            let r = r1_body_to_ned(&Vector3::new(f, t, p));
+            let r = RollPitchTrig::of(&Vector3::new(f, t, p)).r1_body_to_ned(p);
             let err = (r.transpose() * r - Matrix3::identity()).abs().max();
             assert!(err < 1e-14, "RᵀR − I = {err}");
             assert!((r.determinant() - 1.0).abs() < 1e-14);
@@ -191,8 +176,8 @@ mod tests {
 
     #[test]
     fn r2_inverse_is_inverse() {
-        let e = Vector3::new(0.3, -0.6, 1.0);
-        let err = (r2_euler_to_rates(&e) * r2_inv_rates_to_euler(&e) - Matrix3::identity())
+        let trig = RollPitchTrig::of(&Vector3::new(0.3, -0.6, 1.0));
+        let err = (trig.r2_euler_to_rates() * trig.r2_inv_rates_to_euler() - Matrix3::identity())
             .abs()
             .max();
         assert!(err < 1e-14);

@@ -9,6 +9,6 @@ mod state;
 
 pub use aero::{Aerodynamics, AirData};
 pub use disturbance::{Disturbance, DisturbanceLayer};
-pub use dynamics::{derivative, r1_body_to_ned, r2_euler_to_rates, r2_inv_rates_to_euler, rk4_step, RollPitchTrig};
+pub use dynamics::{derivative, rk4_step, RollPitchTrig};
 pub use params::FixedWingParams;
 pub use state::{Controls, StateDerivative, UavState};
