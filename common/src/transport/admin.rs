@@ -7,10 +7,11 @@
 use std::time::Duration;
 
 use iceoryx2::node::{NodeState, NodeView};
-use iceoryx2::prelude::{ipc, CallbackProgression, Node};
+use iceoryx2::prelude::{CallbackProgression, Node};
 
 use super::config::validate_run_id;
 use super::error::TransportError;
+use super::futex::SwarmService;
 use super::ipc::iox_config;
 use super::logging::init_logging;
 
@@ -31,7 +32,7 @@ fn scan(run_id: &str, mode: Mode) -> Result<Vec<String>, TransportError> {
     let prefix = format!("{run_id}/");
     let mut names = Vec::new();
     let of_run = |name: Option<&str>| name.filter(|n| n.starts_with(&prefix)).map(str::to_owned);
-    Node::<ipc::Service>::list(iox_config(), |state| {
+    Node::<SwarmService>::list(iox_config(), |state| {
         match state {
             NodeState::Alive(view) if mode == Mode::ListAlive => {
                 if let Some(n) = of_run(view.details().as_ref().map(|d| d.name().as_str())) {

@@ -30,7 +30,7 @@ pub enum TransportError {
     #[error("interrupted (SIGINT/SIGTERM) before opening {opening:?}")]
     Interrupted { opening: String },
 
-    /// Creating a port (publisher, subscriber, notifier, listener, wait set) failed.
+    /// Creating a port (publisher, subscriber, notifier, listener) failed.
     #[error("creating {port} on service {service:?} failed: {detail}")]
     PortCreate {
         service: String,

@@ -1,7 +1,5 @@
 //! The iceoryx2 implementation of the transport seam.
 
-use std::mem::ManuallyDrop;
-use std::ptr::NonNull;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -9,23 +7,22 @@ use iceoryx2::config::Config;
 use iceoryx2::node::Node;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::{
-    ipc, AllocationStrategy, BackpressureStrategy, CallbackProgression, NodeBuilder, NodeName, PortFactory as _,
-    ServiceName, SignalHandlingMode, WaitSet, WaitSetBuilder, WaitSetGuard,
+    AllocationStrategy, BackpressureStrategy, NodeBuilder, NodeName, PortFactory as _, ServiceName, SignalHandlingMode,
 };
-use iceoryx2::waitset::WaitSetRunResult;
 
 use super::config::TransportConfig;
 use super::error::TransportError;
+use super::futex::SwarmService;
 use super::logging::init_logging;
 use super::signals;
 use super::{PortCounts, Role, Topic, WaitOutcome, WaitPolicy, Wake};
 
-type PubSubFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], u64>;
-type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
-type IoxPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], u64>;
-type IoxSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], u64>;
-type IoxNotifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
-type IoxListener = iceoryx2::port::listener::Listener<ipc::Service>;
+type PubSubFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<SwarmService, [u8], u64>;
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<SwarmService>;
+type IoxPublisher = iceoryx2::port::publisher::Publisher<SwarmService, [u8], u64>;
+type IoxSubscriber = iceoryx2::port::subscriber::Subscriber<SwarmService, [u8], u64>;
+type IoxNotifier = iceoryx2::port::notifier::Notifier<SwarmService>;
+type IoxListener = iceoryx2::port::listener::Listener<SwarmService>;
 
 /// The iceoryx2 configuration, built in code (no config file is read, so iceoryx2's
 /// "no config file found" warning never appears). It equals iceoryx2's built-in defaults
@@ -59,7 +56,7 @@ pub struct Endpoint {
     cfg: TransportConfig,
     role: Role,
     node_name: String,
-    node: Node<ipc::Service>,
+    node: Node<SwarmService>,
 }
 
 impl std::fmt::Debug for Endpoint {
@@ -93,7 +90,7 @@ impl Endpoint {
             .name(&name)
             .config(iox_config())
             .signal_handling_mode(signal_mode(cfg))
-            .create::<ipc::Service>()
+            .create::<SwarmService>()
             .map_err(|e| TransportError::NodeCreate {
                 node: node_name.clone(),
                 detail: format!("{e:?}"),
@@ -190,7 +187,7 @@ impl Endpoint {
     fn open_service<T>(
         &self,
         name: &str,
-        mut open: impl FnMut(iceoryx2::service::builder::Builder<ipc::Service>) -> Result<T, String>,
+        mut open: impl FnMut(iceoryx2::service::builder::Builder<SwarmService>) -> Result<T, String>,
     ) -> Result<T, TransportError> {
         let service = self.service_name(name)?;
         let start = Instant::now();
@@ -291,41 +288,23 @@ impl Endpoint {
         Ok(Notifier { service, port, factory })
     }
 
-    /// A waiter (listener + wait set) on the event service `wake`, blocking by default.
+    /// A waiter (a listener) on the event service `wake`, blocking by default.
     pub fn waiter(&self, wake: Wake) -> Result<Waiter, TransportError> {
         let (service, factory) = self.open_event(wake)?;
-        let port_err = |port: &'static str, detail: String| TransportError::PortCreate {
-            service: service.clone(),
-            port,
-            detail,
-        };
         let listener = factory
             .listener_builder()
             .create()
-            .map_err(|e| port_err("listener", format!("{e:?}")))?;
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(signal_mode(&self.cfg))
-            .create::<ipc::Service>()
-            .map_err(|e| port_err("wait set", format!("{e:?}")))?;
-        let core = NonNull::from(Box::leak(Box::new(WaitCore { waitset, listener })));
-        // SAFETY: `core` points to a live, leaked box that is freed only in `Waiter::drop`,
-        // after the guard (which borrows it) has been dropped. Only shared references to it
-        // are ever created.
-        let core_ref: &'static WaitCore = unsafe { &*core.as_ptr() };
-        let guard = match core_ref.waitset.attach_notification(&core_ref.listener) {
-            Ok(g) => g,
-            Err(e) => {
-                // SAFETY: no reference derived from `core` survives this branch.
-                drop(unsafe { Box::from_raw(core.as_ptr()) });
-                return Err(port_err("wait set attachment", format!("{e:?}")));
-            }
-        };
+            .map_err(|e| TransportError::PortCreate {
+                service: service.clone(),
+                port: "listener",
+                detail: format!("{e:?}"),
+            })?;
         Ok(Waiter {
             service,
             factory,
             policy: WaitPolicy::Block,
-            guard: ManuallyDrop::new(guard),
-            core,
+            handle_signals: self.cfg.handle_signals,
+            listener,
         })
     }
 }
@@ -514,37 +493,23 @@ impl Notifier {
     }
 }
 
-struct WaitCore {
-    waitset: WaitSet<ipc::Service>,
-    listener: IoxListener,
-}
+/// How long one kernel wait lasts at most before the waiter looks at its termination flag
+/// again: a SIGINT/SIGTERM normally ends the wait at once (EINTR), this only bounds the case
+/// where the signal landed just before the wait began.
+const SIGNAL_CHECK_PERIOD: Duration = Duration::from_millis(50);
 
-/// Waits for notifications of one event service, with an accurate deadline.
+/// Waits for notifications of one event service, with an accurate deadline (a futex wait,
+/// see [`super::futex`]).
 pub struct Waiter {
     service: String,
     factory: EventFactory,
     policy: WaitPolicy,
-    /// Borrows `*core`; dropped first in `Drop`.
-    guard: ManuallyDrop<WaitSetGuard<'static, 'static, ipc::Service>>,
-    /// Leaked `Box<WaitCore>`, freed in `Drop`; never moved, only shared references.
-    core: NonNull<WaitCore>,
-}
-
-impl Drop for Waiter {
-    fn drop(&mut self) {
-        // SAFETY: the guard is dropped exactly once, here, before the memory it borrows.
-        unsafe { ManuallyDrop::drop(&mut self.guard) };
-        // SAFETY: `core` came from `Box::leak` in `Endpoint::waiter`; nothing borrows it now.
-        drop(unsafe { Box::from_raw(self.core.as_ptr()) });
-    }
+    /// Whether SIGINT/SIGTERM end a wait (`TransportConfig::handle_signals`).
+    handle_signals: bool,
+    listener: IoxListener,
 }
 
 impl Waiter {
-    fn core(&self) -> &WaitCore {
-        // SAFETY: see the field docs; the pointee lives until `drop`.
-        unsafe { self.core.as_ref() }
-    }
-
     /// The service name, `<run-id>/wake/<target>`.
     pub fn service(&self) -> &str {
         &self.service
@@ -567,12 +532,19 @@ impl Waiter {
         self.policy = policy;
     }
 
-    /// Consumes every pending notification without blocking; returns how many there were.
-    pub fn drain(&mut self) -> Result<u64, TransportError> {
-        self.core().listener.try_wait(|_| {}).map_err(|e| TransportError::Wait {
+    fn wait_error(&self, what: &str, e: impl std::fmt::Debug) -> TransportError {
+        TransportError::Wait {
             service: self.service.clone(),
-            detail: format!("try_wait: {e:?}"),
-        })
+            detail: format!("{what}: {e:?}"),
+        }
+    }
+
+    /// Consumes every pending notification without blocking; returns how many there were.
+    /// No system call: a few atomics in shared memory.
+    pub fn drain(&mut self) -> Result<u64, TransportError> {
+        self.listener
+            .try_wait(|_| {})
+            .map_err(|e| self.wait_error("try_wait", e))
     }
 
     /// Waits until a notification arrives (consuming all pending ones) or `timeout` passes.
@@ -593,43 +565,23 @@ impl Waiter {
         }
         loop {
             // A request an earlier check consumed is gone from iceoryx2: ask our copy.
-            if signals::noted() {
+            if self.handle_signals && signals::noted() {
                 return Ok(WaitOutcome::Interrupted);
             }
             let elapsed = start.elapsed();
             if elapsed >= timeout {
                 return Ok(WaitOutcome::TimedOut);
             }
-            let mut fired = false;
-            let guard: &WaitSetGuard<'static, 'static, ipc::Service> = &self.guard;
-            let result = self
-                .core()
-                .waitset
-                .wait_and_process_once_with_timeout(
-                    |id| {
-                        if id.has_event_from(guard) {
-                            fired = true;
-                        }
-                        CallbackProgression::Continue
-                    },
-                    timeout - elapsed,
-                )
-                .map_err(|e| TransportError::Wait {
-                    service: self.service.clone(),
-                    detail: format!("wait set: {e:?}"),
-                })?;
-            match result {
-                WaitSetRunResult::TerminationRequest => {
-                    signals::note();
-                    return Ok(WaitOutcome::Interrupted);
-                }
-                // EINTR: SIGINT/SIGTERM show up as TerminationRequest on the next round; any
-                // other signal just restarts the wait.
-                WaitSetRunResult::Interrupt => continue,
-                WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => {}
+            let slice = (timeout - elapsed).min(SIGNAL_CHECK_PERIOD);
+            match self.listener.timed_wait(|_| {}, slice) {
+                Ok(0) => {}
+                Ok(_) => return Ok(WaitOutcome::Notified),
+                // EINTR: SIGINT/SIGTERM end the wait; any other signal just restarts it.
+                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(self.wait_error("timed_wait", e)),
             }
-            if fired && self.drain()? > 0 {
-                return Ok(WaitOutcome::Notified);
+            if self.handle_signals && signals::requested() {
+                return Ok(WaitOutcome::Interrupted);
             }
         }
     }

@@ -14,9 +14,11 @@
 //!   hold `slack_steps` steps of traffic, overflow is disabled (a full buffer is never
 //!   overwritten silently), and a send that finds a full buffer retries for at most
 //!   `send_timeout`, then fails with [`TransportError::Send`] — it never blocks forever.
-//! * [`Waiter::wait`] blocks on the event with an accurate deadline (a WaitSet, not
-//!   `Listener::timed_wait`, which rounds up to 4 ms ticks) and drains all pending
-//!   notifications; optionally it first polls with `sched_yield` for a bounded time.
+//! * Events wake through a futex word in shared memory, not iceoryx2's default Unix socket
+//!   (`futex::SwarmService`): a notification to a listener that is awake, and every poll, is
+//!   an atomic, not a system call. [`Waiter::wait`] sleeps on it with an accurate deadline and
+//!   drains all pending notifications; optionally it first polls with `sched_yield` for a
+//!   bounded time.
 //! * [`dead_nodes`], [`cleanup_run`] and [`live_nodes`] inspect the nodes of one run.
 //! * SIGINT/SIGTERM (with `TransportConfig::handle_signals`) are caught from the first
 //!   [`Endpoint::open`] on: a later service opening fails with [`TransportError::Interrupted`],
@@ -50,6 +52,7 @@
 mod admin;
 mod config;
 mod error;
+mod futex;
 mod ipc;
 mod logging;
 mod signals;

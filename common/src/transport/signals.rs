@@ -60,7 +60,7 @@ pub(crate) fn noted() -> bool {
     REQUESTED.load(Ordering::Relaxed)
 }
 
-/// Records a termination request seen elsewhere (a `WaitSet` wait that consumed it).
+/// Records a termination request seen elsewhere.
 pub(crate) fn note() {
     REQUESTED.store(true, Ordering::Relaxed);
 }

@@ -137,7 +137,8 @@ fn waiter_deadline_times_out_accurately() {
     let cfg = cfg("dl", 1);
     let ep = Endpoint::open(&cfg, Role::Coordinator).expect("ep");
     let mut w = ep.waiter(Wake::Coordinator).expect("waiter");
-    // Listener::timed_wait would round 1 ms up to ~5-7 ms (4 ms ticks); the WaitSet does not.
+    // iceoryx2's socket-based Listener::timed_wait rounds 1 ms up to ~5-7 ms (4 ms ticks); the
+    // futex wait must not.
     // The best of a few tries keeps this robust on a loaded machine.
     let mut best = Duration::MAX;
     for _ in 0..5 {
@@ -187,6 +188,64 @@ fn notify_wakes_a_waiter() {
     let e = t0.elapsed();
     assert!(e >= Duration::from_millis(25) && e < Duration::from_secs(4), "{e:?}");
     assert_eq!(th.join().expect("thread"), 1);
+}
+
+/// The futex trigger loses no wake-up under the race it must survive: a notification that
+/// lands between a waiter's last poll and its sleep. Two nodes play ping-pong for thousands
+/// of rounds, one spinning briefly before it sleeps and one sleeping at once, so the
+/// notifications hit every phase of the other's wait. A lost one would cost its round the
+/// waiter's 50 ms signal-check slice (the wait ends at the slice, finds the notification and
+/// returns), so rounds that slow count as lost.
+#[test]
+fn ping_pong_loses_no_wake_up() {
+    const ROUNDS: usize = 3000;
+    let cfg = cfg("pingpong", 2);
+    let cfg2 = cfg.clone();
+    let pong = std::thread::spawn(move || -> usize {
+        let ep = Endpoint::open(&cfg2, Role::Plant).expect("plant ep");
+        let mut w = ep.waiter(Wake::Plant).expect("plant waiter");
+        let n = ep.notifier(Wake::Coordinator).expect("plant notifier");
+        w.set_policy(WaitPolicy::SpinThenBlock(Duration::from_micros(3)));
+        let mut served = 0;
+        while served < ROUNDS {
+            match w.wait(Duration::from_secs(5)).expect("wait") {
+                WaitOutcome::Notified => {
+                    served += 1;
+                    n.notify().expect("notify");
+                }
+                other => panic!("pong round {served}: {other:?}"),
+            }
+        }
+        served
+    });
+    let ep = Endpoint::open(&cfg, Role::Coordinator).expect("coordinator ep");
+    let mut w = ep.waiter(Wake::Coordinator).expect("coordinator waiter");
+    let n = ep.notifier(Wake::Plant).expect("coordinator notifier");
+    // the other side's listener exists before the first ping
+    let t0 = Instant::now();
+    while n.counts().receivers < 1 {
+        assert!(t0.elapsed() < Duration::from_secs(5), "pong never came up");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let mut slow = 0;
+    let mut slowest = Duration::ZERO;
+    for round in 0..ROUNDS {
+        let t = Instant::now();
+        n.notify().expect("notify");
+        let outcome = w.wait(Duration::from_secs(5)).expect("wait");
+        assert_eq!(outcome, WaitOutcome::Notified, "ping round {round}");
+        let e = t.elapsed();
+        slowest = slowest.max(e);
+        if e >= Duration::from_millis(40) {
+            slow += 1;
+        }
+    }
+    assert_eq!(pong.join().expect("pong thread"), ROUNDS);
+    // A loaded machine may stall a round or two that long; lost wake-ups would stall hundreds.
+    assert!(
+        slow <= 5,
+        "{slow} of {ROUNDS} rounds took ≥ 40 ms (slowest {slowest:?})"
+    );
 }
 
 #[test]
