@@ -325,7 +325,8 @@ pub(crate) fn resolve_policy(
 /// up to [`FEW_UAVS_PER_CPU`] UAVs per CPU a step is short (≈ 25–200 µs), so a waiting process
 /// polls for [`SPIN_US_FEW`] and rarely pays a block and a wake-up; with more, it polls
 /// [`SPIN_US_MANY`]. From the spin sweeps of docs/BENCHMARKS.md: 100 µs beat 30 µs at N = 3 and
-/// 10 in all three sweeps, and no budget won consistently at N = 30 and 100.
+/// 10 in all three sweeps; since the futex trigger made a poll a few atomics instead of two
+/// system calls, 300 µs beat 30 µs at N = 30 and 100 in all five comparisons.
 pub(crate) fn auto_spin_us(n: usize, cpus: usize) -> u64 {
     if cpus < 2 {
         0
@@ -340,7 +341,7 @@ pub(crate) fn auto_spin_us(n: usize, cpus: usize) -> u64 {
 pub(crate) const FEW_UAVS_PER_CPU: usize = 5;
 /// Poll budgets of `auto` and `--wait spin` (µs), by UAVs per CPU.
 pub(crate) const SPIN_US_FEW: u64 = 100;
-pub(crate) const SPIN_US_MANY: u64 = 30;
+pub(crate) const SPIN_US_MANY: u64 = 300;
 
 /// The longest `--spin-us`: past it a wait burns a core for a step that is not coming.
 pub(crate) const MAX_SPIN_US: u64 = 100_000;
