@@ -260,3 +260,70 @@ impl iceoryx2::service::Service for SwarmService {
 }
 
 impl iceoryx2::service::internal::ServiceInternal<SwarmService> for SwarmService {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pair(w: &FutexWord) -> (FutexNotify, FutexWait) {
+        (
+            FutexNotify { word: NonNull::from(w) },
+            FutexWait { word: NonNull::from(w) },
+        )
+    }
+
+    fn state(w: &FutexWord) -> u32 {
+        w.word.load(Ordering::SeqCst)
+    }
+
+    #[test]
+    fn a_notification_to_an_awake_listener_is_one_flag_and_a_poll_clears_it() {
+        let w = FutexWord {
+            word: AtomicU32::new(IDLE),
+        };
+        let (n, l) = pair(&w);
+        n.notify().expect("notify");
+        n.notify().expect("notify");
+        assert_eq!(state(&w), PENDING, "notifications coalesce into one pending flag");
+        l.try_wait().expect("try_wait");
+        assert_eq!(state(&w), IDLE);
+        // a pending notification ends a wait at once, whatever its timeout
+        n.notify().expect("notify");
+        let t = Instant::now();
+        l.timed_wait(Duration::from_secs(10)).expect("wait");
+        assert!(t.elapsed() < Duration::from_secs(1));
+        assert_eq!(state(&w), IDLE);
+    }
+
+    #[test]
+    fn a_wait_leaves_the_word_idle_however_it_ends() {
+        let w = FutexWord {
+            word: AtomicU32::new(IDLE),
+        };
+        let (n, l) = pair(&w);
+        // timed out
+        let t = Instant::now();
+        l.timed_wait(Duration::from_millis(20)).expect("wait");
+        let e = t.elapsed();
+        assert!(e >= Duration::from_millis(20) && e < Duration::from_secs(2), "{e:?}");
+        assert_eq!(state(&w), IDLE);
+        // zero timeout
+        l.timed_wait(Duration::ZERO).expect("wait");
+        assert_eq!(state(&w), IDLE);
+        // woken while asleep, from another thread
+        std::thread::scope(|s| {
+            let sleeper = s.spawn(|| {
+                let t = Instant::now();
+                l.timed_wait(Duration::from_secs(10)).expect("wait");
+                t.elapsed()
+            });
+            while state(&w) != SLEEPING {
+                std::thread::yield_now();
+            }
+            n.notify().expect("notify");
+            let slept = sleeper.join().expect("sleeper");
+            assert!(slept < Duration::from_secs(5), "the wake-up was lost: slept {slept:?}");
+        });
+        assert_eq!(state(&w), IDLE);
+    }
+}
