@@ -564,8 +564,9 @@ impl Waiter {
             }
         }
         loop {
-            // A request an earlier check consumed is gone from iceoryx2: ask our copy.
-            if self.handle_signals && signals::noted() {
+            // Before every sleep (not every poll: it takes a mutex): a SIGINT/SIGTERM that
+            // came while this process computed would otherwise be seen only after a slice.
+            if self.handle_signals && signals::requested() {
                 return Ok(WaitOutcome::Interrupted);
             }
             let elapsed = start.elapsed();
@@ -579,9 +580,6 @@ impl Waiter {
                 // EINTR: SIGINT/SIGTERM end the wait; any other signal just restarts it.
                 Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
                 Err(e) => return Err(self.wait_error("timed_wait", e)),
-            }
-            if self.handle_signals && signals::requested() {
-                return Ok(WaitOutcome::Interrupted);
             }
         }
     }
