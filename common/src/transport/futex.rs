@@ -79,18 +79,28 @@ fn futex(word: &AtomicU32, op: libc::c_int, value: u32, timeout: Option<&libc::t
     (r, errno)
 }
 
+/// A pointer to one listener's word, in the listener's event storage. Whoever holds it is
+/// owned by an iceoryx2 handle that keeps that storage mapped for as long as it exists.
+#[derive(Debug)]
+struct WordRef(NonNull<FutexWord>);
+
+// SAFETY: the pointee is an atomic in shared memory, and every access to it is atomic.
+unsafe impl Send for WordRef {}
+// SAFETY: as above.
+unsafe impl Sync for WordRef {}
+
+impl WordRef {
+    fn get(&self) -> &AtomicU32 {
+        // SAFETY: the storage outlives this pointer (see the type's docs).
+        unsafe { &self.0.as_ref().word }
+    }
+}
+
 /// A notifier's view of one listener's word.
 #[derive(Debug)]
 pub struct FutexNotify {
-    /// Points into the listener's event storage, which the enclosing iceoryx2 handle keeps
-    /// mapped for as long as this exists.
-    word: NonNull<FutexWord>,
+    word: WordRef,
 }
-
-// SAFETY: the pointee is an atomic in shared memory; every access is atomic.
-unsafe impl Send for FutexNotify {}
-// SAFETY: as above.
-unsafe impl Sync for FutexNotify {}
 
 impl Abandonable for FutexNotify {
     unsafe fn abandon_in_place(_this: NonNull<Self>) {}
@@ -99,13 +109,12 @@ impl Abandonable for FutexNotify {
 impl HandlerInterface<RelocatableCountingBitSet, FutexWord, Storage> for FutexNotify {
     fn open(_name: &FileName, _config: &Configuration, mgmt: &FutexWord) -> Result<Self, NotifierOpenError> {
         Ok(Self {
-            word: NonNull::from(mgmt),
+            word: WordRef(NonNull::from(mgmt)),
         })
     }
 
     fn notify(&self) -> Result<(), NotifierNotifyError> {
-        // SAFETY: see the field docs.
-        let word = unsafe { &self.word.as_ref().word };
+        let word = self.word.get();
         if word.swap(PENDING, Ordering::SeqCst) == SLEEPING {
             let (r, errno) = futex(word, libc::FUTEX_WAKE, 1, None);
             if r < 0 && errno != libc::EINTR {
@@ -119,28 +128,18 @@ impl HandlerInterface<RelocatableCountingBitSet, FutexWord, Storage> for FutexNo
 /// The listener's own word.
 #[derive(Debug)]
 pub struct FutexWait {
-    word: NonNull<FutexWord>,
+    word: WordRef,
 }
-
-// SAFETY: as for `FutexNotify`.
-unsafe impl Send for FutexWait {}
-// SAFETY: as above.
-unsafe impl Sync for FutexWait {}
 
 impl Abandonable for FutexWait {
     unsafe fn abandon_in_place(_this: NonNull<Self>) {}
 }
 
 impl FutexWait {
-    fn word(&self) -> &AtomicU32 {
-        // SAFETY: the word lives in the listener's storage, which outlives this trigger.
-        unsafe { &self.word.as_ref().word }
-    }
-
     /// Sleeps until a notification or `deadline` (never, if `None`). Leaves the word `IDLE`.
     fn sleep(&self, deadline: Option<Instant>) -> Result<(), ListenerWaitError> {
-        let word = self.word();
-        loop {
+        let word = self.word.get();
+        let outcome = loop {
             if word.swap(IDLE, Ordering::SeqCst) == PENDING {
                 return Ok(());
             }
@@ -155,8 +154,7 @@ impl FutexWait {
                 Some(d) => {
                     let left = d.saturating_duration_since(Instant::now());
                     if left.is_zero() {
-                        let _ = word.compare_exchange(SLEEPING, IDLE, Ordering::SeqCst, Ordering::SeqCst);
-                        return Ok(());
+                        break Ok(());
                     }
                     Some(libc::timespec {
                         tv_sec: left.as_secs() as libc::time_t,
@@ -165,25 +163,17 @@ impl FutexWait {
                 }
             };
             let (r, errno) = futex(word, libc::FUTEX_WAIT, SLEEPING, timeout.as_ref());
-            if r < 0 {
-                match errno {
-                    // woken, or the word had changed already: look again
-                    libc::EAGAIN => {}
-                    libc::ETIMEDOUT => {
-                        let _ = word.compare_exchange(SLEEPING, IDLE, Ordering::SeqCst, Ordering::SeqCst);
-                        return Ok(());
-                    }
-                    libc::EINTR => {
-                        let _ = word.compare_exchange(SLEEPING, IDLE, Ordering::SeqCst, Ordering::SeqCst);
-                        return Err(ListenerWaitError::InterruptSignal);
-                    }
-                    _ => {
-                        let _ = word.compare_exchange(SLEEPING, IDLE, Ordering::SeqCst, Ordering::SeqCst);
-                        return Err(ListenerWaitError::InternalFailure);
-                    }
-                }
+            match (r < 0).then_some(errno) {
+                // woken, or the word had changed already: look again
+                None | Some(libc::EAGAIN) => {}
+                Some(libc::ETIMEDOUT) => break Ok(()),
+                Some(libc::EINTR) => break Err(ListenerWaitError::InterruptSignal),
+                Some(_) => break Err(ListenerWaitError::InternalFailure),
             }
-        }
+        };
+        // Still announced asleep: take it back (a notifier that set PENDING meanwhile stays).
+        let _ = word.compare_exchange(SLEEPING, IDLE, Ordering::SeqCst, Ordering::SeqCst);
+        outcome
     }
 }
 
@@ -208,12 +198,12 @@ impl WaiterInterface<RelocatableCountingBitSet, FutexWord, Storage> for FutexWai
             word: AtomicU32::new(IDLE),
         });
         Ok(Self {
-            word: NonNull::from(&*word),
+            word: WordRef(NonNull::from(&*word)),
         })
     }
 
     fn try_wait(&self) -> Result<(), ListenerWaitError> {
-        self.word().swap(IDLE, Ordering::SeqCst);
+        self.word.get().swap(IDLE, Ordering::SeqCst);
         Ok(())
     }
 
@@ -228,8 +218,7 @@ impl WaiterInterface<RelocatableCountingBitSet, FutexWord, Storage> for FutexWai
     fn empty_buffer(&self) -> Result<(), ListenerWaitError> {
         // Cleared before the caller drains the event bits: a notification after this sets
         // the word again and is seen by the next wait.
-        self.word().swap(IDLE, Ordering::SeqCst);
-        Ok(())
+        self.try_wait()
     }
 }
 
@@ -267,8 +256,12 @@ mod tests {
 
     fn pair(w: &FutexWord) -> (FutexNotify, FutexWait) {
         (
-            FutexNotify { word: NonNull::from(w) },
-            FutexWait { word: NonNull::from(w) },
+            FutexNotify {
+                word: WordRef(NonNull::from(w)),
+            },
+            FutexWait {
+                word: WordRef(NonNull::from(w)),
+            },
         )
     }
 

@@ -43,24 +43,15 @@ pub(crate) fn install() {
 }
 
 /// Whether SIGINT or SIGTERM reached this process (after [`install`]). Takes iceoryx2's
-/// global signal-handler mutex: for start-up and between steps, not for hot loops.
+/// global signal-handler mutex until a request was seen: for start-up, between steps and
+/// before a sleep, not for hot loops.
 pub(crate) fn requested() -> bool {
-    if noted() {
+    if REQUESTED.load(Ordering::Relaxed) {
         return true;
     }
     if SignalHandler::termination_requested() {
-        note();
+        REQUESTED.store(true, Ordering::Relaxed);
         return true;
     }
     false
-}
-
-/// Whether a termination request was already seen (one relaxed load: fine before each wait).
-pub(crate) fn noted() -> bool {
-    REQUESTED.load(Ordering::Relaxed)
-}
-
-/// Records a termination request seen elsewhere.
-pub(crate) fn note() {
-    REQUESTED.store(true, Ordering::Relaxed);
 }
