@@ -69,14 +69,11 @@ pub fn row_fields(s: &UavState, tel: &Telemetry, u: &Controls) -> RowFields {
     f
 }
 
+/// Appends `,x` in shortest round-trip form.
 #[inline]
-fn put(w: &mut impl Write, buf: &mut ryu::Buffer, x: f64) -> io::Result<()> {
-    w.write_all(b",")?;
-    if x.is_finite() {
-        w.write_all(buf.format_finite(x).as_bytes())
-    } else {
-        w.write_all(buf.format(x).as_bytes())
-    }
+fn put(line: &mut Vec<u8>, buf: &mut zmij::Buffer, x: f64) {
+    line.push(b',');
+    line.extend_from_slice(buf.format(x).as_bytes());
 }
 
 /// Writes `trajectory.csv` row by row and hashes the 12 state columns as little-endian f64.
@@ -85,7 +82,10 @@ pub struct TrajectoryWriter {
     sha: Sha256,
     rows: u64,
     dt: f64,
-    buf: ryu::Buffer,
+    buf: zmij::Buffer,
+    ints: itoa::Buffer,
+    /// The row being formatted: one `write_all` per row instead of one per field.
+    line: Vec<u8>,
 }
 
 impl TrajectoryWriter {
@@ -97,7 +97,9 @@ impl TrajectoryWriter {
             sha: Sha256::new(),
             rows: 0,
             dt,
-            buf: ryu::Buffer::new(),
+            buf: zmij::Buffer::new(),
+            ints: itoa::Buffer::new(),
+            line: Vec::with_capacity(2048),
         })
     }
 
@@ -111,15 +113,17 @@ impl TrajectoryWriter {
         for x in &f[..12] {
             self.sha.update(x.to_le_bytes());
         }
-        let w = &mut self.out;
-        let b = &mut self.buf;
-        write!(w, "{k}")?;
-        put(w, b, k as f64 * self.dt)?;
-        write!(w, ",{uav}")?;
+        let (line, b) = (&mut self.line, &mut self.buf);
+        line.clear();
+        line.extend_from_slice(self.ints.format(k).as_bytes());
+        put(line, b, k as f64 * self.dt);
+        line.push(b',');
+        line.extend_from_slice(self.ints.format(uav).as_bytes());
         for &x in f {
-            put(w, b, x)?;
+            put(line, b, x);
         }
-        w.write_all(b"\n")?;
+        line.push(b'\n');
+        self.out.write_all(line)?;
         self.rows += 1;
         Ok(())
     }
@@ -252,7 +256,8 @@ pub struct TriggerLog {
     out: BufWriter<File>,
     dt: f64,
     counts: Vec<[u64; 4]>,
-    buf: ryu::Buffer,
+    buf: zmij::Buffer,
+    line: Vec<u8>,
 }
 
 impl TriggerLog {
@@ -263,17 +268,21 @@ impl TriggerLog {
             out,
             dt,
             counts: vec![[0; 4]; n],
-            buf: ryu::Buffer::new(),
+            buf: zmij::Buffer::new(),
+            line: Vec::with_capacity(128),
         })
     }
 
     /// Logs one channel value broadcast by `uav` at `step`.
     pub fn value(&mut self, step: u64, uav: u32, channel: usize, value: f64) -> io::Result<()> {
-        write!(self.out, "{step}")?;
-        put(&mut self.out, &mut self.buf, step as f64 * self.dt)?;
-        write!(self.out, ",{uav},{}", CHANNELS[channel])?;
-        put(&mut self.out, &mut self.buf, value)?;
-        self.out.write_all(b"\n")?;
+        let (line, b) = (&mut self.line, &mut self.buf);
+        line.clear();
+        write!(line, "{step}")?;
+        put(line, b, step as f64 * self.dt);
+        write!(line, ",{uav},{}", CHANNELS[channel])?;
+        put(line, b, value);
+        line.push(b'\n');
+        self.out.write_all(line)?;
         if let Some(c) = self.counts.get_mut(uav as usize - 1) {
             c[channel] += 1;
         }
@@ -363,6 +372,35 @@ mod tests {
         assert_eq!(a_csv.iter().filter(|&&c| c == b'\n').count(), 301);
         assert!(a_csv == b_csv, "spooled CSV differs from the direct one");
         assert!(!spooled.with_extension("spool").exists(), "spool left behind");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn every_field_parses_back_to_its_bits() {
+        let d = scratch("bits");
+        let csv = d.join("trajectory.csv");
+        let mut w = TrajectoryWriter::create(&csv, 0.005).unwrap();
+        let rows: Vec<RowFields> = (0..12)
+            .map(|i| {
+                let (s, tel, u) = row(i);
+                row_fields(&s, &tel, &u)
+            })
+            .collect();
+        for (i, f) in rows.iter().enumerate() {
+            w.fields(i as u64, 7, f).unwrap();
+        }
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&csv).unwrap();
+        for (i, (line, f)) in text.lines().skip(1).zip(&rows).enumerate() {
+            let cols: Vec<&str> = line.split(',').collect();
+            assert_eq!(cols.len(), 3 + ROW_FIELDS, "row {i}");
+            assert_eq!((cols[0], cols[2]), (i.to_string().as_str(), "7"));
+            assert_eq!(cols[1].parse::<f64>().unwrap().to_bits(), (i as f64 * 0.005).to_bits());
+            for (j, (c, x)) in cols[3..].iter().zip(f).enumerate() {
+                let y: f64 = c.parse().unwrap_or_else(|e| panic!("row {i} field {j} {c:?}: {e}"));
+                assert!(y.to_bits() == x.to_bits() || (y.is_nan() && x.is_nan()), "row {i} field {j}: {c} for {x:e}");
+            }
+        }
         std::fs::remove_dir_all(&d).unwrap();
     }
 
