@@ -193,10 +193,15 @@ pub fn shm_entries_containing(needle: &str) -> Vec<String> {
         .unwrap_or_default()
 }
 
-/// The iceoryx2 directories the tests inspect: `/dev/shm` and the iceoryx2 root under the
-/// temp directory (sockets, node and service records).
+/// The iceoryx2 directories the tests inspect: `/dev/shm` (shared memory) and the iceoryx2
+/// roots that hold node and service records: `/dev/shm/iceoryx2`, where the project keeps
+/// them, and iceoryx2's default under the temp directory.
 pub fn iox2_roots() -> Vec<PathBuf> {
-    let mut v = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    let mut v = vec![
+        PathBuf::from("/dev/shm"),
+        PathBuf::from("/dev/shm/iceoryx2"),
+        PathBuf::from("/tmp/iceoryx2"),
+    ];
     let t = std::env::temp_dir().join("iceoryx2");
     if !v.contains(&t) {
         v.push(t);

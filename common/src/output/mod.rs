@@ -398,7 +398,10 @@ mod tests {
             assert_eq!(cols[1].parse::<f64>().unwrap().to_bits(), (i as f64 * 0.005).to_bits());
             for (j, (c, x)) in cols[3..].iter().zip(f).enumerate() {
                 let y: f64 = c.parse().unwrap_or_else(|e| panic!("row {i} field {j} {c:?}: {e}"));
-                assert!(y.to_bits() == x.to_bits() || (y.is_nan() && x.is_nan()), "row {i} field {j}: {c} for {x:e}");
+                assert!(
+                    y.to_bits() == x.to_bits() || (y.is_nan() && x.is_nan()),
+                    "row {i} field {j}: {c} for {x:e}"
+                );
             }
         }
         std::fs::remove_dir_all(&d).unwrap();

@@ -91,6 +91,12 @@ fn iox_dir(p: iceoryx2::prelude::Path) -> std::path::PathBuf {
     std::path::PathBuf::from(String::from_utf8_lossy(p.as_bytes()).into_owned())
 }
 
+/// Where iceoryx2 keeps the service records (`<root>/services/`).
+#[cfg(test)]
+pub(crate) fn service_dir() -> std::path::PathBuf {
+    iox_dir(iox_config().global.service_dir())
+}
+
 /// Removes what is left of the nodes created by `pids` — processes of one run that have all
 /// exited and been reaped. iceoryx2 names a node's directory after its `UniqueSystemId`
 /// (a decimal u128 with the creator's pid in bits 64..96); a run interrupted during start-up

@@ -37,8 +37,30 @@ pub(crate) fn iox_config() -> &'static Config {
         // (`dead_nodes`, `cleanup_run`).
         c.global.node.cleanup_dead_nodes_on_creation = false;
         c.global.node.cleanup_dead_nodes_on_destruction = false;
+        // Likewise every service open: it reads the record of every node attached to the
+        // service (a TOML file each, and a lock probe) to look for dead ones — O(N) per open,
+        // O(N²) for a swarm's start-up, 100 agents × the shared topics × 102 nodes. Services
+        // are per run, and the plant removes what a dead agent left (`dead_nodes`) when it
+        // detects the death, before any restart can open its ports again.
+        c.global.service.cleanup_dead_nodes_on_open = false;
+        if let Some(root) = shm_root() {
+            c.global.set_root_path(&root);
+        }
         c
     })
+}
+
+/// Where the node and service records live: `/dev/shm/iceoryx2/` when `/dev/shm` is there,
+/// iceoryx2's `/tmp/iceoryx2/` otherwise. A run creates and removes a few files per port; on
+/// this VM's ext4 `/tmp` each creation scans the inode bitmap past recently deleted inodes
+/// (`recently_deleted`), which made start-up at N = 100 take 2.3–2.9 s. tmpfs has no such scan.
+fn shm_root() -> Option<iceoryx2::prelude::Path> {
+    use iceoryx2::prelude::SemanticString;
+    const ROOT: &[u8] = b"/dev/shm/iceoryx2/";
+    std::path::Path::new("/dev/shm")
+        .is_dir()
+        .then(|| iceoryx2::prelude::Path::new(ROOT).ok())
+        .flatten()
 }
 
 fn signal_mode(cfg: &TransportConfig) -> SignalHandlingMode {

@@ -318,7 +318,7 @@ fn node_inspection_of_a_clean_run() {
 fn service_records_of_a_run_are_swept_and_no_others() {
     let other = cfg("records-other", 2);
     let cfg = cfg("records", 2);
-    let dir = std::path::PathBuf::from("/tmp/iceoryx2/services");
+    let dir = super::admin::service_dir();
     let record = |run: &str, tag: &str| {
         let p = dir.join(format!("iox2_{run}-{tag}.service"));
         std::fs::write(&p, format!("service_hash = \"0\"\nservice_name = \"{run}/states\"\n")).expect("write");
