@@ -432,13 +432,13 @@ impl Report {
         }
         let _ = writeln!(t, "\ntargets:");
         for g in &self.targets {
-            let unit = |v: f64| format!("{} {}", sig(v), g.unit).trim_end().to_string();
+            let unit = |v: String| format!("{v} {}", g.unit).trim_end().to_string();
             let _ = writeln!(
                 t,
                 "  {:<62} {:>10}  (≤ {:<8})  {}",
                 g.what,
-                g.measured.map_or("-".into(), unit),
-                unit(g.limit),
+                g.measured.map_or("-".into(), |m| unit(sig_against(m, g.limit))),
+                unit(sig(g.limit)),
                 match g.met {
                     Some(true) => "met",
                     Some(false) => "NOT MET",
@@ -533,6 +533,20 @@ pub fn sig(x: f64) -> String {
         3
     };
     format!("{x:.decimals$}")
+}
+
+/// [`sig`], with as many more decimals (up to 6) as it takes to tell `x` from `limit`: a
+/// verdict of "1.10 (≤ 1.10) NOT MET" reads as a bug; "1.1003 (≤ 1.10)" does not.
+pub fn sig_against(x: f64, limit: f64) -> String {
+    let base = sig(x);
+    if base != sig(limit) || x == limit || !x.is_finite() {
+        return base;
+    }
+    let decimals = base.split_once('.').map_or(0, |(_, d)| d.len());
+    (decimals + 1..=decimals + 6)
+        .map(|d| format!("{x:.d$}"))
+        .find(|v| *v != format!("{limit:.prec$}", prec = v.split_once('.').map_or(0, |(_, d)| d.len())))
+        .unwrap_or(base)
 }
 
 fn num(x: Option<f64>, decimals: usize) -> String {
@@ -677,4 +691,20 @@ fn targets(rows: &[Row], fits: &[ModeFit], p: &Plan) -> Vec<Target> {
         );
     }
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_value_over_its_limit_is_printed_apart_from_it() {
+        assert_eq!(sig_against(1.1003, 1.1), "1.1003");
+        assert_eq!(sig_against(1.0996, 1.1), "1.0996");
+        assert_eq!(sig_against(30.04, 30.0), "30.04");
+        // Apart already, or equal: three significant digits as everywhere else.
+        assert_eq!(sig_against(1.56, 1.3), "1.56");
+        assert_eq!(sig_against(1.1, 1.1), "1.10");
+        assert_eq!(sig_against(f64::NAN, 1.1), "-");
+    }
 }
