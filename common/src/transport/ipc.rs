@@ -25,8 +25,9 @@ type IoxNotifier = iceoryx2::port::notifier::Notifier<SwarmService>;
 type IoxListener = iceoryx2::port::listener::Listener<SwarmService>;
 
 /// The iceoryx2 configuration, built in code (no config file is read, so iceoryx2's
-/// "no config file found" warning never appears). It equals iceoryx2's built-in defaults
-/// (root `/tmp/iceoryx2/`, prefix `iox2_`); every service sets its limits explicitly.
+/// "no config file found" warning never appears). It is iceoryx2's built-in default (prefix
+/// `iox2_`) but for the root of the records ([`shm_root`]) and the dead-node scans, which are
+/// off; every service sets its limits explicitly.
 pub(crate) fn iox_config() -> &'static Config {
     static CONFIG: OnceLock<Config> = OnceLock::new();
     CONFIG.get_or_init(|| {
