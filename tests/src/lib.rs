@@ -222,8 +222,9 @@ pub fn iox2_pids_in_name(name: &str) -> Vec<u32> {
         .collect()
 }
 
-/// Every entry under the iceoryx2 directories (`/dev/shm`, `/dev/shm/iceoryx2/**`, `/tmp/iceoryx2/**`) created by one of
-/// `pids`, by the pid in its name (see [`iox2_pids_in_name`]).
+/// Every entry under the iceoryx2 directories ([`iox2_roots`]: `/dev/shm`, and the record
+/// roots to three levels) created by one of `pids`, by the pid in its name (see
+/// [`iox2_pids_in_name`]).
 pub fn iox2_entries_of_pids(pids: &BTreeSet<u32>) -> Vec<PathBuf> {
     fn walk(dir: &Path, depth: usize, pids: &BTreeSet<u32>, out: &mut Vec<PathBuf>) {
         let Ok(rd) = fs::read_dir(dir) else { return };

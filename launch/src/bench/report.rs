@@ -544,9 +544,9 @@ pub fn sig_against(x: f64, limit: f64) -> String {
     }
     let decimals = base.split_once('.').map_or(0, |(_, d)| d.len());
     (decimals + 1..=decimals + 6)
-        .map(|d| format!("{x:.d$}"))
-        .find(|v| *v != format!("{limit:.prec$}", prec = v.split_once('.').map_or(0, |(_, d)| d.len())))
-        .unwrap_or(base)
+        .map(|d| (format!("{x:.d$}"), format!("{limit:.d$}")))
+        .find(|(v, l)| v != l)
+        .map_or(base, |(v, _)| v)
 }
 
 fn num(x: Option<f64>, decimals: usize) -> String {
