@@ -38,16 +38,36 @@ fn tiny_bench_writes_every_output() {
     assert!(stdout.contains("least-squares fit"), "{stdout}");
     let b = json(&out.join("bench.json"));
     let rows = b["rows"].as_array().unwrap();
-    // in-process, floor, multi-process for each N.
-    assert_eq!(rows.len(), 6, "{rows:?}");
+    // in-process, floor, multi-process and the stock-iceoryx2 floor for each N.
+    assert_eq!(rows.len(), 8, "{rows:?}");
+    let us_of = |mode: &str, n: u64| {
+        rows.iter().find(|r| r["mode"] == mode && r["agents"] == n).unwrap()["us_per_step"]
+            .as_f64()
+            .unwrap()
+    };
     for r in rows {
         assert!(r["us_per_step"].as_f64().unwrap() > 0.0, "{r}");
         assert_eq!(r["failed"], 0);
-        if r["mode"] == "multi-process" {
-            assert!(r["floor_ratio"].as_f64().unwrap() > 0.0, "{r}");
-            assert!(r["agent_rss_max_kib"].as_f64().unwrap() > 0.0, "{r}");
+        let n = r["agents"].as_u64().unwrap();
+        let ratio = |key: &str, floor: &str| {
+            let (got, want) = (
+                r[key].as_f64().unwrap(),
+                us_of(r["mode"].as_str().unwrap(), n) / us_of(floor, n),
+            );
+            assert!((got - want).abs() <= 1e-9 * want, "{key} of {r}: {got} vs {want}");
+        };
+        match r["mode"].as_str().unwrap() {
+            "multi-process" => {
+                ratio("floor_ratio", "floor");
+                ratio("socket_floor_ratio", "floor-socket");
+                assert!(r["agent_rss_max_kib"].as_f64().unwrap() > 0.0, "{r}");
+            }
+            // How much slower the stock service makes the same loop.
+            "floor-socket" => ratio("floor_ratio", "floor"),
+            _ => assert!(r["socket_floor_ratio"].is_null(), "{r}"),
         }
     }
+    assert!(stdout.contains("reference: multi-process / floor-socket"), "{stdout}");
     // The floor carried the broadcast rate its multi-process partner really had.
     let ms = b["measurements"].as_array().unwrap();
     for n in [2u64, 3] {
@@ -57,14 +77,15 @@ fn tiny_bench_writes_every_output() {
                 .unwrap_or_else(|| panic!("no {mode} at N = {n}"))["samples"][0]
                 .clone()
         };
-        let (mp, fl) = (of("multi-process"), of("floor"));
+        let (mp, fl, so) = (of("multi-process"), of("floor"), of("floor-socket"));
         let samples = mp["broadcast_samples"].as_u64().unwrap();
         assert!(samples > 0, "DSTCM broadcasts at t = 0: {mp}");
         let steps = mp["steps"].as_u64().unwrap();
         let every = ((n * (steps + 1)) as f64 / samples as f64).round().max(1.0) as u64;
         assert_eq!(fl["broadcast_every"].as_u64(), Some(every), "{fl}");
+        assert_eq!(so["broadcast_every"].as_u64(), Some(every), "{so}");
     }
-    assert_eq!(b["fits"].as_array().unwrap().len(), 3);
+    assert_eq!(b["fits"].as_array().unwrap().len(), 4);
     // What the multi-process run adds to the floor, fitted over the same N: least squares is
     // linear, so its line is the difference of the two modes' lines.
     let fit = |m: &str| b["fits"].as_array().unwrap().iter().find(|f| f["mode"] == m).unwrap()["fit"].clone();
@@ -89,8 +110,12 @@ fn tiny_bench_writes_every_output() {
         assert_eq!(r["trajectory"].as_str(), want, "{r}");
     }
     let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 7, "{csv}");
+    assert_eq!(csv.lines().count(), 9, "{csv}");
     assert!(csv.lines().next().unwrap().contains(",trajectory,"), "{csv}");
+    assert!(
+        csv.lines().next().unwrap().contains(",floor_ratio,socket_floor_ratio,"),
+        "{csv}"
+    );
     assert!(std::fs::read_to_string(out.join("bench-steps.svg"))
         .unwrap()
         .contains("<svg"));

@@ -11,7 +11,7 @@ use iceoryx2::prelude::{CallbackProgression, Node};
 
 use super::config::validate_run_id;
 use super::error::TransportError;
-use super::futex::SwarmService;
+use super::flavor::{Flavor, Futex};
 use super::ipc::iox_config;
 use super::logging::init_logging;
 
@@ -26,13 +26,13 @@ enum Mode {
     RemoveDeadBlocking,
 }
 
-fn scan(run_id: &str, mode: Mode) -> Result<Vec<String>, TransportError> {
+fn scan<F: Flavor>(run_id: &str, mode: Mode) -> Result<Vec<String>, TransportError> {
     validate_run_id(run_id)?;
     init_logging();
     let prefix = format!("{run_id}/");
     let mut names = Vec::new();
     let of_run = |name: Option<&str>| name.filter(|n| n.starts_with(&prefix)).map(str::to_owned);
-    Node::<SwarmService>::list(iox_config(), |state| {
+    Node::<F::Service>::list(iox_config(), |state| {
         match state {
             NodeState::Alive(view) if mode == Mode::ListAlive => {
                 if let Some(n) = of_run(view.details().as_ref().map(|d| d.name().as_str())) {
@@ -72,7 +72,12 @@ fn scan(run_id: &str, mode: Mode) -> Result<Vec<String>, TransportError> {
 /// up; their stale resources are removed on the way (without blocking: a node another process
 /// is already cleaning is still reported).
 pub fn dead_nodes(run_id: &str) -> Result<Vec<String>, TransportError> {
-    scan(run_id, Mode::RemoveDeadTry)
+    dead_nodes_as::<Futex>(run_id)
+}
+
+/// [`dead_nodes`] of a run on the service type `F`.
+pub fn dead_nodes_as<F: Flavor>(run_id: &str) -> Result<Vec<String>, TransportError> {
+    scan::<F>(run_id, Mode::RemoveDeadTry)
 }
 
 /// Removes the resources of every dead node of `run_id` (waiting up to 0.5 s per node for
@@ -80,7 +85,12 @@ pub fn dead_nodes(run_id: &str) -> Result<Vec<String>, TransportError> {
 /// launcher after a run or after killing children — reap them first: an unreaped zombie still
 /// holds its lock and is not seen as dead.
 pub fn cleanup_run(run_id: &str) -> Result<usize, TransportError> {
-    let n = scan(run_id, Mode::RemoveDeadBlocking).map(|v| v.len())?;
+    cleanup_run_as::<Futex>(run_id)
+}
+
+/// [`cleanup_run`] of a run on the service type `F`.
+pub fn cleanup_run_as<F: Flavor>(run_id: &str) -> Result<usize, TransportError> {
+    let n = scan::<F>(run_id, Mode::RemoveDeadBlocking).map(|v| v.len())?;
     sweep_orphan_node_dirs(Duration::from_secs(60));
     Ok(n)
 }
@@ -195,10 +205,10 @@ fn sweep_orphan_node_dirs(min_age: Duration) {
 /// Names of the dead nodes of `run_id`, without touching their resources (fast: for
 /// confirming a death inside the step loop; the launcher cleans up after the run).
 pub fn list_dead_nodes(run_id: &str) -> Result<Vec<String>, TransportError> {
-    scan(run_id, Mode::ListDead)
+    scan::<Futex>(run_id, Mode::ListDead)
 }
 
 /// Names of the live nodes of `run_id`, sorted.
 pub fn live_nodes(run_id: &str) -> Result<Vec<String>, TransportError> {
-    scan(run_id, Mode::ListAlive)
+    scan::<Futex>(run_id, Mode::ListAlive)
 }

@@ -12,17 +12,18 @@ use iceoryx2::prelude::{
 
 use super::config::TransportConfig;
 use super::error::TransportError;
-use super::futex::SwarmService;
+use super::flavor::{Flavor, Futex};
 use super::logging::init_logging;
 use super::signals;
 use super::{PortCounts, Role, Topic, WaitOutcome, WaitPolicy, Wake};
 
-type PubSubFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<SwarmService, [u8], u64>;
-type EventFactory = iceoryx2::service::port_factory::event::PortFactory<SwarmService>;
-type IoxPublisher = iceoryx2::port::publisher::Publisher<SwarmService, [u8], u64>;
-type IoxSubscriber = iceoryx2::port::subscriber::Subscriber<SwarmService, [u8], u64>;
-type IoxNotifier = iceoryx2::port::notifier::Notifier<SwarmService>;
-type IoxListener = iceoryx2::port::listener::Listener<SwarmService>;
+type Svc<F> = <F as Flavor>::Service;
+type PubSubFactory<F> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc<F>, [u8], u64>;
+type EventFactory<F> = iceoryx2::service::port_factory::event::PortFactory<Svc<F>>;
+type IoxPublisher<F> = iceoryx2::port::publisher::Publisher<Svc<F>, [u8], u64>;
+type IoxSubscriber<F> = iceoryx2::port::subscriber::Subscriber<Svc<F>, [u8], u64>;
+type IoxNotifier<F> = iceoryx2::port::notifier::Notifier<Svc<F>>;
+type IoxListener<F> = iceoryx2::port::listener::Listener<Svc<F>>;
 
 /// The iceoryx2 configuration, built in code (no config file is read, so iceoryx2's
 /// "no config file found" warning never appears). It is iceoryx2's built-in default (prefix
@@ -74,15 +75,16 @@ fn signal_mode(cfg: &TransportConfig) -> SignalHandlingMode {
 
 /// One process's access to the transport: owns the iceoryx2 node `<run-id>/<role>`. Ports
 /// created from it stay valid on their own (they keep the service alive), but keep the
-/// endpoint alive as long as its ports: dropping it removes the node.
-pub struct Endpoint {
+/// endpoint alive as long as its ports: dropping it removes the node. `F` is the iceoryx2
+/// service type ([`Futex`] unless a reference measurement asks for another).
+pub struct Endpoint<F: Flavor = Futex> {
     cfg: TransportConfig,
     role: Role,
     node_name: String,
-    node: Node<SwarmService>,
+    node: Node<Svc<F>>,
 }
 
-impl std::fmt::Debug for Endpoint {
+impl<F: Flavor> std::fmt::Debug for Endpoint<F> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Endpoint")
             .field("node", &self.node_name)
@@ -95,6 +97,13 @@ impl Endpoint {
     /// Creates the node `<run-id>/<role>`. Installs the iceoryx2 → `tracing` log forwarder on
     /// first use.
     pub fn open(cfg: &TransportConfig, role: Role) -> Result<Self, TransportError> {
+        Self::open_as(cfg, role)
+    }
+}
+
+impl<F: Flavor> Endpoint<F> {
+    /// [`Endpoint::open`] on the service type `F`.
+    pub fn open_as(cfg: &TransportConfig, role: Role) -> Result<Self, TransportError> {
         cfg.validate()?;
         init_logging();
         let node_name = format!("{}/{role}", cfg.run_id);
@@ -113,7 +122,7 @@ impl Endpoint {
             .name(&name)
             .config(iox_config())
             .signal_handling_mode(signal_mode(cfg))
-            .create::<SwarmService>()
+            .create::<Svc<F>>()
             .map_err(|e| TransportError::NodeCreate {
                 node: node_name.clone(),
                 detail: format!("{e:?}"),
@@ -163,7 +172,7 @@ impl Endpoint {
         })
     }
 
-    fn open_pubsub(&self, topic: Topic) -> Result<(String, PubSubFactory), TransportError> {
+    fn open_pubsub(&self, topic: Topic) -> Result<(String, PubSubFactory<F>), TransportError> {
         let name = topic.service_name(&self.cfg.run_id);
         let l = self.cfg.pubsub_limits(topic);
         let factory = self.open_service(&name, |builder| {
@@ -185,7 +194,7 @@ impl Endpoint {
         Ok((name, factory))
     }
 
-    fn open_event(&self, wake: Wake) -> Result<(String, EventFactory), TransportError> {
+    fn open_event(&self, wake: Wake) -> Result<(String, EventFactory<F>), TransportError> {
         let name = wake.service_name(&self.cfg.run_id);
         let l = self.cfg.event_limits(wake);
         let factory = self.open_service(&name, |builder| {
@@ -210,7 +219,7 @@ impl Endpoint {
     fn open_service<T>(
         &self,
         name: &str,
-        mut open: impl FnMut(iceoryx2::service::builder::Builder<SwarmService>) -> Result<T, String>,
+        mut open: impl FnMut(iceoryx2::service::builder::Builder<Svc<F>>) -> Result<T, String>,
     ) -> Result<T, TransportError> {
         let service = self.service_name(name)?;
         let start = Instant::now();
@@ -239,7 +248,7 @@ impl Endpoint {
     }
 
     /// A publisher on `topic`. Messages are at most `max_len()` bytes.
-    pub fn publisher(&self, topic: Topic) -> Result<Publisher, TransportError> {
+    pub fn publisher(&self, topic: Topic) -> Result<Publisher<F>, TransportError> {
         let (service, factory) = self.open_pubsub(topic)?;
         let l = self.cfg.pubsub_limits(topic);
         let timeout = self.cfg.send_timeout;
@@ -282,7 +291,7 @@ impl Endpoint {
 
     /// A subscriber on `topic`; it receives what is published after it was created (plus
     /// `control_history` samples on [`Topic::Control`]).
-    pub fn subscriber(&self, topic: Topic) -> Result<Subscriber, TransportError> {
+    pub fn subscriber(&self, topic: Topic) -> Result<Subscriber<F>, TransportError> {
         let (service, factory) = self.open_pubsub(topic)?;
         let l = self.cfg.pubsub_limits(topic);
         let port = factory
@@ -298,7 +307,7 @@ impl Endpoint {
     }
 
     /// A notifier on the event service `wake`.
-    pub fn notifier(&self, wake: Wake) -> Result<Notifier, TransportError> {
+    pub fn notifier(&self, wake: Wake) -> Result<Notifier<F>, TransportError> {
         let (service, factory) = self.open_event(wake)?;
         let port = factory
             .notifier_builder()
@@ -312,7 +321,7 @@ impl Endpoint {
     }
 
     /// A waiter (a listener) on the event service `wake`, blocking by default.
-    pub fn waiter(&self, wake: Wake) -> Result<Waiter, TransportError> {
+    pub fn waiter(&self, wake: Wake) -> Result<Waiter<F>, TransportError> {
         let (service, factory) = self.open_event(wake)?;
         let listener = factory
             .listener_builder()
@@ -333,18 +342,18 @@ impl Endpoint {
 }
 
 /// Sends byte messages on one topic.
-pub struct Publisher {
+pub struct Publisher<F: Flavor = Futex> {
     service: String,
     max_len: usize,
     /// Where messages are encoded before the exact number of bytes is loaned: encoding
     /// straight into a sample loaned at the longest length would zero-fill (and so pull into
     /// the cache and dirty) kilobytes of shared memory per send that nobody reads.
     scratch: Vec<u8>,
-    port: IoxPublisher,
-    factory: PubSubFactory,
+    port: IoxPublisher<F>,
+    factory: PubSubFactory<F>,
 }
 
-impl Publisher {
+impl<F: Flavor> Publisher<F> {
     /// The service name, `<run-id>/<topic>`.
     pub fn service(&self) -> &str {
         &self.service
@@ -393,7 +402,7 @@ impl Publisher {
                 capacity,
             });
         }
-        loan_and_send(&self.port, &self.service, &self.scratch[..written])
+        loan_and_send::<F>(&self.port, &self.service, &self.scratch[..written])
     }
 
     /// Sends a copy of `bytes`. Returns the number of subscribers reached.
@@ -405,13 +414,13 @@ impl Publisher {
                 max: self.max_len,
             });
         }
-        loan_and_send(&self.port, &self.service, bytes)
+        loan_and_send::<F>(&self.port, &self.service, bytes)
     }
 }
 
 /// Loans `bytes.len()` bytes on `port`, copies `bytes` in and sends them (the length travels
 /// in the user header).
-fn loan_and_send(port: &IoxPublisher, service: &str, bytes: &[u8]) -> Result<usize, TransportError> {
+fn loan_and_send<F: Flavor>(port: &IoxPublisher<F>, service: &str, bytes: &[u8]) -> Result<usize, TransportError> {
     let sample = port.loan_slice_uninit(bytes.len()).map_err(|e| TransportError::Loan {
         service: service.to_string(),
         len: bytes.len(),
@@ -426,13 +435,13 @@ fn loan_and_send(port: &IoxPublisher, service: &str, bytes: &[u8]) -> Result<usi
 }
 
 /// Receives byte messages on one topic.
-pub struct Subscriber {
+pub struct Subscriber<F: Flavor = Futex> {
     service: String,
-    port: IoxSubscriber,
-    factory: PubSubFactory,
+    port: IoxSubscriber<F>,
+    factory: PubSubFactory<F>,
 }
 
-impl Subscriber {
+impl<F: Flavor> Subscriber<F> {
     /// The service name, `<run-id>/<topic>`.
     pub fn service(&self) -> &str {
         &self.service
@@ -486,13 +495,13 @@ impl Subscriber {
 }
 
 /// Wakes every [`Waiter`] of one event service.
-pub struct Notifier {
+pub struct Notifier<F: Flavor = Futex> {
     service: String,
-    port: IoxNotifier,
-    factory: EventFactory,
+    port: IoxNotifier<F>,
+    factory: EventFactory<F>,
 }
 
-impl Notifier {
+impl<F: Flavor> Notifier<F> {
     /// The service name, `<run-id>/wake/<target>`.
     pub fn service(&self) -> &str {
         &self.service
@@ -521,18 +530,18 @@ impl Notifier {
 /// where the signal landed just before the wait began.
 const SIGNAL_CHECK_PERIOD: Duration = Duration::from_millis(50);
 
-/// Waits for notifications of one event service, with an accurate deadline (a futex wait,
-/// see [`super::futex`]).
-pub struct Waiter {
+/// Waits for notifications of one event service, with an accurate deadline (with [`Futex`], a
+/// futex wait: see [`super::futex`]; with [`super::Socket`], iceoryx2's own listener wait).
+pub struct Waiter<F: Flavor = Futex> {
     service: String,
-    factory: EventFactory,
+    factory: EventFactory<F>,
     policy: WaitPolicy,
     /// Whether SIGINT/SIGTERM end a wait (`TransportConfig::handle_signals`).
     handle_signals: bool,
-    listener: IoxListener,
+    listener: IoxListener<F>,
 }
 
-impl Waiter {
+impl<F: Flavor> Waiter<F> {
     /// The service name, `<run-id>/wake/<target>`.
     pub fn service(&self) -> &str {
         &self.service

@@ -52,6 +52,7 @@
 mod admin;
 mod config;
 mod error;
+mod flavor;
 mod futex;
 mod ipc;
 mod logging;
@@ -60,9 +61,13 @@ mod signals;
 #[cfg(test)]
 mod tests;
 
-pub use admin::{cleanup_run, dead_nodes, list_dead_nodes, live_nodes, sweep_nodes_of, sweep_service_records_of};
+pub use admin::{
+    cleanup_run, cleanup_run_as, dead_nodes, dead_nodes_as, list_dead_nodes, live_nodes, sweep_nodes_of,
+    sweep_service_records_of,
+};
 pub use config::{validate_run_id, TransportConfig, MAX_RUN_ID_LEN};
 pub use error::TransportError;
+pub use flavor::{Flavor, Futex, Socket};
 pub use ipc::{Endpoint, Notifier, Publisher, Subscriber, Waiter};
 pub use logging::init_logging;
 

@@ -29,7 +29,8 @@ use common::control::Broadcast;
 use common::msg::{AgentMsg, ControlsMsg, Header};
 use common::scenario::{Topology, TopologyKind};
 use common::transport::{
-    cleanup_run, dead_nodes, Endpoint, Role, Subscriber, Topic, TransportConfig, WaitOutcome, WaitPolicy, Waiter, Wake,
+    cleanup_run_as, dead_nodes_as, Endpoint, Flavor, Futex, Role, Socket, Subscriber, Topic, TransportConfig,
+    WaitOutcome, WaitPolicy, Waiter, Wake,
 };
 
 /// The step number that tells everybody to stop.
@@ -96,6 +97,22 @@ fn wait_name(w: WaitMode) -> &'static str {
     }
 }
 
+/// The iceoryx2 service type of every process (`common::transport::Flavor`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Trigger {
+    /// the transport of `swarm run`: events through a futex word in shared memory
+    Futex,
+    /// iceoryx2's stock `ipc::Service`: events through a Unix datagram socket
+    Socket,
+}
+
+fn trigger_name(t: Trigger) -> &'static str {
+    match t {
+        Trigger::Futex => Futex::NAME,
+        Trigger::Socket => Socket::NAME,
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum RoleArg {
     Coordinator,
@@ -122,6 +139,10 @@ struct Cli {
     /// spin budget of --wait spin-then-block, µs
     #[arg(long, default_value_t = 30)]
     spin_us: u64,
+    /// how events wake a process: `futex` (the transport `swarm run` uses) or `socket`
+    /// (iceoryx2's stock service, for reference)
+    #[arg(long, value_enum, default_value_t = Trigger::Futex)]
+    trigger: Trigger,
     /// communication graph of the broadcasts: star, line, ring, complete, random
     #[arg(long, default_value = "ring", value_parser = parse_topology)]
     topology: TopologyKind,
@@ -207,6 +228,7 @@ fn launcher(cli: &Cli) -> Result<()> {
             .args(["--seed", &cli.seed.to_string()])
             .args(["--broadcast-every", &cli.broadcast_every.to_string()])
             .args(["--wait", wait_name(cli.wait)])
+            .args(["--trigger", trigger_name(cli.trigger)])
             .stdin(Stdio::null())
             .stdout(if piped { Stdio::piped() } else { Stdio::null() });
         cmd.spawn().with_context(|| format!("spawning {role:?} {id}"))
@@ -229,7 +251,11 @@ fn launcher(cli: &Cli) -> Result<()> {
         }
         let _ = child.wait();
     }
-    match cleanup_run(&run_id) {
+    let cleaned = match cli.trigger {
+        Trigger::Futex => cleanup_run_as::<Futex>(&run_id),
+        Trigger::Socket => cleanup_run_as::<Socket>(&run_id),
+    };
+    match cleaned {
         Ok(0) => {}
         Ok(n) => eprintln!("swarm-floor launcher: removed {n} dead node(s) of {run_id}"),
         Err(e) => eprintln!("swarm-floor launcher: cleanup of {run_id} failed: {e}"),
@@ -315,13 +341,39 @@ fn child(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
     };
     let timeout = Duration::from_millis(cli.timeout_ms);
     let startup = Duration::from_millis(cli.startup_ms);
+    let neighbours: Vec<u32> = match role {
+        RoleArg::Agent => graph.neighbours[cli.id as usize - 1].iter().map(|e| e.0).collect(),
+        _ => vec![],
+    };
+    let t = Timing {
+        policy,
+        timeout,
+        startup,
+    };
+    match cli.trigger {
+        Trigger::Futex => role_main::<Futex>(cli, role, &neighbours, &cfg, t),
+        Trigger::Socket => role_main::<Socket>(cli, role, &neighbours, &cfg, t),
+    }
+}
+
+/// How a child waits: its policy and the deadlines of a step and of the start-up.
+#[derive(Clone, Copy)]
+struct Timing {
+    policy: WaitPolicy,
+    timeout: Duration,
+    startup: Duration,
+}
+
+fn role_main<F: Flavor>(cli: &Cli, role: RoleArg, neighbours: &[u32], cfg: &TransportConfig, t: Timing) -> Result<()> {
+    let Timing {
+        policy,
+        timeout,
+        startup,
+    } = t;
     match role {
-        RoleArg::Coordinator => coordinator(cli, &cfg, policy, timeout, startup),
-        RoleArg::Plant => plant(&cfg, policy, timeout, startup),
-        RoleArg::Agent => {
-            let neighbours: Vec<u32> = graph.neighbours[cli.id as usize - 1].iter().map(|e| e.0).collect();
-            agent(cli.id, &neighbours, cli.broadcast_every, &cfg, policy, timeout, startup)
-        }
+        RoleArg::Coordinator => coordinator::<F>(cli, cfg, policy, timeout, startup),
+        RoleArg::Plant => plant::<F>(cfg, policy, timeout, startup),
+        RoleArg::Agent => agent::<F>(cli.id, neighbours, cli.broadcast_every, cfg, policy, timeout, startup),
     }
 }
 
@@ -333,18 +385,18 @@ fn u64_at(bytes: &[u8], at: usize) -> Option<u64> {
 }
 
 /// Waits for a notification; a timeout or a termination request is an error.
-fn wait_or_fail(w: &mut Waiter, timeout: Duration, what: &str, run_id: &str) -> Result<()> {
+fn wait_or_fail<F: Flavor>(w: &mut Waiter<F>, timeout: Duration, what: &str, run_id: &str) -> Result<()> {
     match w.wait(timeout)? {
         WaitOutcome::Notified => Ok(()),
         WaitOutcome::Interrupted => bail!("interrupted while waiting for {what}"),
         WaitOutcome::TimedOut => {
-            let dead = dead_nodes(run_id).unwrap_or_default();
+            let dead = dead_nodes_as::<F>(run_id).unwrap_or_default();
             bail!("no {what} within {timeout:?} (dead nodes: {dead:?})")
         }
     }
 }
 
-fn coordinator(
+fn coordinator<F: Flavor>(
     cli: &Cli,
     cfg: &TransportConfig,
     policy: WaitPolicy,
@@ -352,7 +404,7 @@ fn coordinator(
     startup: Duration,
 ) -> Result<()> {
     let n = cfg.agents;
-    let ep = Endpoint::open(cfg, Role::Coordinator)?;
+    let ep = Endpoint::<F>::open_as(cfg, Role::Coordinator)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut wake_me = ep.waiter(Wake::Coordinator)?;
     wake_me.set_policy(policy);
@@ -432,18 +484,20 @@ fn coordinator(
     };
     let (control_bytes, broadcast_bytes) = real_sample_lens(common::msg::run_tag(&cfg.run_id), 1, 1000)?;
     println!(
-        "{{\"agents\":{n},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\",\"topology\":\"{:?}\",\"broadcast_every\":{},\"broadcasts\":{received},\"control_bytes\":{control_bytes},\"broadcast_bytes\":{broadcast_bytes}}}",
+        "{{\"agents\":{n},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\",\"trigger\":\"{}\",\"topology\":\"{:?}\",\"broadcast_every\":{},\"broadcasts\":{received},\"control_bytes\":{control_bytes},\"broadcast_bytes\":{broadcast_bytes}}}",
         cli.steps,
         elapsed.as_secs_f64() * 1e6 / cli.steps as f64,
         pct(0.5),
         pct(0.99),
+        trigger_name(cli.trigger),
         cli.topology,
         cli.broadcast_every,
     );
     Ok(())
 }
 
-fn agent(
+#[allow(clippy::too_many_arguments)]
+fn agent<F: Flavor>(
     id: u32,
     neighbours: &[u32],
     broadcast_every: u64,
@@ -454,7 +508,7 @@ fn agent(
 ) -> Result<()> {
     // A step number of the same varint length as the paper run's (128..16384).
     let (control_len, broadcast_len) = real_sample_lens(common::msg::run_tag(&cfg.run_id), id, 1000)?;
-    let ep = Endpoint::open(cfg, Role::Agent(id))?;
+    let ep = Endpoint::<F>::open_as(cfg, Role::Agent(id))?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut controls = ep.publisher(Topic::Controls)?;
@@ -523,13 +577,13 @@ fn sends_at(step: u64, id: u32, every: u64) -> bool {
     every > 0 && (step + id as u64).is_multiple_of(every)
 }
 
-fn drain_discard(sub: &mut Subscriber) -> Result<usize> {
+fn drain_discard<F: Flavor>(sub: &mut Subscriber<F>) -> Result<usize> {
     Ok(sub.drain(|_| {})?)
 }
 
-fn plant(cfg: &TransportConfig, policy: WaitPolicy, timeout: Duration, startup: Duration) -> Result<()> {
+fn plant<F: Flavor>(cfg: &TransportConfig, policy: WaitPolicy, timeout: Duration, startup: Duration) -> Result<()> {
     let n = cfg.agents;
-    let ep = Endpoint::open(cfg, Role::Plant)?;
+    let ep = Endpoint::<F>::open_as(cfg, Role::Plant)?;
     let mut controls = ep.subscriber(Topic::Controls)?;
     let mut wake_me = ep.waiter(Wake::Plant)?;
     wake_me.set_policy(policy);

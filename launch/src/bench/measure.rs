@@ -363,7 +363,10 @@ pub fn broadcast_every(agents: usize, steps: u64, samples: u64) -> u64 {
 
 /// `swarm-floor --agents N --steps S` with the same policy and graph: the same hops (with a
 /// broadcast every `broadcast_every` steps per agent), no physics.
-pub fn floor(c: &Case, p: Policy, broadcast_every: u64) -> Result<Sample, Failure> {
+pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode) -> Result<Sample, Failure> {
+    let trigger = mode
+        .floor_trigger()
+        .ok_or_else(|| Failure::Run(format!("{} is not a floor", mode.name())))?;
     let probe = Probe::start();
     let mut cmd = Command::new(crate::multi::binary("swarm-floor")?);
     cmd.args(["--agents", &c.agents.to_string(), "--steps", &c.steps.to_string()])
@@ -371,8 +374,9 @@ pub fn floor(c: &Case, p: Policy, broadcast_every: u64) -> Result<Sample, Failur
         // The scenario's own graph for N = 3 is the paper's star.
         .args(["--topology", &c.topology_flag().unwrap_or_else(|| "star".into())])
         .args(["--broadcast-every", &broadcast_every.to_string()])
-        .args(p.floor_args());
-    let what = format!("swarm-floor of {} agents ({})", c.agents, p.label());
+        .args(p.floor_args())
+        .args(["--trigger", trigger]);
+    let what = format!("swarm-floor --trigger {trigger} of {} agents ({})", c.agents, p.label());
     let f = checked(child::run(cmd, &what, c.deadline)?, &what)?;
     let line: FloorLine = f
         .stdout

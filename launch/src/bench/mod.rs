@@ -1,7 +1,9 @@
 //! `swarm bench`: µs per step of the same scenario in-process (compute only), across
 //! processes (`swarm run`) and on the bare IPC floor (`swarm-floor`: the same hops and
-//! broadcast services at the same broadcast rate, no physics), for several N, side by side on
-//! one machine; with `--policy-sweep` under every placement × wait policy. Writes bench.json, bench.csv and bench-steps.svg/png into `--out`.
+//! broadcast services at the same broadcast rate, no physics) — on our transport, and on
+//! iceoryx2's stock service for reference — for several N, side by side on one machine; with
+//! `--policy-sweep` under every placement × wait policy. Writes bench.json, bench.csv and
+//! bench-steps.svg/png into `--out`.
 
 mod child;
 mod measure;
@@ -43,12 +45,14 @@ pub struct BenchArgs {
     /// Short runs, one repeat: checks that everything works, measures little.
     #[arg(long)]
     pub quick: bool,
-    /// Modes to measure, comma-separated: in-process, multi-process, floor.
+    /// Modes to measure, comma-separated: in-process, multi-process, floor (the IPC floor on
+    /// the transport of `swarm run`), floor-socket (the same loop on iceoryx2's stock service,
+    /// whose events travel over a Unix socket: a reference, main policy only).
     #[arg(
         long,
         value_name = "M,…",
         value_delimiter = ',',
-        default_value = "in-process,multi-process,floor"
+        default_value = "in-process,multi-process,floor,floor-socket"
     )]
     pub modes: Vec<Mode>,
     /// Placement of the multi-process run and the floor (as `swarm run --placement`).
@@ -89,7 +93,10 @@ pub struct BenchArgs {
 pub enum Mode {
     InProcess,
     MultiProcess,
+    /// `swarm-floor` on the transport of `swarm run` (the floor the targets compare with).
     Floor,
+    /// `swarm-floor --trigger socket`: iceoryx2 0.10's stock `ipc::Service`.
+    FloorSocket,
 }
 
 impl Mode {
@@ -98,6 +105,16 @@ impl Mode {
             Mode::InProcess => "in-process",
             Mode::MultiProcess => "multi-process",
             Mode::Floor => "floor",
+            Mode::FloorSocket => "floor-socket",
+        }
+    }
+
+    /// The `swarm-floor --trigger` of a floor mode.
+    pub fn floor_trigger(self) -> Option<&'static str> {
+        match self {
+            Mode::Floor => Some("futex"),
+            Mode::FloorSocket => Some("socket"),
+            Mode::InProcess | Mode::MultiProcess => None,
         }
     }
 }
@@ -302,7 +319,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     }
     let p = plan(a)?;
     // The binaries are checked before the first minute of measuring, not after.
-    if p.modes.contains(&Mode::Floor) {
+    if p.modes.contains(&Mode::Floor) || p.modes.contains(&Mode::FloorSocket) {
         crate::multi::binary("swarm-floor")?;
     }
     if p.modes.contains(&Mode::MultiProcess) {
@@ -377,8 +394,9 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                 policies.push(q);
             }
         }
-        // (floor, multi-process, broadcast rate of the floor) per policy.
-        let mut per: Vec<(Measurement, Measurement, u64)> = policies
+        // (floor, multi-process, the stock-iceoryx2 floor (main policy only), broadcast rate of
+        // the floors) per policy.
+        let mut per: Vec<(Measurement, Measurement, Option<Measurement>, u64)> = policies
             .iter()
             .map(|&pol| {
                 let floor = Measurement {
@@ -393,7 +411,11 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                     mode: Mode::MultiProcess,
                     ..floor.clone()
                 };
-                (floor, multi, 0)
+                let socket = (pol == main && p.modes.contains(&Mode::FloorSocket)).then(|| Measurement {
+                    mode: Mode::FloorSocket,
+                    ..floor.clone()
+                });
+                (floor, multi, socket, 0)
             })
             .collect();
         // Interleaved round by round, so a change of load during the measurement hits every
@@ -401,7 +423,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
         // carries as many broadcasts per step as it really had (none if it is not measured).
         let mut rounds = Rounds::new(&p);
         'rounds: while rounds.more() {
-            for (floor, multi, every) in per.iter_mut() {
+            for (floor, multi, socket, every) in per.iter_mut() {
                 let pol = multi.policy.unwrap_or(main);
                 if p.modes.contains(&Mode::MultiProcess) {
                     let res = record(multi, measure::multi_process(&case, pol, &scratch));
@@ -413,8 +435,12 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                         break 'rounds;
                     }
                 }
-                if p.modes.contains(&Mode::Floor) {
-                    if let Err(f) = record(floor, measure::floor(&case, pol, *every)) {
+                let floors = [
+                    Some(&mut *floor).filter(|_| p.modes.contains(&Mode::Floor)),
+                    socket.as_mut(),
+                ];
+                for m in floors.into_iter().flatten() {
+                    if let Err(f) = record(m, measure::floor(&case, pol, *every, m.mode)) {
                         interrupted = Some(f);
                         break 'rounds;
                     }
@@ -422,13 +448,18 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
             }
             let slowest = per
                 .iter()
-                .flat_map(|(f, m, _)| f.samples.iter().chain(&m.samples))
+                .flat_map(|(f, m, so, _)| {
+                    f.samples
+                        .iter()
+                        .chain(&m.samples)
+                        .chain(so.iter().flat_map(|x| &x.samples))
+                })
                 .map(|s| s.wall_s)
                 .fold(f64::NAN, f64::max);
             rounds.end(slowest);
         }
-        for (floor, multi, _) in per {
-            for m in [floor, multi] {
+        for (floor, multi, socket, _) in per {
+            for m in [Some(floor), Some(multi), socket].into_iter().flatten() {
                 if !m.samples.is_empty() || !m.failures.is_empty() {
                     results.push(m);
                 }

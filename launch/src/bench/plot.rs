@@ -1,4 +1,4 @@
-//! bench-steps.svg / .png: µs per step against N for the three modes on log–log axes, with
+//! bench-steps.svg / .png: µs per step against N for every mode on log–log axes, with
 //! each mode's least-squares line `µs = a + b·N` (and its R²) in the legend.
 
 use std::path::Path;
@@ -32,6 +32,7 @@ fn colour(mode: Mode) -> RGBColor {
         Mode::InProcess => RGBColor(31, 119, 180),
         Mode::MultiProcess => RGBColor(214, 39, 40),
         Mode::Floor => RGBColor(90, 90, 90),
+        Mode::FloorSocket => RGBColor(160, 110, 40),
     }
 }
 
@@ -52,7 +53,7 @@ where
             .filter_map(|r| r.us_per_step.filter(|u| *u > 0.0).map(|u| (r.agents as f64, u)))
             .collect()
     };
-    let all: Vec<(f64, f64)> = [Mode::InProcess, Mode::MultiProcess, Mode::Floor]
+    let all: Vec<(f64, f64)> = [Mode::InProcess, Mode::MultiProcess, Mode::Floor, Mode::FloorSocket]
         .into_iter()
         .flat_map(pts)
         .collect();
@@ -105,7 +106,7 @@ where
         .label(format!("real time (dt = {} ms)", rep.dt_s * 1e3))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], RGBColor(120, 120, 120).stroke_width(2)));
 
-    for mode in [Mode::MultiProcess, Mode::Floor, Mode::InProcess] {
+    for mode in [Mode::FloorSocket, Mode::MultiProcess, Mode::Floor, Mode::InProcess] {
         let p = pts(mode);
         if p.is_empty() {
             continue;

@@ -141,8 +141,12 @@ pub struct Row {
     pub launcher_cpu_us_per_step: Option<f64>,
     pub p50_us: Option<f64>,
     pub p99_us: Option<f64>,
-    /// µs per step over the floor's with the same N and policy (in-process: the main floor).
+    /// µs per step over the floor's with the same N and policy (in-process: the main floor;
+    /// floor-socket: how much slower iceoryx2's stock service makes the same loop).
     pub floor_ratio: Option<f64>,
+    /// Multi-process, main policy: µs per step over the stock-iceoryx2 floor's (floor-socket)
+    /// at the same N.
+    pub socket_floor_ratio: Option<f64>,
     pub load1_mean: f64,
     /// Cores other processes kept busy during these runs (mean): the noise.
     pub other_cores_mean: f64,
@@ -255,6 +259,7 @@ fn row(m: &Measurement, dt_s: f64) -> Row {
         p50_us: m.median_of(|s| s.p50_us.unwrap_or(f64::NAN)),
         p99_us: m.median_of(|s| s.p99_us.unwrap_or(f64::NAN)),
         floor_ratio: None,
+        socket_floor_ratio: None,
         load1_mean: mean(m.samples.iter().map(|s| s.load1)),
         other_cores_mean: mean(m.samples.iter().map(|s| s.other_cores)),
     }
@@ -268,17 +273,27 @@ impl Report {
                 .find(|r| r.mode == Mode::Floor && r.agents == n && if main { r.main } else { r.policy == pol })
                 .and_then(|r| r.us_per_step)
         };
+        let socket_floor_of = |rows: &[Row], n: usize| {
+            rows.iter()
+                .find(|r| r.mode == Mode::FloorSocket && r.agents == n && r.main)
+                .and_then(|r| r.us_per_step)
+        };
         for i in 0..rows.len() {
             let r = &rows[i];
-            let f = match r.mode {
-                Mode::Floor => None,
-                Mode::InProcess => floor_of(&rows, r.agents, None, true),
-                Mode::MultiProcess => floor_of(&rows, r.agents, r.policy, false),
+            let (f, socket) = match r.mode {
+                Mode::Floor => (None, None),
+                Mode::FloorSocket => (floor_of(&rows, r.agents, r.policy, false), None),
+                Mode::InProcess => (floor_of(&rows, r.agents, None, true), None),
+                Mode::MultiProcess => (
+                    floor_of(&rows, r.agents, r.policy, false),
+                    socket_floor_of(&rows, r.agents).filter(|_| r.main),
+                ),
             };
-            let ratio = f.zip(r.us_per_step).map(|(f, u)| u / f);
-            rows[i].floor_ratio = ratio;
+            let u = r.us_per_step;
+            rows[i].floor_ratio = f.zip(u).map(|(f, u)| u / f);
+            rows[i].socket_floor_ratio = socket.zip(u).map(|(f, u)| u / f);
         }
-        let fits = [Mode::InProcess, Mode::MultiProcess, Mode::Floor]
+        let fits = [Mode::InProcess, Mode::MultiProcess, Mode::Floor, Mode::FloorSocket]
             .into_iter()
             .filter_map(|mode| {
                 let pts: Vec<(f64, f64)> = rows
@@ -338,7 +353,8 @@ impl Report {
             "\n{} CPUs ({}), kernel {}; load {:.2} → {:.2}; {} s simulated, dt = {} ms, median of {}\n\
              wake-up round trip between two processes: {} at the start; {} at the end\n\
              (cores: CPU time of the run's processes / its wall time; others: cores other processes kept busy meanwhile;\n\
-             floor: the same hops and broadcast services, as many broadcasts per step as the multi-process run had)",
+             floor: the same hops and broadcast services, as many broadcasts per step as the multi-process run had;\n\
+             floor-socket: that loop on iceoryx2's stock service, whose events go through a Unix socket — a reference, not the targets' floor)",
             m.cpus,
             m.cpu_model,
             m.kernel,
@@ -352,8 +368,8 @@ impl Report {
         );
         let _ = writeln!(
             t,
-            "{:<13} {:>4}  {:<18} {:>10} {:>9} {:>6}  {:<36} {:>7} {:>7}",
-            "mode", "N", "policy", "µs/step", "RT factor", "cores", "peak RSS MiB", "× floor", "others"
+            "{:<13} {:>4}  {:<18} {:>10} {:>9} {:>6}  {:<36} {:>7} {:>8} {:>7}",
+            "mode", "N", "policy", "µs/step", "RT factor", "cores", "peak RSS MiB", "× floor", "× socket", "others"
         );
         for r in self.main_rows() {
             let _ = writeln!(t, "{}", line(r));
@@ -446,6 +462,19 @@ impl Report {
                 }
             );
         }
+        // The same ratio against stock iceoryx2: what the run costs over a plain iceoryx2
+        // loop, not what it adds to its own transport (which the target above judges).
+        let socket = self
+            .main_rows()
+            .filter(|r| r.mode == Mode::MultiProcess)
+            .filter_map(|r| r.socket_floor_ratio.map(|x| (x, r.agents)))
+            .reduce(|a, b| if b.0 > a.0 { b } else { a });
+        if let Some((x, n)) = socket {
+            let _ = writeln!(
+                t,
+                "reference: multi-process / floor-socket (stock iceoryx2), worst over N: {x:.2} × (N = {n})"
+            );
+        }
         t
     }
 
@@ -456,13 +485,14 @@ impl Report {
         let mut csv = String::from(
             "mode,agents,placement,wait,spin_us,trajectory,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\
              cpu_us_per_step,max_rss_kib,agent_rss_mean_kib,agent_rss_max_kib,plant_rss_kib,coordinator_rss_kib,agents_cpu_us_per_step,\
-             plant_cpu_us_per_step,coordinator_cpu_us_per_step,launcher_cpu_us_per_step,p50_us,p99_us,floor_ratio,load1_mean,other_cores_mean\n",
+             plant_cpu_us_per_step,coordinator_cpu_us_per_step,launcher_cpu_us_per_step,p50_us,p99_us,floor_ratio,socket_floor_ratio,load1_mean,\
+             other_cores_mean\n",
         );
         let o = |x: Option<f64>| x.filter(|v| v.is_finite()).map_or(String::new(), |v| format!("{v}"));
         for r in &self.rows {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.mode.name(),
                 r.agents,
                 r.placement.unwrap_or(""),
@@ -490,6 +520,7 @@ impl Report {
                 o(r.p50_us),
                 o(r.p99_us),
                 o(r.floor_ratio),
+                o(r.socket_floor_ratio),
                 o(Some(r.load1_mean)),
                 o(Some(r.other_cores_mean)),
             );
@@ -576,7 +607,7 @@ fn line(r: &Row) -> String {
         String::new()
     };
     format!(
-        "{:<13} {:>4}  {:<18} {:>10} {:>9} {:>6}  {:<36} {:>7} {:>7}{failed}",
+        "{:<13} {:>4}  {:<18} {:>10} {:>9} {:>6}  {:<36} {:>7} {:>8} {:>7}{failed}",
         r.mode.name(),
         r.agents,
         policy,
@@ -585,6 +616,7 @@ fn line(r: &Row) -> String {
         num(r.cores, 2),
         rss,
         num(r.floor_ratio, 2),
+        num(r.socket_floor_ratio, 2),
         num(Some(r.other_cores_mean), 2),
     )
 }
