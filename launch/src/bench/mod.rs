@@ -109,6 +109,14 @@ impl Mode {
         }
     }
 
+    /// What the plot's legend calls it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Mode::FloorSocket => "floor on stock iceoryx2 (socket)",
+            m => m.name(),
+        }
+    }
+
     /// The `swarm-floor --trigger` of a floor mode.
     pub fn floor_trigger(self) -> Option<&'static str> {
         match self {

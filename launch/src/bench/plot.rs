@@ -132,12 +132,12 @@ where
         let label = match fit {
             Some(f) => format!(
                 "{}: µs = {} + {}·N, R² = {:.3}",
-                mode.name(),
+                mode.label(),
                 sig(f.fit.a),
                 sig(f.fit.b),
                 f.fit.r2
             ),
-            None => mode.name().to_string(),
+            None => mode.label().to_string(),
         };
         // The fit drawn as a curve on log–log axes, over the measured N only, and only where it
         // is at least half the smallest measured value: a line with a negative intercept would
