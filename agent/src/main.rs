@@ -35,7 +35,7 @@ struct Args {
 }
 
 fn main() {
-    let args = Args::parse();
+    let args: Args = common::node::parse_cli();
     let name = format!("swarm-agent {}", args.id);
     common::node::process_main(&name, &args.node, || run(&args))
 }

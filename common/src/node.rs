@@ -311,6 +311,51 @@ impl Placement {
     }
 }
 
+/// Parses the command line of a binary: `--help` and `--version` as clap prints them, and
+/// any bad flag as one line on stderr ([`one_line_error`]) with exit status 2.
+pub fn parse_cli<T: clap::Parser>() -> T {
+    match T::try_parse() {
+        Ok(t) => t,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            match e.kind() {
+                ErrorKind::DisplayHelp
+                | ErrorKind::DisplayVersion
+                | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => e.exit(),
+                _ => {
+                    eprintln!("{}", one_line_error(&e.render().to_string()));
+                    std::process::exit(2)
+                }
+            }
+        }
+    }
+}
+
+/// clap's rendered error in one line: the message, its possible values and tip in
+/// parentheses, without the usage and the "For more information" lines.
+pub fn one_line_error(rendered: &str) -> String {
+    let mut out = String::new();
+    for l in rendered.lines().map(str::trim).filter(|l| !l.is_empty()) {
+        if l.starts_with("Usage:") || l.starts_with("For more information") {
+            continue;
+        }
+        if let Some(values) = l.strip_prefix('[').and_then(|v| v.strip_suffix(']')) {
+            out.push_str(&format!(" ({values})"));
+        } else if l.starts_with("tip:") {
+            out.push_str(&format!(" ({l})"));
+        } else if out.is_empty() {
+            out.push_str(l);
+        } else {
+            out.push_str("; ");
+            out.push_str(l);
+        }
+    }
+    if !out.starts_with("error:") {
+        out.insert_str(0, "error: ");
+    }
+    out
+}
+
 /// The `main` of a process shell: installs tracing, prepares the process (placement, death
 /// with the parent), runs `run` inside a span named `name`, and turns an error into one line
 /// on stderr and exit status 1. `run` returns before the exit, so its iceoryx2 node is dropped
@@ -346,5 +391,54 @@ mod tests {
         assert_eq!(TrajectoryWrites::auto(100, 2), TrajectoryWrites::Deferred);
         assert_eq!(TrajectoryWrites::auto(100, 8), TrajectoryWrites::Inline);
         assert_eq!(TrajectoryWrites::auto(1000, 0), TrajectoryWrites::Deferred);
+    }
+
+    #[derive(Debug, clap::Parser)]
+    struct Demo {
+        #[arg(long, value_enum, default_value_t = Colour::Red)]
+        colour: Colour,
+        #[arg(long)]
+        agents: Option<u32>,
+        #[arg(long)]
+        force: bool,
+    }
+
+    #[derive(Debug, Clone, Copy, clap::ValueEnum)]
+    enum Colour {
+        Red,
+        Green,
+    }
+
+    /// clap's error for `args`, as [`super::one_line_error`] prints it.
+    fn line_for(args: &[&str]) -> String {
+        use clap::Parser;
+        let e = Demo::try_parse_from(std::iter::once("demo").chain(args.iter().copied())).expect_err("bad flags");
+        super::one_line_error(&e.render().to_string())
+    }
+
+    #[test]
+    fn a_bad_flag_is_one_line_that_names_it() {
+        for (args, want) in [
+            (
+                &["--colour", "blue"][..],
+                "error: invalid value 'blue' for '--colour <COLOUR>' (possible values: red, green)",
+            ),
+            (
+                &["--agents", "x"],
+                "error: invalid value 'x' for '--agents <AGENTS>': invalid digit found in string",
+            ),
+            (
+                &["--agents"],
+                "error: a value is required for '--agents <AGENTS>' but none was supplied",
+            ),
+            (
+                &["--forc"],
+                "error: unexpected argument '--forc' found (tip: a similar argument exists: '--force')",
+            ),
+        ] {
+            let got = line_for(args);
+            assert_eq!(got, want, "{args:?}");
+            assert_eq!(got.lines().count(), 1);
+        }
     }
 }

@@ -34,7 +34,7 @@ struct Args {
 }
 
 fn main() {
-    let args = Args::parse();
+    let args: Args = common::node::parse_cli();
     common::node::process_main("swarm-coordinator", &args.node, || run(&args))
 }
 

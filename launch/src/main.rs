@@ -10,8 +10,6 @@ mod run;
 
 use std::process::ExitCode;
 
-use clap::Parser;
-
 /// Exit status: 2 for bad input, 1 for a run that failed or diverged.
 #[derive(Debug)]
 pub enum Failure {
@@ -40,7 +38,7 @@ impl From<std::io::Error> for Failure {
 }
 
 fn main() -> ExitCode {
-    let args = cli::Cli::parse();
+    let args: cli::Cli = common::node::parse_cli();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()

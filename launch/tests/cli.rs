@@ -214,6 +214,13 @@ fn bad_input_is_refused_cleanly() {
         (vec!["--t-end", "nan"], "t_end"),
         (vec!["--t-end", "-1"], "t_end"),
         (vec!["--mechanism", "fast"], "mechanism"),
+        // clap's own errors, in one line too.
+        (
+            vec!["--placement", "far"],
+            "possible values: auto, none, one-core, spread",
+        ),
+        (vec!["--no-such-flag"], "'--no-such-flag'"),
+        (vec!["--agents"], "a value is required for '--agents"),
         (vec!["--topology", "torus"], "topology"),
         (vec!["--scenario", "/nonexistent/x.toml"], "x.toml"),
         (vec!["--wait", "block", "--spin-us", "50"], "--spin-us 50"),
@@ -249,12 +256,8 @@ fn bad_input_is_refused_cleanly() {
         );
         assert!(!err.contains("panicked"), "{flags:?}: {err}");
         assert!(!out.exists(), "{flags:?} left an output directory");
-        let lines = err
-            .trim()
-            .lines()
-            .filter(|l| !l.trim().is_empty() && !l.starts_with("Usage") && !l.starts_with("For more"))
-            .count();
-        assert_eq!(lines, 1, "{flags:?}: one line, got {err:?}");
+        assert_eq!(err.trim().lines().count(), 1, "{flags:?}: one line, got {err:?}");
+        assert!(err.starts_with("error: "), "{flags:?}: {err:?}");
     }
     // A non-empty --out is refused and left untouched.
     let busy = d.join("busy");

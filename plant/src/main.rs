@@ -34,7 +34,7 @@ struct Args {
 const MAX_BACKOFF: Duration = Duration::from_millis(160);
 
 fn main() {
-    let args = Args::parse();
+    let args: Args = common::node::parse_cli();
     common::node::process_main("swarm-plant", &args.node, || run(&args))
 }
 

@@ -171,7 +171,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = common::node::parse_cli();
     let result = match (cli.role, cli.run_id.clone()) {
         (None, _) => launcher(&cli),
         (Some(role), Some(run_id)) => child(&cli, role, &run_id),
