@@ -164,8 +164,33 @@ fn waiter_deadline_times_out_accurately() {
 
 #[test]
 fn notify_wakes_a_waiter() {
-    let cfg = cfg("wake", 2);
-    let ep = Endpoint::open(&cfg, Role::Plant).expect("ep");
+    notify_wakes_a_waiter_on::<Futex>("wake");
+}
+
+/// The same on iceoryx2's stock service (the `swarm-floor --trigger socket` reference), and a
+/// sample across it: the seam's generic code runs on either flavour, and a clean run leaves
+/// nothing for `cleanup_run_as` to remove.
+#[test]
+fn the_stock_service_carries_samples_and_wake_ups_too() {
+    notify_wakes_a_waiter_on::<Socket>("wake-socket");
+    let cfg = cfg("rt-socket", 3);
+    {
+        let plant = Endpoint::<Socket>::open_as(&cfg, Role::Plant).expect("plant");
+        let agent = Endpoint::<Socket>::open_as(&cfg, Role::Agent(1)).expect("agent");
+        let mut sub = agent.subscriber(Topic::States).expect("sub");
+        let mut publ = plant.publisher(Topic::States).expect("pub");
+        assert_eq!(publ.send(b"states").expect("send"), 1);
+        let mut got = vec![];
+        sub.drain(|b| got.push(b.to_vec())).expect("drain");
+        assert_eq!(got, vec![b"states".to_vec()]);
+    }
+    assert_eq!(cleanup_run_as::<Socket>(&cfg.run_id).expect("cleanup"), 0);
+    assert!(dead_nodes_as::<Socket>(&cfg.run_id).expect("dead").is_empty());
+}
+
+fn notify_wakes_a_waiter_on<F: Flavor>(tag: &str) {
+    let cfg = cfg(tag, 2);
+    let ep = Endpoint::<F>::open_as(&cfg, Role::Plant).expect("ep");
     let mut w = ep.waiter(Wake::Plant).expect("waiter");
 
     // pending notifications are not lost and are all consumed by one wait
@@ -179,7 +204,7 @@ fn notify_wakes_a_waiter() {
     let cfg2 = cfg.clone();
     let t0 = Instant::now();
     let th = std::thread::spawn(move || {
-        let ep = Endpoint::open(&cfg2, Role::Agent(2)).expect("agent ep");
+        let ep = Endpoint::<F>::open_as(&cfg2, Role::Agent(2)).expect("agent ep");
         let n = ep.notifier(Wake::Plant).expect("notifier");
         std::thread::sleep(Duration::from_millis(30));
         n.notify().expect("notify")
