@@ -69,9 +69,76 @@ pub fn row_fields(s: &UavState, tel: &Telemetry, u: &Controls) -> RowFields {
     f
 }
 
+/// Longest row of `trajectory.csv`: three integers of ≤ 20 digits and 50 floats of ≤ 24
+/// characters, each with its comma, and the newline.
+const LINE_MAX: usize = 3 * 21 + 50 * 25 + 1;
+
+/// One row being formatted: a fixed buffer and its length. Fields are copied in with
+/// fixed-size moves ([`Line::push`]) instead of a `memcpy` call per field, which cost as much
+/// as the digits on this path (a sample of the plant's calls: half of them were these).
+struct Line {
+    bytes: Box<[u8; LINE_MAX + 32]>,
+    len: usize,
+}
+
+impl Line {
+    fn new() -> Self {
+        Self {
+            bytes: Box::new([0; LINE_MAX + 32]),
+            len: 0,
+        }
+    }
+
+    /// Appends `s` (at most 32 bytes, and the row stays within [`LINE_MAX`]) with two
+    /// overlapping fixed-size copies: the first and the last 2, 4, 8 or 16 bytes of `s`.
+    #[inline]
+    fn push(&mut self, s: &[u8]) {
+        let (n, at) = (s.len(), self.len);
+        assert!(n <= 32 && at + n <= LINE_MAX, "row field of {n} bytes at {at}");
+        let d = &mut self.bytes[at..at + 32];
+        match n {
+            0 => {}
+            1 => d[0] = s[0],
+            2..=3 => {
+                d[..2].copy_from_slice(&s[..2]);
+                d[n - 2..n].copy_from_slice(&s[n - 2..]);
+            }
+            4..=7 => {
+                d[..4].copy_from_slice(&s[..4]);
+                d[n - 4..n].copy_from_slice(&s[n - 4..]);
+            }
+            8..=15 => {
+                d[..8].copy_from_slice(&s[..8]);
+                d[n - 8..n].copy_from_slice(&s[n - 8..]);
+            }
+            _ => {
+                d[..16].copy_from_slice(&s[..16]);
+                d[n - 16..n].copy_from_slice(&s[n - 16..]);
+            }
+        }
+        self.len += n;
+    }
+
+    fn byte(&mut self, b: u8) {
+        assert!(self.len < LINE_MAX, "row longer than {LINE_MAX} bytes");
+        self.bytes[self.len] = b;
+        self.len += 1;
+    }
+
+    fn as_bytes(&self) -> &[u8] {
+        &self.bytes[..self.len]
+    }
+}
+
 /// Appends `,x` in shortest round-trip form.
 #[inline]
-fn put(line: &mut Vec<u8>, buf: &mut zmij::Buffer, x: f64) {
+fn put(line: &mut Line, buf: &mut zmij::Buffer, x: f64) {
+    line.byte(b',');
+    line.push(buf.format(x).as_bytes());
+}
+
+/// [`put`] into a growable line (`triggers.csv`: a few hundred rows a run).
+fn put_vec(line: &mut Vec<u8>, buf: &mut zmij::Buffer, x: f64) {
     line.push(b',');
     line.extend_from_slice(buf.format(x).as_bytes());
 }
@@ -85,7 +152,7 @@ pub struct TrajectoryWriter {
     buf: zmij::Buffer,
     ints: itoa::Buffer,
     /// The row being formatted: one `write_all` per row instead of one per field.
-    line: Vec<u8>,
+    line: Line,
 }
 
 impl TrajectoryWriter {
@@ -99,7 +166,7 @@ impl TrajectoryWriter {
             dt,
             buf: zmij::Buffer::new(),
             ints: itoa::Buffer::new(),
-            line: Vec::with_capacity(2048),
+            line: Line::new(),
         })
     }
 
@@ -114,16 +181,16 @@ impl TrajectoryWriter {
             self.sha.update(x.to_le_bytes());
         }
         let (line, b) = (&mut self.line, &mut self.buf);
-        line.clear();
-        line.extend_from_slice(self.ints.format(k).as_bytes());
+        line.len = 0;
+        line.push(self.ints.format(k).as_bytes());
         put(line, b, k as f64 * self.dt);
-        line.push(b',');
-        line.extend_from_slice(self.ints.format(uav).as_bytes());
+        line.byte(b',');
+        line.push(self.ints.format(uav).as_bytes());
         for &x in f {
             put(line, b, x);
         }
-        line.push(b'\n');
-        self.out.write_all(line)?;
+        line.byte(b'\n');
+        self.out.write_all(line.as_bytes())?;
         self.rows += 1;
         Ok(())
     }
@@ -278,9 +345,9 @@ impl TriggerLog {
         let (line, b) = (&mut self.line, &mut self.buf);
         line.clear();
         write!(line, "{step}")?;
-        put(line, b, step as f64 * self.dt);
+        put_vec(line, b, step as f64 * self.dt);
         write!(line, ",{uav},{}", CHANNELS[channel])?;
-        put(line, b, value);
+        put_vec(line, b, value);
         line.push(b'\n');
         self.out.write_all(line)?;
         if let Some(c) = self.counts.get_mut(uav as usize - 1) {
@@ -373,6 +440,21 @@ mod tests {
         assert!(a_csv == b_csv, "spooled CSV differs from the direct one");
         assert!(!spooled.with_extension("spool").exists(), "spool left behind");
         std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// Every length a field can have lands whole, after what came before.
+    #[test]
+    fn line_push_copies_every_length_exactly() {
+        let src: Vec<u8> = (0..32u8).map(|i| b'a' + i % 26).collect();
+        let mut line = super::Line::new();
+        let mut want = Vec::new();
+        for n in 0..=32 {
+            line.push(&src[..n]);
+            line.byte(b'|');
+            want.extend_from_slice(&src[..n]);
+            want.push(b'|');
+        }
+        assert_eq!(line.as_bytes(), &want[..]);
     }
 
     #[test]
