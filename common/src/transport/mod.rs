@@ -3,7 +3,9 @@
 //! Agents, plant and coordinator move opaque byte messages (postcard-encoded, up to a few
 //! KiB) on four topics and wake each other with three events. This module is the only place
 //! that knows the IPC library (iceoryx2 0.10, shared memory, one machine); nothing in its
-//! public API names an iceoryx2 type, so another transport (Zenoh) can replace it.
+//! public API names an iceoryx2 type (but the hidden associated type of the sealed
+//! [`Flavor`], which picks the service type of a reference measurement), so another
+//! transport (Zenoh) can replace it.
 //!
 //! * One [`Endpoint`] per process (it owns the iceoryx2 node, named `<run-id>/<role>`).
 //! * Topics ([`Topic`]) are publish-subscribe services named `<run-id>/<topic>`; events
