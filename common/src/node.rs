@@ -335,6 +335,8 @@ pub fn parse_cli<T: clap::Parser>() -> T {
 /// parentheses, without the usage and the "For more information" lines.
 pub fn one_line_error(rendered: &str) -> String {
     let mut out = String::new();
+    // Inside a list announced by a line ending in ':' (the missing required arguments).
+    let mut list = false;
     for l in rendered.lines().map(str::trim).filter(|l| !l.is_empty()) {
         if l.starts_with("Usage:") || l.starts_with("For more information") {
             continue;
@@ -345,8 +347,12 @@ pub fn one_line_error(rendered: &str) -> String {
             out.push_str(&format!(" ({l})"));
         } else if out.is_empty() {
             out.push_str(l);
+        } else if out.ends_with(':') {
+            out.push(' ');
+            out.push_str(l);
+            list = true;
         } else {
-            out.push_str("; ");
+            out.push_str(if list { ", " } else { "; " });
             out.push_str(l);
         }
     }
@@ -440,5 +446,18 @@ mod tests {
             assert_eq!(got, want, "{args:?}");
             assert_eq!(got.lines().count(), 1);
         }
+        #[derive(Debug, clap::Parser)]
+        struct Needs {
+            #[arg(long)]
+            run_id: String,
+            #[arg(long)]
+            dir: String,
+        }
+        use clap::Parser;
+        let e = Needs::try_parse_from(["needs"]).expect_err("nothing given");
+        assert_eq!(
+            super::one_line_error(&e.render().to_string()),
+            "error: the following required arguments were not provided: --run-id <RUN_ID>, --dir <DIR>"
+        );
     }
 }
