@@ -18,6 +18,7 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
+use common::transport::{Flavor, Futex, Socket};
 use serde::Serialize;
 
 use crate::cli::{PlacementArg, WaitArg};
@@ -120,8 +121,8 @@ impl Mode {
     /// The `swarm-floor --trigger` of a floor mode.
     pub fn floor_trigger(self) -> Option<&'static str> {
         match self {
-            Mode::Floor => Some("futex"),
-            Mode::FloorSocket => Some("socket"),
+            Mode::Floor => Some(<Futex as Flavor>::NAME),
+            Mode::FloorSocket => Some(<Socket as Flavor>::NAME),
             Mode::InProcess | Mode::MultiProcess => None,
         }
     }
