@@ -174,7 +174,10 @@ fn main() -> ExitCode {
     let cli: Cli = common::node::parse_cli();
     let result = match (cli.role, cli.run_id.clone()) {
         (None, _) => launcher(&cli),
-        (Some(role), Some(run_id)) => child(&cli, role, &run_id),
+        (Some(role), Some(run_id)) => match cli.trigger {
+            Trigger::Futex => child::<Futex>(&cli, role, &run_id),
+            Trigger::Socket => child::<Socket>(&cli, role, &run_id),
+        },
         (Some(_), None) => Err(anyhow!("--role needs --run-id")),
     };
     match result {
@@ -312,7 +315,7 @@ fn supervise(cli: &Cli, children: &mut [(String, Child)]) -> Result<String> {
 
 // ---------------------------------------------------------------- children
 
-fn child(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
+fn child<F: Flavor>(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
     // process index for pinning: coordinator 0, plant 1, agent i → i + 1
     let index = match role {
         RoleArg::Coordinator => 0,
@@ -341,39 +344,13 @@ fn child(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
     };
     let timeout = Duration::from_millis(cli.timeout_ms);
     let startup = Duration::from_millis(cli.startup_ms);
-    let neighbours: Vec<u32> = match role {
-        RoleArg::Agent => graph.neighbours[cli.id as usize - 1].iter().map(|e| e.0).collect(),
-        _ => vec![],
-    };
-    let t = Timing {
-        policy,
-        timeout,
-        startup,
-    };
-    match cli.trigger {
-        Trigger::Futex => role_main::<Futex>(cli, role, &neighbours, &cfg, t),
-        Trigger::Socket => role_main::<Socket>(cli, role, &neighbours, &cfg, t),
-    }
-}
-
-/// How a child waits: its policy and the deadlines of a step and of the start-up.
-#[derive(Clone, Copy)]
-struct Timing {
-    policy: WaitPolicy,
-    timeout: Duration,
-    startup: Duration,
-}
-
-fn role_main<F: Flavor>(cli: &Cli, role: RoleArg, neighbours: &[u32], cfg: &TransportConfig, t: Timing) -> Result<()> {
-    let Timing {
-        policy,
-        timeout,
-        startup,
-    } = t;
     match role {
-        RoleArg::Coordinator => coordinator::<F>(cli, cfg, policy, timeout, startup),
-        RoleArg::Plant => plant::<F>(cfg, policy, timeout, startup),
-        RoleArg::Agent => agent::<F>(cli.id, neighbours, cli.broadcast_every, cfg, policy, timeout, startup),
+        RoleArg::Coordinator => coordinator::<F>(cli, &cfg, policy, timeout, startup),
+        RoleArg::Plant => plant::<F>(&cfg, policy, timeout, startup),
+        RoleArg::Agent => {
+            let neighbours: Vec<u32> = graph.neighbours[cli.id as usize - 1].iter().map(|e| e.0).collect();
+            agent::<F>(cli.id, &neighbours, cli.broadcast_every, &cfg, policy, timeout, startup)
+        }
     }
 }
 
@@ -496,7 +473,6 @@ fn coordinator<F: Flavor>(
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
 fn agent<F: Flavor>(
     id: u32,
     neighbours: &[u32],
