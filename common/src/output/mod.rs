@@ -69,9 +69,9 @@ pub fn row_fields(s: &UavState, tel: &Telemetry, u: &Controls) -> RowFields {
     f
 }
 
-/// Longest row of `trajectory.csv`: three integers of ≤ 20 digits and 50 floats of ≤ 24
-/// characters, each with its comma, and the newline.
-const LINE_MAX: usize = 3 * 21 + 50 * 25 + 1;
+/// Longest row of `trajectory.csv` (the longer of the two CSVs): two integers of ≤ 20 digits
+/// and 50 floats of ≤ 24 characters, each with its comma, and the newline.
+const LINE_MAX: usize = 2 * 21 + 50 * 25 + 1;
 
 /// One row being formatted: a fixed buffer and its length. Fields are copied in with
 /// fixed-size moves ([`Line::push`]) instead of a `memcpy` call per field, which cost as much
@@ -119,6 +119,10 @@ impl Line {
         self.len += n;
     }
 
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
     fn byte(&mut self, b: u8) {
         assert!(self.len < LINE_MAX, "row longer than {LINE_MAX} bytes");
         self.bytes[self.len] = b;
@@ -135,12 +139,6 @@ impl Line {
 fn put(line: &mut Line, buf: &mut zmij::Buffer, x: f64) {
     line.byte(b',');
     line.push(buf.format(x).as_bytes());
-}
-
-/// [`put`] into a growable line (`triggers.csv`: a few hundred rows a run).
-fn put_vec(line: &mut Vec<u8>, buf: &mut zmij::Buffer, x: f64) {
-    line.push(b',');
-    line.extend_from_slice(buf.format(x).as_bytes());
 }
 
 /// Writes `trajectory.csv` row by row and hashes the 12 state columns as little-endian f64.
@@ -181,7 +179,7 @@ impl TrajectoryWriter {
             self.sha.update(x.to_le_bytes());
         }
         let (line, b) = (&mut self.line, &mut self.buf);
-        line.len = 0;
+        line.clear();
         line.push(self.ints.format(k).as_bytes());
         put(line, b, k as f64 * self.dt);
         line.byte(b',');
@@ -324,7 +322,8 @@ pub struct TriggerLog {
     dt: f64,
     counts: Vec<[u64; 4]>,
     buf: zmij::Buffer,
-    line: Vec<u8>,
+    ints: itoa::Buffer,
+    line: Line,
 }
 
 impl TriggerLog {
@@ -336,7 +335,8 @@ impl TriggerLog {
             dt,
             counts: vec![[0; 4]; n],
             buf: zmij::Buffer::new(),
-            line: Vec::with_capacity(128),
+            ints: itoa::Buffer::new(),
+            line: Line::new(),
         })
     }
 
@@ -344,12 +344,15 @@ impl TriggerLog {
     pub fn value(&mut self, step: u64, uav: u32, channel: usize, value: f64) -> io::Result<()> {
         let (line, b) = (&mut self.line, &mut self.buf);
         line.clear();
-        write!(line, "{step}")?;
-        put_vec(line, b, step as f64 * self.dt);
-        write!(line, ",{uav},{}", CHANNELS[channel])?;
-        put_vec(line, b, value);
-        line.push(b'\n');
-        self.out.write_all(line)?;
+        line.push(self.ints.format(step).as_bytes());
+        put(line, b, step as f64 * self.dt);
+        line.byte(b',');
+        line.push(self.ints.format(uav).as_bytes());
+        line.byte(b',');
+        line.push(CHANNELS[channel].as_bytes());
+        put(line, b, value);
+        line.byte(b'\n');
+        self.out.write_all(line.as_bytes())?;
         if let Some(c) = self.counts.get_mut(uav as usize - 1) {
             c[channel] += 1;
         }
