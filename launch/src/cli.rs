@@ -24,6 +24,10 @@ pub enum Command {
     Report(ReportArgs),
     /// Measure µs per step in-process, across processes and on the bare IPC floor, side by side.
     Bench(crate::bench::BenchArgs),
+    /// List the run, compare and bench directories under a folder (default runs/), oldest first.
+    List(crate::runs::ListArgs),
+    /// Show the per-process logs of a multi-process run, merged in time order.
+    Logs(crate::runs::LogsArgs),
     /// Scenario files.
     Scenario {
         #[command(subcommand)]

@@ -7,6 +7,7 @@ mod figures;
 mod multi;
 mod outdir;
 mod run;
+mod runs;
 
 use std::process::ExitCode;
 
@@ -53,6 +54,8 @@ fn main() -> ExitCode {
         cli::Command::Compare(c) => compare::run(&c),
         cli::Command::Report(r) => figures::report_command(&r.run_dir, r.out.as_deref()),
         cli::Command::Bench(b) => bench::run(&b),
+        cli::Command::List(l) => runs::list(&l),
+        cli::Command::Logs(l) => runs::logs(&l),
         cli::Command::Scenario {
             action: cli::ScenarioAction::Print,
         } => {
