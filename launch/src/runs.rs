@@ -15,9 +15,9 @@ use crate::Failure;
 
 #[derive(Debug, Args)]
 pub struct ListArgs {
-    /// Folder holding run directories (those of `swarm run`, `swarm compare`, `swarm bench`).
-    #[arg(default_value = "runs")]
-    pub dir: PathBuf,
+    /// Folder holding run directories (those of `swarm run`, `swarm compare`, `swarm bench`;
+    /// default: runs/).
+    pub dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -92,7 +92,12 @@ fn classify(dir: &Path) -> Option<Entry> {
 
 /// `swarm list`: every run, compare and bench directory of `dir`, oldest first.
 pub fn list(a: &ListArgs) -> Result<(), Failure> {
-    let read = std::fs::read_dir(&a.dir).map_err(|e| Failure::Input(format!("{}: {e}", a.dir.display())))?;
+    let dir = a.dir.clone().unwrap_or_else(|| PathBuf::from("runs"));
+    if a.dir.is_none() && !dir.exists() {
+        println!("no runs in runs/ yet (swarm run, compare and bench write there by default)");
+        return Ok(());
+    }
+    let read = std::fs::read_dir(&dir).map_err(|e| Failure::Input(format!("{}: {e}", dir.display())))?;
     let mut found: Vec<(SystemTime, String, Entry)> = vec![];
     for e in read.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
@@ -112,7 +117,7 @@ pub fn list(a: &ListArgs) -> Result<(), Failure> {
     let mut out = io::BufWriter::new(io::stdout().lock());
     let r = (|| -> io::Result<()> {
         if found.is_empty() {
-            return writeln!(out, "no runs in {}", a.dir.display());
+            return writeln!(out, "no runs in {}", dir.display());
         }
         let width = found.iter().map(|f| f.1.len()).max().unwrap_or(0).max(3);
         writeln!(
