@@ -94,8 +94,8 @@ fn classify(dir: &Path) -> Option<Entry> {
 pub fn list(a: &ListArgs) -> Result<(), Failure> {
     let dir = a.dir.clone().unwrap_or_else(|| PathBuf::from("runs"));
     if a.dir.is_none() && !dir.exists() {
-        println!("no runs in runs/ yet (swarm run, compare and bench write there by default)");
-        return Ok(());
+        let note = "no runs in runs/ yet (swarm run, compare and bench write there by default)";
+        return quiet_on_broken_pipe(writeln!(io::stdout(), "{note}"));
     }
     let read = std::fs::read_dir(&dir).map_err(|e| Failure::Input(format!("{}: {e}", dir.display())))?;
     let mut found: Vec<(SystemTime, String, Entry)> = vec![];
