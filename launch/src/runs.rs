@@ -284,6 +284,9 @@ pub fn logs(a: &LogsArgs) -> Result<(), Failure> {
         )));
     }
     let available = processes_in(&logs).map_err(|e| Failure::Input(format!("{}: {e}", logs.display())))?;
+    if available.is_empty() {
+        return Err(Failure::Input(format!("{}: no .log files", logs.display())));
+    }
     let chosen = select(&available, &a.processes).map_err(Failure::Input)?;
     let width = chosen.iter().map(String::len).max().unwrap_or(0);
     let mut sources = chosen

@@ -112,6 +112,8 @@ fn list_and_logs_read_real_runs() {
     assert!(text.starts_with("agent-2 | "), "{text}");
 
     refused(&swarm(&["logs", inproc.to_str().unwrap()]), "no logs/");
+    std::fs::create_dir_all(runs.join("notes/logs")).unwrap();
+    refused(&swarm(&["logs", runs.join("notes").to_str().unwrap()]), "no .log files");
     refused(&swarm(&["logs", kill.to_str().unwrap(), "9"]), "\"9\"");
     refused(&swarm(&["logs", d.join("nowhere").to_str().unwrap()]), "nowhere");
     refused(&swarm(&["list", d.join("nowhere").to_str().unwrap()]), "nowhere");
