@@ -5,7 +5,7 @@
 use std::path::Path;
 
 mod support;
-use support::{json, scratch, swarm, SWARM};
+use support::{json, scratch, swarm, swarm_ok, SWARM};
 
 fn require_binaries() {
     let dir = Path::new(SWARM).parent().unwrap();
@@ -141,8 +141,7 @@ fn tiny_sweep(tag: &str, extra: &[&str]) -> (std::path::PathBuf, std::process::O
     ];
     args.extend_from_slice(extra);
     args.extend(["--out", out.to_str().unwrap(), "--repeat", "1"]);
-    let o = swarm(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = swarm_ok(&args);
     let b = json(&out.join("bench.json"));
     (d, o, b)
 }

@@ -7,7 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{scratch, summary, swarm, SWARM};
+use support::{scratch, summary, swarm, swarm_ok, SWARM};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -71,7 +71,7 @@ fn rows(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 fn kill_by_flag_is_detected_and_matches_in_process() {
     let d = scratch("faults", "kill");
     let (a, b) = (d.join("in"), d.join("mp"));
-    let o = swarm(&[
+    swarm_ok(&[
         "run",
         "--in-process",
         "--kill",
@@ -80,9 +80,7 @@ fn kill_by_flag_is_detected_and_matches_in_process() {
         "--out",
         a.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = swarm(&["run", "--kill", "2@12", "--quiet", "--out", b.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    swarm_ok(&["run", "--kill", "2@12", "--quiet", "--out", b.to_str().unwrap()]);
     let (si, sm) = (summary(&a), summary(&b));
     assert_eq!(
         si["trajectory_sha256"], sm["trajectory_sha256"],
@@ -262,8 +260,7 @@ fn dropped_broadcasts_are_counted_identically_in_both_modes() {
             dir.to_str().unwrap(),
         ];
         args.extend(extra);
-        let o = swarm(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        swarm_ok(&args);
     }
     let (si, sm) = (summary(&a), summary(&b));
     assert_eq!(si["trajectory_sha256"], sm["trajectory_sha256"]);

@@ -2,7 +2,7 @@
 //! killed, an in-process run, and the directories that are not runs.
 
 mod support;
-use support::{scratch, summary, swarm};
+use support::{scratch, summary, swarm, swarm_ok};
 
 fn stdout(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
@@ -24,7 +24,7 @@ fn list_and_logs_read_real_runs() {
     let d = scratch("runs", "list");
     let runs = d.join("runs");
     let (kill, inproc) = (runs.join("kill"), runs.join("inproc"));
-    let o = swarm(&[
+    swarm_ok(&[
         "run",
         "--agents",
         "3",
@@ -36,8 +36,7 @@ fn list_and_logs_read_real_runs() {
         "--out",
         kill.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = swarm(&[
+    swarm_ok(&[
         "run",
         "--in-process",
         "--t-end",
@@ -46,16 +45,13 @@ fn list_and_logs_read_real_runs() {
         "--out",
         inproc.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // Not runs: an unrelated folder and a staging directory; a broken summary is named.
     std::fs::create_dir_all(runs.join("notes")).unwrap();
     std::fs::create_dir_all(runs.join(".staging-x")).unwrap();
     std::fs::create_dir_all(runs.join("broken")).unwrap();
     std::fs::write(runs.join("broken/summary.json"), "{").unwrap();
 
-    let o = swarm(&["list", runs.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = stdout(&o);
+    let text = stdout(&swarm_ok(&["list", runs.to_str().unwrap()]));
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 4, "header and three entries:\n{text}");
     assert!(
@@ -84,9 +80,7 @@ fn list_and_logs_read_real_runs() {
     assert!(row("broken").join(" ").contains("unreadable"), "{text}");
 
     // Warnings of every process, merged in time order: the plant's detection is among them.
-    let o = swarm(&["logs", kill.to_str().unwrap(), "--level", "warn"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = stdout(&o);
+    let text = stdout(&swarm_ok(&["logs", kill.to_str().unwrap(), "--level", "warn"]));
     assert!(
         text.lines()
             .any(|l| l.starts_with("plant ") && l.contains("agent dead")),
@@ -105,9 +99,7 @@ fn list_and_logs_read_real_runs() {
         last = t;
     }
     // One agent's last line, selected by id.
-    let o = swarm(&["logs", kill.to_str().unwrap(), "2", "--tail", "1"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = stdout(&o);
+    let text = stdout(&swarm_ok(&["logs", kill.to_str().unwrap(), "2", "--tail", "1"]));
     assert_eq!(text.lines().count(), 1, "{text}");
     assert!(text.starts_with("agent-2 | "), "{text}");
 

@@ -24,6 +24,13 @@ pub fn swarm(args: &[&str]) -> Output {
         .expect("spawn swarm")
 }
 
+/// Runs `swarm args…` like [`swarm`] and asserts it exited 0, showing its stderr if not.
+pub fn swarm_ok(args: &[&str]) -> Output {
+    let o = swarm(args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
 /// Parses a JSON file, naming it on failure.
 pub fn json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
