@@ -225,37 +225,33 @@ fn select(available: &[String], wanted: &[String]) -> Result<Vec<String>, String
     Ok(out)
 }
 
+/// One process's log lines, as [`process_lines`] yields them.
+type Lines = Box<dyn Iterator<Item = io::Result<String>>>;
+
 /// The lines of one process's log that pass the filters. A line without a level — the
 /// process's one-line error on exit, a panic message — always passes.
-struct ProcessLines {
-    lines: Box<dyn Iterator<Item = io::Result<String>>>,
-}
-
-impl ProcessLines {
-    fn open(path: &Path, level: Option<Level>, tail: Option<usize>) -> io::Result<Self> {
-        let reader = BufReader::new(File::open(path)?);
-        let filtered = reader.lines().filter(move |l| match (level, l) {
-            (Some(max), Ok(text)) => Level::of_line(text).is_none_or(|lv| lv <= max),
-            _ => true,
-        });
-        let lines: Box<dyn Iterator<Item = io::Result<String>>> = match tail {
-            None => Box::new(filtered),
-            Some(n) => {
-                let mut keep: VecDeque<String> = VecDeque::with_capacity(n.min(1 << 16));
-                for l in filtered {
-                    let l = l?;
-                    if keep.len() == n {
-                        keep.pop_front();
-                    }
-                    if n > 0 {
-                        keep.push_back(l);
-                    }
+fn process_lines(path: &Path, level: Option<Level>, tail: Option<usize>) -> io::Result<Lines> {
+    let reader = BufReader::new(File::open(path)?);
+    let filtered = reader.lines().filter(move |l| match (level, l) {
+        (Some(max), Ok(text)) => Level::of_line(text).is_none_or(|lv| lv <= max),
+        _ => true,
+    });
+    Ok(match tail {
+        None => Box::new(filtered),
+        Some(n) => {
+            let mut keep: VecDeque<String> = VecDeque::with_capacity(n.min(1 << 16));
+            for l in filtered {
+                let l = l?;
+                if keep.len() == n {
+                    keep.pop_front();
                 }
-                Box::new(keep.into_iter().map(Ok))
+                if n > 0 {
+                    keep.push_back(l);
+                }
             }
-        };
-        Ok(Self { lines })
-    }
+            Box::new(keep.into_iter().map(Ok))
+        }
+    })
 }
 
 /// The sort key of a line: its leading RFC 3339 UTC timestamp, which orders as text; a line
@@ -291,24 +287,22 @@ pub fn logs(a: &LogsArgs) -> Result<(), Failure> {
     let width = chosen.iter().map(String::len).max().unwrap_or(0);
     let mut sources = chosen
         .iter()
-        .map(|n| ProcessLines::open(&logs.join(format!("{n}.log")), a.level, a.tail))
+        .map(|n| process_lines(&logs.join(format!("{n}.log")), a.level, a.tail))
         .collect::<io::Result<Vec<_>>>()?;
     let mut out = io::BufWriter::new(io::stdout().lock());
     let r = (|| -> io::Result<()> {
-        // Min-heap of each process's next line by (time, process order).
+        // Min-heap of each process's next line by (time, process order); a line without a
+        // time takes the key of the line before it from the same process.
         let mut heap = BinaryHeap::new();
-        let mut keys = vec![String::new(); sources.len()];
         for (i, s) in sources.iter_mut().enumerate() {
-            if let Some(line) = s.lines.next().transpose()? {
-                keys[i] = time_key(&line, "");
-                heap.push(Reverse((keys[i].clone(), i, line)));
+            if let Some(line) = s.next().transpose()? {
+                heap.push(Reverse((time_key(&line, ""), i, line)));
             }
         }
-        while let Some(Reverse((_, i, line))) = heap.pop() {
+        while let Some(Reverse((key, i, line))) = heap.pop() {
             writeln!(out, "{:width$} | {line}", chosen[i])?;
-            if let Some(next) = sources[i].lines.next().transpose()? {
-                keys[i] = time_key(&next, &keys[i]);
-                heap.push(Reverse((keys[i].clone(), i, next)));
+            if let Some(next) = sources[i].next().transpose()? {
+                heap.push(Reverse((time_key(&next, &key), i, next)));
             }
         }
         out.flush()
