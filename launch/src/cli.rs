@@ -55,7 +55,7 @@ pub struct RunArgs {
     pub wait: WaitArg,
     /// Poll budget of a spinning wait in µs (default: chosen by N and the CPUs, see
     /// docs/BENCHMARKS.md). Needs --wait spin or auto.
-    #[arg(long, value_name = "US")]
+    #[arg(long, value_name = "US", allow_negative_numbers = true)]
     pub spin_us: Option<u64>,
     /// When the plant of a multi-process run formats trajectory.csv: auto (deferred from 25 UAVs
     /// per CPU), inline (each row during the loop), or deferred (rows spooled raw, formatted
@@ -75,10 +75,10 @@ pub struct RunArgs {
     #[arg(long, value_name = "ID@T")]
     pub restart: Vec<String>,
     /// Lose each broadcast value at its sender with probability P (seeded by --seed).
-    #[arg(long, value_name = "P")]
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
     pub drop: Option<f64>,
     /// Delivery delay of broadcasts in steps (default 1; 0 only in-process).
-    #[arg(long, value_name = "STEPS")]
+    #[arg(long, value_name = "STEPS", allow_negative_numbers = true)]
     pub delay: Option<u64>,
     /// Run everything in this one process (the reference run).
     #[arg(long)]
@@ -90,13 +90,13 @@ pub struct RunArgs {
     #[arg(long, value_name = "M")]
     pub mechanism: Option<MechanismKind>,
     /// Number of UAVs.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub agents: Option<usize>,
     /// Graph: star, line, ring, complete, random.
     #[arg(long, value_name = "T")]
     pub topology: Option<TopologyKind>,
     /// Seed for random graphs and generated initial conditions.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Horizon in seconds.
     #[arg(long, value_name = "SECS", allow_negative_numbers = true)]
@@ -109,7 +109,7 @@ pub struct RunArgs {
     pub quiet: bool,
     /// Deadline of every wait inside the step loop, in ms (default: 2000, or 20 paced steps if
     /// longer). Raise it on a heavily loaded machine.
-    #[arg(long, value_name = "MS")]
+    #[arg(long, value_name = "MS", allow_negative_numbers = true)]
     pub step_timeout_ms: Option<u64>,
     /// Render the run's figures into <run dir>/figures/ at the end (as `swarm report`).
     #[arg(long)]

@@ -5,6 +5,15 @@ use std::path::{Path, PathBuf};
 
 use crate::Failure;
 
+/// Why `dir`, which is not a directory, cannot be read as a run: it is missing, or a file.
+pub fn why_not_a_dir(dir: &Path) -> &'static str {
+    if dir.exists() {
+        "not a directory"
+    } else {
+        "no such run directory"
+    }
+}
+
 /// A run directory being written.
 pub struct Staged {
     pub tmp: PathBuf,
@@ -42,10 +51,11 @@ pub fn stage(target: &Path) -> Result<Staged, Failure> {
     let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir(&tmp).map_err(|e| {
+        // Named after the directory the user asked for; the staging name is ours.
         Failure::Input(format!(
-            "--out {}: cannot create {}: {e}",
+            "--out {}: cannot create a directory in {}: {e}",
             target.display(),
-            tmp.display()
+            parent.display()
         ))
     })?;
     Ok(Staged {

@@ -270,7 +270,8 @@ fn time_key(line: &str, previous: &str) -> String {
 pub fn logs(a: &LogsArgs) -> Result<(), Failure> {
     let dir = &a.run_dir;
     if !dir.is_dir() {
-        return Err(Failure::Input(format!("{}: no such run directory", dir.display())));
+        let why = crate::outdir::why_not_a_dir(dir);
+        return Err(Failure::Input(format!("{}: {why}", dir.display())));
     }
     let logs = dir.join("logs");
     if !logs.is_dir() {

@@ -211,6 +211,15 @@ fn bad_input_is_refused_cleanly() {
         .collect();
     for (flags, needle) in [
         (vec!["--agents", "0"], "agents"),
+        // Bounded before anything is allocated for it (this once ran into the OOM killer).
+        (vec!["--agents", "99999999"], "must be in 1..=100000"),
+        (
+            vec!["--agents", "5000", "--topology", "complete"],
+            "at most 10000000 are supported",
+        ),
+        // Negative numbers reach validation instead of being taken for flags.
+        (vec!["--drop", "-0.1"], "comm_drop_prob"),
+        (vec!["--seed", "-1"], "'-1' for '--seed"),
         (vec!["--t-end", "nan"], "t_end"),
         (vec!["--t-end", "-1"], "t_end"),
         (vec!["--mechanism", "fast"], "mechanism"),

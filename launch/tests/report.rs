@@ -160,6 +160,11 @@ fn report_bad_input_exits_2_with_one_line() {
     assert_input_error(&swarm(&["report", s(&missing)]), "nonexistent");
     assert!(!missing.exists(), "report created the missing run directory");
 
+    // A file given for the directory is named as such.
+    let file = tmp.0.join("file");
+    std::fs::write(&file, "x").unwrap();
+    assert_input_error(&swarm(&["report", s(&file)]), "file: not a directory");
+
     // A directory that is not a run directory, and one whose CSV is broken.
     let empty = tmp.0.join("empty");
     std::fs::create_dir_all(&empty).unwrap();

@@ -13,6 +13,10 @@ pub use topology::{Graph, Topology, TopologyKind};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+/// The largest swarm a scenario may describe. In-process that is ≈ 0.6 GB and 14 s for the
+/// first two steps of a ring; across processes the machine's memory bounds N well below it.
+pub const MAX_AGENTS: usize = 100_000;
+
 use crate::control::{CommandProfile, ControllerParams};
 use crate::model::{Disturbance, FixedWingParams, UavState};
 use crate::perf::ChannelParams;
@@ -161,10 +165,13 @@ impl Scenario {
     }
 
     /// Validates every field and builds the graph and the initial states.
+    ///
+    /// `agents` is bounded by [`MAX_AGENTS`]; a multi-process run is further bounded by the
+    /// machine's memory (the launcher checks it).
     pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
         let n = self.agents;
-        if n < 1 {
-            return Err(invalid("agents", format!("must be ≥ 1 (got {n})")));
+        if !(1..=MAX_AGENTS).contains(&n) {
+            return Err(invalid("agents", format!("must be in 1..={MAX_AGENTS} (got {n})")));
         }
         positive_finite("dt", self.dt)?;
         positive_finite("t_end", self.t_end)?;
@@ -354,6 +361,7 @@ mod tests {
     fn validation_names_the_field() {
         let cases = [
             ("agents = 0", "agents"),
+            ("agents = 100001", "1..=100000"),
             ("dt = -0.005", "dt"),
             ("t_end = inf", "t_end"),
             ("t_end = 0.0", "t_end"),

@@ -88,12 +88,38 @@ impl Graph {
     }
 }
 
+/// The most undirected edges a generated graph may have (a complete graph of ≈ 4500 UAVs):
+/// every edge is two subscriptions across processes and two neighbour entries in the controller.
+pub const MAX_EDGES: usize = 10_000_000;
+
+/// One UAV's links while the graph is built: neighbour index (0-based) → weight `a_ij > 0`,
+/// in index order.
+type Row = std::collections::BTreeMap<usize, f64>;
+
 impl Topology {
+    /// Builds and validates the graph of `n` UAVs. Memory is O(N + edges): the rows hold
+    /// only the links (a later link of the same pair replaces the earlier weight), so a ring
+    /// of 10 000 UAVs does not allocate a 10 000 × 10 000 matrix.
     pub fn build(&self, n: usize, seed: u64) -> Result<Graph, ScenarioError> {
-        let mut w = vec![vec![0.0f64; n]; n];
-        let link = |w: &mut Vec<Vec<f64>>, i: usize, j: usize, a: f64| {
-            w[i][j] = a;
-            w[j][i] = a;
+        let pairs = n as f64 * (n as f64 - 1.0) / 2.0;
+        let edges = match self.kind {
+            TopologyKind::Complete => pairs,
+            TopologyKind::Random => (n as f64 - 1.0) + (self.extra_degree.max(0.0) * n as f64 / 2.0).min(pairs),
+            _ => 0.0,
+        };
+        if edges > MAX_EDGES as f64 {
+            return Err(invalid(
+                "topology",
+                format!(
+                    "a {} graph of {n} UAVs has about {edges:.3e} edges; at most {MAX_EDGES} are supported",
+                    format!("{:?}", self.kind).to_lowercase()
+                ),
+            ));
+        }
+        let mut w: Vec<Row> = vec![Row::new(); n];
+        let link = |w: &mut Vec<Row>, i: usize, j: usize, a: f64| {
+            w[i].insert(j, a);
+            w[j].insert(i, a);
         };
         match self.kind {
             TopologyKind::Star => (1..n).for_each(|j| link(&mut w, 0, j, 1.0)),
@@ -188,7 +214,13 @@ impl Topology {
                         ));
                     }
                 }
-                w.clone_from(m);
+                for (i, row) in m.iter().enumerate() {
+                    for (j, &a) in row.iter().enumerate() {
+                        if a > 0.0 {
+                            w[i].insert(j, a);
+                        }
+                    }
+                }
             }
         }
         if !connected(&w) {
@@ -197,30 +229,29 @@ impl Topology {
                 format!("the {:?} graph of {n} UAVs is not connected", self.kind).to_lowercase(),
             ));
         }
-        let neighbours = (0..n)
-            .map(|i| {
-                (0..n)
-                    .filter(|&j| w[i][j] > 0.0)
-                    .map(|j| (j as u32 + 1, w[i][j]))
-                    .collect()
-            })
+        let neighbours = w
+            .iter()
+            .map(|row| row.iter().map(|(&j, &a)| (j as u32 + 1, a)).collect())
             .collect();
         Ok(Graph {
             n,
             neighbours,
-            lambda_max: lambda_max(&w),
+            lambda_max: match closed_form_lambda_max(self.kind, n) {
+                Some(l) if n > EXACT_UP_TO => l,
+                _ => lambda_max(&w),
+            },
         })
     }
 }
 
-fn connected(w: &[Vec<f64>]) -> bool {
+fn connected(w: &[Row]) -> bool {
     let n = w.len();
     let mut seen = vec![false; n];
     let mut stack = vec![0];
     seen[0] = true;
     while let Some(i) = stack.pop() {
-        for j in 0..n {
-            if w[i][j] > 0.0 && !seen[j] {
+        for &j in w[i].keys() {
+            if !seen[j] {
                 seen[j] = true;
                 stack.push(j);
             }
@@ -229,32 +260,49 @@ fn connected(w: &[Vec<f64>]) -> bool {
     seen.iter().all(|&s| s)
 }
 
+/// Up to this many UAVs `λ_max` comes from the dense symmetric eigensolver.
+const EXACT_UP_TO: usize = 300;
+
+/// `λ_max(𝓛)` of the unit-weight generated graphs in closed form: star and complete `N`,
+/// ring `2 − 2cos(2π⌊N/2⌋/N)`, line `2 − 2cos(π(N−1)/N)`. Used above [`EXACT_UP_TO`], where
+/// the power iteration converges slowly on rings and lines (1.3e-5 relative at N = 1000).
+fn closed_form_lambda_max(kind: TopologyKind, n: usize) -> Option<f64> {
+    use std::f64::consts::PI;
+    let nf = n as f64;
+    match kind {
+        TopologyKind::Star | TopologyKind::Complete if n >= 2 => Some(nf),
+        TopologyKind::Ring if n >= 3 => Some(2.0 - 2.0 * (2.0 * PI * (n / 2) as f64 / nf).cos()),
+        TopologyKind::Line if n >= 2 => Some(2.0 - 2.0 * (PI * (nf - 1.0) / nf).cos()),
+        _ => None,
+    }
+}
+
 /// Largest eigenvalue of the Laplacian `𝓛 = diag(Σ_j a_ij) − A`: exact (symmetric
-/// eigensolver) up to 300 UAVs, power iteration beyond (accurate to ~1e-9 relative).
-fn lambda_max(w: &[Vec<f64>]) -> f64 {
+/// eigensolver) up to 300 UAVs, power iteration beyond (20 000 rounds at most: its Rayleigh
+/// quotient is within 2e-11 relative on the random graph of 1000, but only 1.3e-5 on a ring,
+/// where the top eigenvalues crowd together — hence [`closed_form_lambda_max`]).
+fn lambda_max(w: &[Row]) -> f64 {
     let n = w.len();
     if n < 2 {
         return 0.0;
     }
-    if n <= 300 {
-        let lap = nalgebra::DMatrix::from_fn(n, n, |i, j| if i == j { w[i].iter().sum() } else { -w[i][j] });
+    // Degrees summed in column order, as the dense sum over a row did (its zeros add nothing).
+    let deg: Vec<f64> = w.iter().map(|r| r.values().sum()).collect();
+    if n <= EXACT_UP_TO {
+        let lap = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            if i == j {
+                deg[i]
+            } else {
+                -w[i].get(&j).copied().unwrap_or(0.0)
+            }
+        });
         let ev = lap.symmetric_eigenvalues();
         let m = ev.iter().cloned().fold(f64::MIN, f64::max);
         // Snap to the nearest integer when the eigensolver is that close (e.g. 3 for the star).
         return if (m - m.round()).abs() < 1e-9 { m.round() } else { m };
     }
     // Sparse power iteration on 𝓛 (PSD, so it converges to λ_max).
-    let adj: Vec<Vec<(usize, f64)>> = w
-        .iter()
-        .map(|r| {
-            r.iter()
-                .enumerate()
-                .filter(|(_, a)| **a > 0.0)
-                .map(|(j, a)| (j, *a))
-                .collect()
-        })
-        .collect();
-    let deg: Vec<f64> = adj.iter().map(|r| r.iter().map(|e| e.1).sum()).collect();
+    let adj: Vec<Vec<(usize, f64)>> = w.iter().map(|r| r.iter().map(|(&j, &a)| (j, a)).collect()).collect();
     let mut x: Vec<f64> = (0..n)
         .map(|i| 1.0 + (i % 7) as f64 * 0.1 - (i % 3) as f64 * 0.3)
         .collect();
@@ -292,6 +340,26 @@ mod tests {
     }
 
     #[test]
+    fn large_sparse_graphs_build_and_dense_giants_are_refused() {
+        let g = topo(TopologyKind::Ring).build(20_000, 0).unwrap();
+        assert_eq!(g.edge_count(), 20_000);
+        assert_eq!(g.neighbours[0], vec![(2, 1.0), (20_000, 1.0)]);
+        assert_eq!(g.lambda_max, 4.0);
+        let Err(e) = topo(TopologyKind::Complete).build(5_000, 0) else {
+            panic!("a complete graph of 5000 UAVs should be refused");
+        };
+        let m = e.to_string();
+        assert!(m.contains("complete graph of 5000 UAVs has about 1.250e7 edges"), "{m}");
+        assert!(topo(TopologyKind::Complete).build(1_000, 0).is_ok());
+        let dense = Topology {
+            kind: TopologyKind::Random,
+            extra_degree: 1e9,
+            ..Topology::default()
+        };
+        assert!(dense.build(5_000, 1).is_err());
+    }
+
+    #[test]
     fn paper_star_laplacian() {
         let g = topo(TopologyKind::Star).build(3, 0).unwrap();
         assert_eq!(g.neighbours[0], vec![(2, 1.0), (3, 1.0)]);
@@ -324,8 +392,45 @@ mod tests {
 
     #[test]
     fn power_iteration_matches_eigensolver() {
-        // A 400-ring has λ_max = 4 exactly (even N).
-        let g = topo(TopologyKind::Ring).build(400, 0).unwrap();
-        assert!((g.lambda_max - 4.0).abs() < 1e-3, "{}", g.lambda_max);
+        // A random graph above the eigensolver's range, against the dense eigensolver.
+        let n = 400;
+        let g = topo(TopologyKind::Random).build(n, 3).unwrap();
+        let lap = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            let row = &g.neighbours[i];
+            if i == j {
+                row.iter().map(|e| e.1).sum()
+            } else {
+                -row.iter().find(|e| e.0 as usize == j + 1).map_or(0.0, |e| e.1)
+            }
+        });
+        let exact = lap.symmetric_eigenvalues().iter().copied().fold(f64::MIN, f64::max);
+        assert!(
+            (g.lambda_max - exact).abs() < 1e-9 * exact,
+            "{} against {exact}",
+            g.lambda_max
+        );
+        // Rings and lines above it take the closed form: a 400-ring has λ_max = 4 exactly.
+        assert_eq!(topo(TopologyKind::Ring).build(400, 0).unwrap().lambda_max, 4.0);
+    }
+    #[test]
+    fn closed_forms_match_the_eigensolver() {
+        for kind in [
+            TopologyKind::Star,
+            TopologyKind::Complete,
+            TopologyKind::Ring,
+            TopologyKind::Line,
+        ] {
+            for n in [2, 3, 4, 7, 10, 31, 100] {
+                let exact = topo(kind).build(n, 0).unwrap().lambda_max;
+                let Some(closed) = closed_form_lambda_max(kind, n) else {
+                    assert!(kind == TopologyKind::Ring && n == 2);
+                    continue;
+                };
+                assert!(
+                    (closed - exact).abs() <= 1e-9 * exact,
+                    "{kind:?} N = {n}: {closed} against {exact}"
+                );
+            }
+        }
     }
 }

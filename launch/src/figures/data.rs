@@ -181,7 +181,8 @@ fn input(path: &Path, why: impl std::fmt::Display) -> Failure {
 /// Fails unless `dir` is a directory with the files of a run.
 pub fn check_run_dir(dir: &Path) -> Result<(), Failure> {
     if !dir.is_dir() {
-        return Err(input(dir, "no such run directory"));
+        let why = crate::outdir::why_not_a_dir(dir);
+        return Err(input(dir, why));
     }
     for f in ["trajectory.csv", "triggers.csv", "summary.json"] {
         if !dir.join(f).is_file() {
