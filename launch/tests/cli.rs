@@ -217,6 +217,8 @@ fn bad_input_is_refused_cleanly() {
             vec!["--agents", "5000", "--topology", "complete"],
             "at most 10000000 are supported",
         ),
+        // The paper scenario's disturbance names UAV 2: the message says how to fly one.
+        (vec!["--agents", "1"], "the paper scenario disturbs UAV 2"),
         // Negative numbers reach validation instead of being taken for flags.
         (vec!["--drop", "-0.1"], "comm_drop_prob"),
         (vec!["--seed", "-1"], "'-1' for '--seed"),

@@ -238,7 +238,16 @@ impl Scenario {
             if d.uav < 1 || d.uav as usize > n {
                 return Err(invalid(
                     format!("disturbances[{i}].uav"),
-                    format!("must name a UAV in 1..={n} (got {})", d.uav),
+                    format!(
+                        "must name a UAV in 1..={n} (got {}){}",
+                        d.uav,
+                        // The one a user meets first: `--agents 1` on the paper scenario.
+                        if *d == Disturbance::paper() {
+                            "; the paper scenario disturbs UAV 2 — fly 2 or more, or set `disturbances = []` in a scenario file"
+                        } else {
+                            ""
+                        }
+                    ),
                 ));
             }
             if !(d.start_s.is_finite() && d.end_s.is_finite() && d.start_s <= d.end_s) {
