@@ -84,3 +84,18 @@ fn no_broadcasts_by_default_and_bad_graphs_are_refused() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("edges"));
 }
+
+#[test]
+fn bad_sizes_are_refused_in_one_line_before_anything_starts() {
+    for args in [["--agents", "0"], ["--agents", "5000"], ["--steps", "0"]] {
+        let o = Command::new(FLOOR).args(args).output().expect("swarm-floor runs");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.starts_with("error: --agents must be in 1..=1000"),
+            "{args:?}: {err}"
+        );
+        assert!(o.stdout.is_empty(), "{args:?}: no result line");
+    }
+}

@@ -170,8 +170,19 @@ struct Cli {
     run_id: Option<String>,
 }
 
+/// One process per agent: more than this would take the machine down rather than measure it.
+const MAX_AGENTS: usize = 1000;
+
 fn main() -> ExitCode {
     let cli: Cli = common::node::parse_cli();
+    if cli.role.is_none() && (!(1..=MAX_AGENTS).contains(&cli.agents) || cli.steps == 0) {
+        // Bad input, like a bad flag: one line, exit 2, nothing started.
+        eprintln!(
+            "error: --agents must be in 1..={MAX_AGENTS} and --steps at least 1 (got {} and {})",
+            cli.agents, cli.steps
+        );
+        return ExitCode::from(2);
+    }
     let result = match (cli.role, cli.run_id.clone()) {
         (None, _) => launcher(&cli),
         (Some(role), Some(run_id)) => match cli.trigger {
@@ -204,9 +215,6 @@ fn parse_topology(s: &str) -> Result<TopologyKind, String> {
 // ---------------------------------------------------------------- launcher
 
 fn launcher(cli: &Cli) -> Result<()> {
-    if cli.agents == 0 || cli.steps == 0 {
-        bail!("--agents and --steps must be at least 1");
-    }
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.subsec_nanos())
