@@ -17,6 +17,9 @@ use thiserror::Error;
 /// first two steps of a ring; across processes the machine's memory bounds N well below it.
 pub const MAX_AGENTS: usize = 100_000;
 
+/// The longest delivery delay of a broadcast, in steps (50 s at the paper's dt).
+pub const MAX_DELAY_STEPS: u64 = 10_000;
+
 use crate::control::{CommandProfile, ControllerParams};
 use crate::model::{Disturbance, FixedWingParams, UavState};
 use crate::perf::ChannelParams;
@@ -185,6 +188,16 @@ impl Scenario {
         if steps > 1e9 {
             return Err(invalid("t_end", format!("t_end / dt = {steps} steps is too many")));
         }
+        // Each agent's inbox holds the broadcasts in flight, so the delay sizes it.
+        if self.comm_delay_steps > MAX_DELAY_STEPS || self.comm_delay_steps as f64 > steps {
+            return Err(invalid(
+                "comm_delay_steps",
+                format!(
+                    "must be at most {MAX_DELAY_STEPS} and at most the run's {steps} steps (got {})",
+                    self.comm_delay_steps
+                ),
+            ));
+        }
         if !(0.0..1.0).contains(&self.comm_drop_prob) {
             return Err(invalid(
                 "comm_drop_prob",
@@ -210,6 +223,28 @@ impl Scenario {
             ("c_omega_d", tp.c_omega_d),
         ] {
             non_negative(&format!("controller.trigger.{f}"), v)?;
+        }
+        // §7.6: the robust widths divide (2l²); the couplings, feedbacks and leaks may be
+        // switched off for experiments, never reversed.
+        let g = &self.controller.gains;
+        for (f, v) in [
+            ("l_v1", g.l_v1),
+            ("l_v2", g.l_v2),
+            ("l_omega1", g.l_omega1),
+            ("l_omega2", g.l_omega2),
+        ] {
+            positive_finite(&format!("controller.gains.{f}"), v)?;
+        }
+        for (f, v) in [
+            ("lambda_v", g.lambda_v),
+            ("k_v", g.k_v),
+            ("o_v", g.o_v),
+            ("lambda_omega", g.lambda_omega),
+            ("k1", g.k1),
+            ("k2", g.k2),
+            ("o_omega", g.o_omega),
+        ] {
+            non_negative(&format!("controller.gains.{f}"), v)?;
         }
         let fz = &self.controller.fuzzy;
         if !(fz.sigma_lower > 0.0 && fz.sigma_upper >= fz.sigma_lower && fz.sigma_upper.is_finite()) {
@@ -371,6 +406,11 @@ mod tests {
         let cases = [
             ("agents = 0", "agents"),
             ("agents = 100001", "1..=100000"),
+            ("[controller.gains]\nk_v = -1.0", "controller.gains.k_v"),
+            ("comm_delay_steps = 99999999999", "comm_delay_steps"),
+            ("t_end = 0.05\ncomm_delay_steps = 11", "the run's 10 steps"),
+            ("[controller.gains]\nl_v2 = 0.0", "controller.gains.l_v2"),
+            ("[controller.gains]\nk2 = inf", "controller.gains.k2"),
             ("dt = -0.005", "dt"),
             ("t_end = inf", "t_end"),
             ("t_end = 0.0", "t_end"),

@@ -7,12 +7,12 @@ use super::{InitialCondition, Scenario};
 /// Unit and spec section of every key, by dotted path (array-of-table entries use `[]`).
 const DOCS: &[(&str, &str)] = &[
     ("name", "label used in run directories and reports"),
-    ("agents", "number of UAVs N ≥ 1 (§10: 3)"),
+    ("agents", "number of UAVs, 1 ≤ N ≤ 100000 (§10: 3)"),
     ("dt", "s — fixed step Δt, ZOH controls, RK4 plant (§1.4)"),
     ("t_end", "s — horizon; Table 2 uses 30 s (§11.3)"),
     ("seed", "seeds random graphs and generated initial conditions"),
     ("mechanism", "dstcm | detcm | setcm | periodic | none (§9)"),
-    ("comm_delay_steps", "steps — a broadcast of step k is used from step k + delay (§9.1); multi-process needs ≥ 1"),
+    ("comm_delay_steps", "steps — a broadcast of step k is used from step k + delay (§9.1); multi-process needs ≥ 1; at most 10000 and the run's steps"),
     ("comm_drop_prob", "probability that a broadcast value is lost at its sender, seeded by `seed` (fault experiments)"),
     ("failsafe", "hold | neutral — plant inputs of a UAV whose agent died: last controls held, or neutral surfaces with drag-balancing thrust"),
     ("topology", "communication graph (§3)"),

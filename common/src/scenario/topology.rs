@@ -174,7 +174,12 @@ impl Topology {
                     if !(weight.is_finite() && weight > 0.0) {
                         return Err(invalid(field, format!("weight must be > 0 and finite (got {weight})")));
                     }
-                    link(&mut w, a as usize - 1, b as usize - 1, weight);
+                    let (i, j) = (a as usize - 1, b as usize - 1);
+                    if w[i].contains_key(&j) {
+                        // Which weight would win is not the user's intent to guess.
+                        return Err(invalid(field, format!("({a}, {b}) repeats an earlier edge")));
+                    }
+                    link(&mut w, i, j, weight);
                 }
             }
             #[allow(clippy::needless_range_loop)] // a[i][j] against a[j][i]
@@ -432,5 +437,18 @@ mod tests {
                 );
             }
         }
+    }
+    #[test]
+    fn a_repeated_edge_is_refused() {
+        let t = Topology {
+            kind: TopologyKind::Edges,
+            edges: vec![Edge(1, 2, 1.0), Edge(2, 3, 1.0), Edge(2, 1, 2.0)],
+            ..Topology::default()
+        };
+        let m = t.build(3, 0).unwrap_err().to_string();
+        assert!(
+            m.contains("topology.edges[2]") && m.contains("(2, 1) repeats an earlier edge"),
+            "{m}"
+        );
     }
 }
