@@ -1,6 +1,7 @@
 //! The agent step and the plant step allocate nothing on the heap once running.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::control::Broadcast;
@@ -11,16 +12,28 @@ use common::sim::{AgentSlot, Plant};
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Only the test's own thread counts: the harness's main thread allocates now and then
+    /// while a test runs (seen once under load, in CI), and those are not the steps'.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(Cell::get) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -37,6 +50,7 @@ fn agent_and_plant_steps_do_not_allocate() {
     let mut controls = [Controls::default(); 3];
     let mut out = [Broadcast::default(); 3];
     let mut during = 0;
+    COUNTING.with(|c| c.set(true));
     for k in 0..2000u64 {
         let before = ALLOCATIONS.load(Ordering::Relaxed);
         let t = k as f64 * s.dt;
@@ -60,5 +74,6 @@ fn agent_and_plant_steps_do_not_allocate() {
             during += ALLOCATIONS.load(Ordering::Relaxed) - before;
         }
     }
+    COUNTING.with(|c| c.set(false));
     assert_eq!(during, 0, "heap allocations in 1990 steps");
 }
