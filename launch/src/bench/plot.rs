@@ -118,12 +118,13 @@ where
         // Each point's value beside it, so the plot reads without the table.
         chart
             .draw_series(p.iter().map(|&(x, y)| {
-                // Multi-process above-left of its point, the others below-right: at small N
-                // the multi-process and floor points nearly coincide.
-                let (pos, at) = if mode == Mode::MultiProcess {
-                    (Pos::new(HPos::Right, VPos::Bottom), (x / 1.03, y * 1.1))
-                } else {
-                    (Pos::new(HPos::Left, VPos::Top), (x * 1.03, y / 1.1))
+                // Multi-process above-left of its point, the stock floor above-right, the
+                // others below-right: the multi-process point lies close to the floor's at
+                // small N and to the stock floor's at large N.
+                let (pos, at) = match mode {
+                    Mode::MultiProcess => (Pos::new(HPos::Right, VPos::Bottom), (x / 1.03, y * 1.1)),
+                    Mode::FloorSocket => (Pos::new(HPos::Left, VPos::Bottom), (x * 1.03, y * 1.1)),
+                    _ => (Pos::new(HPos::Left, VPos::Top), (x * 1.03, y / 1.1)),
                 };
                 Text::new(sig(y), at, ("sans-serif", 13).into_font().color(&c).pos(pos))
             }))
