@@ -311,6 +311,33 @@ impl Placement {
     }
 }
 
+/// Raises this process's soft limit on open files to its hard limit and returns the limit now
+/// in force (None: unknown). iceoryx2 keeps a descriptor open per shared-memory segment and
+/// port, so a swarm needs ≈ 5 per UAV in the coordinator and 9 + 6 per neighbour for each
+/// agent an agent process hosts; children inherit the raised limit.
+pub fn raise_open_files_limit() -> Option<u64> {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: `lim` is a valid out-parameter for getrlimit and a valid input for setrlimit.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) != 0 {
+            return None;
+        }
+        if lim.rlim_cur < lim.rlim_max {
+            let raised = libc::rlimit {
+                rlim_cur: lim.rlim_max,
+                rlim_max: lim.rlim_max,
+            };
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &raised) == 0 {
+                lim = raised;
+            }
+        }
+    }
+    Some(lim.rlim_cur as u64)
+}
+
 /// Parses the command line of a binary: `--help` and `--version` as clap prints them, and
 /// any bad flag as one line on stderr ([`one_line_error`]) with exit status 2.
 pub fn parse_cli<T: clap::Parser>() -> T {
@@ -368,6 +395,9 @@ pub fn one_line_error(rendered: &str) -> String {
 /// (and its shared memory removed) first.
 pub fn process_main<E: std::fmt::Display>(name: &str, args: &NodeArgs, run: impl FnOnce() -> Result<(), E>) -> ! {
     init_tracing();
+    // A process started by hand from a shell with the usual soft limit (often 1024) would
+    // otherwise run out of descriptors where the launcher's children do not.
+    raise_open_files_limit();
     let span = tracing::info_span!("process", name);
     let _g = span.enter();
     if let Err(e) = args.apply_placement() {

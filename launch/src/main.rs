@@ -4,6 +4,7 @@ mod bench;
 mod cli;
 mod compare;
 mod figures;
+mod limits;
 mod multi;
 mod outdir;
 mod run;

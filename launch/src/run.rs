@@ -11,6 +11,7 @@ use common::sim::{self, Outcome, Recorder, RunFiles};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::{PlacementArg, RunArgs, TrajectoryWritesArg, WaitArg};
+use crate::limits;
 use crate::multi;
 use crate::outdir;
 use crate::Failure;
@@ -85,7 +86,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         ));
     }
     if !a.in_process {
-        check_memory(r.scenario.agents, available_memory_bytes())?;
+        limits::check_memory(r.scenario.agents, limits::available_memory_bytes())?;
     }
     let target = a
         .out
@@ -118,7 +119,12 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             },
             placement,
             spin_us,
-            agents_per_process: agents_per_process(a, r.scenario.agents, !kills.is_empty())?,
+            agents_per_process: limits::fit_open_files(
+                &r.graph,
+                agents_per_process(a, r.scenario.agents, !kills.is_empty())?,
+                a.agents_per_process.trim() == "auto",
+                node::raise_open_files_limit(),
+            )?,
             trajectory_writes: writes,
             kills: kills.clone(),
             restarts: restarts.clone(),
@@ -162,36 +168,6 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     plots(a, &staged.tmp)?;
     let dir = staged.commit()?;
     report(a, &summary, &dir, &outcome)
-}
-
-/// Memory of a multi-process run per UAV, an upper bound from measurements on 2 CPUs (peak RSS
-/// summed over the processes, shared pages counted in each): 1.1–2.7 MiB per hosted agent by
-/// its graph's degree, plus 0.5 MiB in the coordinator for the agent's broadcast service.
-const RUN_BYTES_PER_UAV: u64 = 7 << 19; // 3.5 MiB
-/// The plant, the coordinator's and the agent processes' own footprint.
-const RUN_BYTES_BASE: u64 = 256 << 20;
-
-/// Refuses, before anything is spawned or written, a multi-process run whose processes would
-/// not fit in the memory still available (the kernel would kill one of them mid-run).
-fn check_memory(agents: usize, available: Option<u64>) -> Result<(), Failure> {
-    let need = RUN_BYTES_BASE.saturating_add((agents as u64).saturating_mul(RUN_BYTES_PER_UAV));
-    match available {
-        Some(avail) if need > avail => Err(Failure::Input(format!(
-            "--agents {agents}: the processes would need about {} of memory (≈ 3.7 MB per UAV), only {} is available; \
-             fly fewer UAVs, or use --in-process",
-            outdir::human_bytes(need),
-            outdir::human_bytes(avail)
-        ))),
-        _ => Ok(()),
-    }
-}
-
-/// `MemAvailable` of /proc/meminfo, in bytes (None: unknown).
-fn available_memory_bytes() -> Option<u64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib.saturating_mul(1024))
 }
 
 /// `--plots`: figures rendered into the staged directory, so a failure leaves no run directory.
@@ -501,28 +477,5 @@ mod policy_tests {
             .contains("--wait block"));
         assert!(resolve(WaitArg::Spin, Some(0), 3, 2).is_err());
         assert!(resolve(WaitArg::Spin, Some(MAX_SPIN_US + 1), 3, 2).is_err());
-    }
-}
-
-#[cfg(test)]
-mod memory_tests {
-    use super::*;
-
-    #[test]
-    fn a_swarm_that_would_not_fit_in_memory_is_refused_in_one_line() {
-        let gib = 1u64 << 30;
-        // N = 1000 (≈ 3.9 GB) fits in 22 GiB; N = 10 000 (≈ 37 GB) does not.
-        assert!(check_memory(1000, Some(22 * gib)).is_ok());
-        let Err(Failure::Input(m)) = check_memory(10_000, Some(22 * gib)) else {
-            panic!("N = 10 000 should be refused in 22 GiB");
-        };
-        assert!(
-            m.starts_with("--agents 10000: the processes would need about 37"),
-            "{m}"
-        );
-        assert!(m.contains("23.6 GB is available") && !m.contains('\n'), "{m}");
-        // Unknown memory: no refusal on a guess.
-        assert!(check_memory(usize::MAX, None).is_ok());
-        assert!(available_memory_bytes().is_some_and(|b| b > 0));
     }
 }

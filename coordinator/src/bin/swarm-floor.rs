@@ -175,6 +175,8 @@ const MAX_AGENTS: usize = 1000;
 
 fn main() -> ExitCode {
     let cli: Cli = common::node::parse_cli();
+    // As `swarm run`'s processes: a shell's soft limit (often 1024) is too low at large N.
+    common::node::raise_open_files_limit();
     if cli.role.is_none() && (!(1..=MAX_AGENTS).contains(&cli.agents) || cli.steps == 0) {
         // Bad input, like a bad flag: one line, exit 2, nothing started.
         eprintln!(
