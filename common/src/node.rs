@@ -335,7 +335,7 @@ pub fn raise_open_files_limit() -> Option<u64> {
             }
         }
     }
-    Some(lim.rlim_cur as u64)
+    Some(lim.rlim_cur)
 }
 
 /// Parses the command line of a binary: `--help` and `--version` as clap prints them, and
