@@ -13,7 +13,7 @@ pub use topology::{Graph, Topology, TopologyKind};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// The largest swarm a scenario may describe. In-process that is ≈ 0.6 GB and 14 s for the
+/// The largest swarm a scenario may describe. In-process that is ≈ 0.6 GB and 3.4 s for the
 /// first two steps of a ring; across processes the machine's memory bounds N well below it.
 pub const MAX_AGENTS: usize = 100_000;
 
