@@ -475,6 +475,12 @@ impl Report {
                 "reference: multi-process / floor-socket (stock iceoryx2), worst over N: {x:.2} × (N = {n})"
             );
         }
+        if self.targets.iter().any(|g| g.met == Some(false)) {
+            let _ = writeln!(
+                t,
+                "what a missed target is made of: docs/BENCHMARKS.md (\"Why the ratio stays above 1.3\", \"Growth\")"
+            );
+        }
         t
     }
 
@@ -698,9 +704,17 @@ fn targets(rows: &[Row], fits: &[ModeFit], p: &Plan) -> Vec<Target> {
     let worst = rows
         .iter()
         .filter(|r| r.mode == Mode::MultiProcess && r.main)
-        .filter_map(|r| r.floor_ratio)
-        .reduce(f64::max);
-    push("multi-process / floor, worst over N".into(), worst, 1.3, "×");
+        .filter_map(|r| r.floor_ratio.map(|x| (x, r.agents)))
+        .reduce(|a, b| if b.0 > a.0 { b } else { a });
+    push(
+        match worst {
+            Some((_, n)) => format!("multi-process / floor, worst over N (N = {n})"),
+            None => "multi-process / floor, worst over N".into(),
+        },
+        worst.map(|w| w.0),
+        1.3,
+        "×",
+    );
     push(
         "multi-process, N = 3, per step".into(),
         mp(3).and_then(|r| r.us_per_step),
