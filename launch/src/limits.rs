@@ -38,6 +38,9 @@ pub fn available_memory_bytes() -> Option<u64> {
     Some(kib.saturating_mul(1024))
 }
 
+/// Files kept free in the coordinator beyond its estimate.
+const COORDINATOR_SPARE: u64 = 256;
+
 /// Open files of the coordinator: ≈ 5 per UAV (the broadcast services it reads) and 2 per agent
 /// process, measured at N = 100 and 1000 (731 and 5039 descriptors).
 fn coordinator_files(n: usize, processes: usize) -> u64 {
@@ -83,13 +86,15 @@ pub fn fit_open_files(graph: &Graph, k: usize, auto: bool, limit: Option<u64>) -
             busiest_agent_process(graph, k)
         )));
     }
+    // Measured: 31 + 5·N + 2 per agent process; the estimate keeps 33 files spare, and the
+    // check a further 256 for what start-up opens for a moment (a service's static config).
     let coordinator = coordinator_files(n, n.div_ceil(k));
-    if coordinator > limit {
-        let most = (limit.saturating_sub(64 + 2 * n.div_ceil(k) as u64) / 5).max(1);
+    if coordinator > limit.saturating_sub(COORDINATOR_SPARE) {
+        let most = (limit.saturating_sub(COORDINATOR_SPARE + 64 + 2 * n.div_ceil(k) as u64) / 5).max(1);
         return Err(Failure::Input(format!(
             "--agents {n}: the coordinator would hold about {coordinator} open files (≈ 5 per UAV), \
-             more than this process limit of {limit} (ulimit -n); fly at most ≈ {most} UAVs here, \
-             or raise the hard limit"
+             too many under this process limit of {limit} (ulimit -n); fly at most ≈ {most} UAVs \
+             here, or raise the hard limit"
         )));
     }
     Ok(k)
@@ -145,6 +150,6 @@ mod tests {
             panic!("N = 1000 should not fit a coordinator limit of 4000");
         };
         assert!(m.starts_with("--agents 1000: the coordinator would hold about"), "{m}");
-        assert!(m.contains("fly at most ≈ 78") && !m.contains('\n'), "{m}");
+        assert!(m.contains("fly at most ≈ 73") && !m.contains('\n'), "{m}");
     }
 }
