@@ -17,11 +17,17 @@ const RUN_BYTES_BASE: u64 = 256 << 20;
 
 /// Refuses, before anything is spawned or written, a multi-process run whose processes would
 /// not fit in the memory still available (the kernel would kill one of them mid-run).
-pub fn check_memory(agents: usize, available: Option<u64>) -> Result<(), Failure> {
-    let need = RUN_BYTES_BASE.saturating_add((agents as u64).saturating_mul(RUN_BYTES_PER_UAV));
+pub fn check_memory(agents: usize, runs: usize, available: Option<u64>) -> Result<(), Failure> {
+    let one = RUN_BYTES_BASE.saturating_add((agents as u64).saturating_mul(RUN_BYTES_PER_UAV));
+    let need = one.saturating_mul(runs.max(1) as u64);
+    let whose = if runs > 1 {
+        format!("the processes of {runs} runs at once (--jobs)")
+    } else {
+        "the processes".into()
+    };
     match available {
         Some(avail) if need > avail => Err(Failure::Input(format!(
-            "--agents {agents}: the processes would need about {} of memory (≈ 3.7 MB per UAV), only {} is available; \
+            "--agents {agents}: {whose} would need about {} of memory (≈ 3.7 MB per UAV), only {} is available; \
              fly fewer UAVs, or use --in-process",
             outdir::human_bytes(need),
             outdir::human_bytes(avail)
@@ -108,8 +114,8 @@ mod tests {
     fn a_swarm_that_would_not_fit_in_memory_is_refused_in_one_line() {
         let gib = 1u64 << 30;
         // N = 1000 (≈ 3.9 GB) fits in 22 GiB; N = 10 000 (≈ 37 GB) does not.
-        assert!(check_memory(1000, Some(22 * gib)).is_ok());
-        let Err(Failure::Input(m)) = check_memory(10_000, Some(22 * gib)) else {
+        assert!(check_memory(1000, 1, Some(22 * gib)).is_ok());
+        let Err(Failure::Input(m)) = check_memory(10_000, 1, Some(22 * gib)) else {
             panic!("N = 10 000 should be refused in 22 GiB");
         };
         assert!(
@@ -117,8 +123,13 @@ mod tests {
             "{m}"
         );
         assert!(m.contains("23.6 GB is available") && !m.contains('\n'), "{m}");
+        // `swarm compare` runs --jobs of them at once.
+        let Err(Failure::Input(m)) = check_memory(3000, 3, Some(22 * gib)) else {
+            panic!("three runs of 3000 should not fit in 22 GiB");
+        };
+        assert!(m.contains("the processes of 3 runs at once (--jobs)"), "{m}");
         // Unknown memory: no refusal on a guess.
-        assert!(check_memory(usize::MAX, None).is_ok());
+        assert!(check_memory(usize::MAX, 1, None).is_ok());
         assert!(available_memory_bytes().is_some_and(|b| b > 0));
     }
 

@@ -86,7 +86,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         ));
     }
     if !a.in_process {
-        limits::check_memory(r.scenario.agents, limits::available_memory_bytes())?;
+        limits::check_memory(r.scenario.agents, 1, limits::available_memory_bytes())?;
     }
     let target = a
         .out
@@ -362,11 +362,7 @@ pub(crate) const MAX_SPIN_US: u64 = 100_000;
 fn agents_per_process(a: &RunArgs, n: usize, faults: bool) -> Result<usize, Failure> {
     let spec = a.agents_per_process.trim();
     if spec == "auto" {
-        if faults || n <= AUTO_GROUP_ABOVE {
-            return Ok(1);
-        }
-        let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1).max(1);
-        return Ok(n.div_ceil(2 * cpus));
+        return Ok(if faults { 1 } else { auto_agents_per_process(n) });
     }
     let k: usize = spec
         .parse()
@@ -382,6 +378,17 @@ fn agents_per_process(a: &RunArgs, n: usize, faults: bool) -> Result<usize, Fail
         )));
     }
     Ok(k)
+}
+
+/// What `--agents-per-process auto` starts from without faults: one agent per process up to
+/// [`AUTO_GROUP_ABOVE`] UAVs, else about two agent processes per CPU (before the open-files
+/// fit of [`limits::fit_open_files`]).
+pub(crate) fn auto_agents_per_process(n: usize) -> usize {
+    if n <= AUTO_GROUP_ABOVE {
+        return 1;
+    }
+    let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1).max(1);
+    n.div_ceil(2 * cpus)
 }
 
 /// `--agents-per-process auto` hosts one agent per process up to this many UAVs.

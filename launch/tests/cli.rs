@@ -282,47 +282,57 @@ fn bad_input_is_refused_cleanly() {
 }
 
 /// A multi-process swarm whose coordinator would run out of open files is refused before
-/// anything starts (it used to fail after seconds of start-up with iceoryx2's InternalFailure).
+/// anything starts (it used to fail after seconds of start-up with iceoryx2's InternalFailure),
+/// by `swarm run` and by `swarm compare` (before its in-process tuning).
 #[test]
 fn a_swarm_beyond_the_open_files_limit_is_refused_before_it_starts() {
     use std::os::unix::process::CommandExt;
     let d = scratch("nofile");
-    let out = d.join("run");
-    let mut cmd = Command::new(SWARM);
-    cmd.args([
-        "run",
-        "--agents",
-        "1000",
-        "--topology",
-        "ring",
-        "--t-end",
-        "0.1",
-        "--quiet",
-        "--out",
-    ])
-    .arg(&out);
-    // SAFETY: setrlimit is async-signal-safe; the child only lowers its own limits.
-    unsafe {
-        cmd.pre_exec(|| {
-            let lim = libc::rlimit {
-                rlim_cur: 2000,
-                rlim_max: 2000,
-            };
-            if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
+    let toml = d.join("ring1000.toml");
+    std::fs::write(&toml, "agents = 1000\n[topology]\nkind = \"ring\"\n").unwrap();
+    for (i, cmdline) in [
+        vec![
+            "run",
+            "--agents",
+            "1000",
+            "--topology",
+            "ring",
+            "--t-end",
+            "0.1",
+            "--quiet",
+        ],
+        vec!["compare", "--scenario", toml.to_str().unwrap()],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out = d.join(format!("out{i}"));
+        let mut cmd = Command::new(SWARM);
+        cmd.args(&cmdline).arg("--out").arg(&out);
+        // SAFETY: setrlimit is async-signal-safe; the child only lowers its own limits.
+        unsafe {
+            cmd.pre_exec(|| {
+                let lim = libc::rlimit {
+                    rlim_cur: 2000,
+                    rlim_max: 2000,
+                };
+                if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let o = cmd.output().expect("spawn swarm");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{cmdline:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{cmdline:?}: {err}");
+        // On a machine with little memory the memory check may speak first; either names N.
+        assert!(err.starts_with("error: --agents 1000: "), "{cmdline:?}: {err}");
+        assert!(
+            err.contains("limit of 2000 (ulimit -n)") || err.contains("of memory"),
+            "{cmdline:?}: {err}"
+        );
+        assert!(!out.exists(), "{cmdline:?}: nothing is written");
     }
-    let o = cmd.output().expect("spawn swarm");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
-    assert!(
-        err.starts_with("error: --agents 1000: the coordinator would hold about")
-            && err.contains("limit of 2000 (ulimit -n)"),
-        "{err}"
-    );
-    assert!(!out.exists(), "nothing is written");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -159,7 +159,16 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         }
         None => (Scenario::default(), None),
     };
-    base.resolve().map_err(|e| Failure::Input(e.to_string()))?;
+    let resolved = base.resolve().map_err(|e| Failure::Input(e.to_string()))?;
+    // Every mechanism runs across processes, `--jobs` at a time: refuse a swarm that cannot,
+    // before the in-process tuning spends minutes on it.
+    crate::limits::check_memory(base.agents, a.jobs, crate::limits::available_memory_bytes())?;
+    crate::limits::fit_open_files(
+        &resolved.graph,
+        crate::run::auto_agents_per_process(base.agents),
+        true,
+        common::node::raise_open_files_limit(),
+    )?;
     if base.comm_delay_steps == 0 {
         return Err(Failure::Input(
             "comm_delay_steps = 0 cannot run across processes (compare runs every mechanism multi-process)".into(),
