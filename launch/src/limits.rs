@@ -44,7 +44,7 @@ pub fn available_memory_bytes() -> Option<u64> {
     Some(kib.saturating_mul(1024))
 }
 
-/// Files kept free in the coordinator beyond its estimate.
+/// Files kept free in the coordinator beyond its estimate (at most a sixteenth of the limit).
 const COORDINATOR_SPARE: u64 = 256;
 
 /// Open files of the coordinator: ≈ 5 per UAV (the broadcast services it reads) and 2 per agent
@@ -95,8 +95,10 @@ pub fn fit_open_files(graph: &Graph, k: usize, auto: bool, limit: Option<u64>) -
     // Measured: 31 + 5·N + 2 per agent process; the estimate keeps 33 files spare, and the
     // check a further 256 for what start-up opens for a moment (a service's static config).
     let coordinator = coordinator_files(n, n.div_ceil(k));
-    if coordinator > limit.saturating_sub(COORDINATOR_SPARE) {
-        let most = (limit.saturating_sub(COORDINATOR_SPARE + 64 + 2 * n.div_ceil(k) as u64) / 5).max(1);
+    // A sixteenth of a small limit (1024: 64 spare), so that N = 128 still fits there.
+    let spare = COORDINATOR_SPARE.min(limit / 16);
+    if coordinator > limit.saturating_sub(spare) {
+        let most = (limit.saturating_sub(spare + 64 + 2 * n.div_ceil(k) as u64) / 5).max(1);
         return Err(Failure::Input(format!(
             "--agents {n}: the coordinator would hold about {coordinator} open files (≈ 5 per UAV), \
              too many under this process limit of {limit} (ulimit -n); fly at most ≈ {most} UAVs \
@@ -162,5 +164,18 @@ mod tests {
         };
         assert!(m.starts_with("--agents 1000: the coordinator would hold about"), "{m}");
         assert!(m.contains("fly at most ≈ 73") && !m.contains('\n'), "{m}");
+    }
+
+    #[test]
+    fn one_process_per_uav_fits_the_common_limit_of_1024() {
+        use common::scenario::{Topology, TopologyKind};
+        // Above 128 UAVs auto groups them; up to it every agent is its own process.
+        let ring = Topology {
+            kind: TopologyKind::Ring,
+            ..Topology::default()
+        }
+        .build(128, 0)
+        .unwrap();
+        assert_eq!(fit_open_files(&ring, 1, true, Some(1024)).ok(), Some(1));
     }
 }
