@@ -49,8 +49,8 @@ const COORDINATOR_SPARE: u64 = 256;
 
 /// Open files of the coordinator: ≈ 5 per UAV (the broadcast services it reads) and 2 per agent
 /// process, measured at N = 100 and 1000 (731 and 5039 descriptors).
-fn coordinator_files(n: usize, processes: usize) -> u64 {
-    64 + 5 * n as u64 + 2 * processes as u64
+fn coordinator_files(n: usize, processes: u64) -> u64 {
+    64 + 5 * n as u64 + 2 * processes
 }
 
 /// Open files of the agent process hosting `agents`: 9 per hosted agent (its node, its
@@ -84,21 +84,24 @@ pub fn fit_open_files(graph: &Graph, k: usize, auto: bool, limit: Option<u64>) -
         while k > 1 && busiest_agent_process(graph, k) > limit / 4 * 3 {
             k = (k * 4 / 5).max(1);
         }
-    } else if busiest_agent_process(graph, k) > limit {
-        return Err(Failure::Input(format!(
-            "--agents-per-process {k}: an agent process would hold about {} open files (9 per agent \
-             and 6 per neighbour), more than this process limit of {limit} (ulimit -n); host fewer \
-             agents per process, or use auto",
-            busiest_agent_process(graph, k)
-        )));
+    } else {
+        let busiest = busiest_agent_process(graph, k);
+        if busiest > limit {
+            return Err(Failure::Input(format!(
+                "--agents-per-process {k}: an agent process would hold about {busiest} open files (9 per \
+                 agent and 6 per neighbour), more than this process limit of {limit} (ulimit -n); host \
+                 fewer agents per process, or use auto"
+            )));
+        }
     }
-    // Measured: 31 + 5·N + 2 per agent process; the estimate keeps 33 files spare, and the
-    // check a further 256 for what start-up opens for a moment (a service's static config).
-    let coordinator = coordinator_files(n, n.div_ceil(k));
-    // A sixteenth of a small limit (1024: 64 spare), so that N = 128 still fits there.
+    // Beyond the estimate (33 above the measured 31 + 5·N + 2·P), files kept free for what
+    // start-up opens for a moment (a service's static config): at most a sixteenth of a small
+    // limit (1024: 64), so that N = 128 still fits there.
+    let processes = n.div_ceil(k) as u64;
     let spare = COORDINATOR_SPARE.min(limit / 16);
+    let coordinator = coordinator_files(n, processes);
     if coordinator > limit.saturating_sub(spare) {
-        let most = (limit.saturating_sub(spare + 64 + 2 * n.div_ceil(k) as u64) / 5).max(1);
+        let most = (limit.saturating_sub(spare + 64 + 2 * processes) / 5).max(1);
         return Err(Failure::Input(format!(
             "--agents {n}: the coordinator would hold about {coordinator} open files (≈ 5 per UAV), \
              too many under this process limit of {limit} (ulimit -n); fly at most ≈ {most} UAVs \
@@ -111,6 +114,16 @@ pub fn fit_open_files(graph: &Graph, k: usize, auto: bool, limit: Option<u64>) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn ring(n: usize) -> Graph {
+        use common::scenario::{Topology, TopologyKind};
+        Topology {
+            kind: TopologyKind::Ring,
+            ..Topology::default()
+        }
+        .build(n, 0)
+        .unwrap()
+    }
 
     #[test]
     fn a_swarm_that_would_not_fit_in_memory_is_refused_in_one_line() {
@@ -137,13 +150,7 @@ mod tests {
 
     #[test]
     fn agents_per_process_fit_the_open_files_limit_or_the_run_is_refused() {
-        use common::scenario::{Topology, TopologyKind};
-        let ring = Topology {
-            kind: TopologyKind::Ring,
-            ..Topology::default()
-        }
-        .build(1000, 0)
-        .unwrap();
+        let ring = ring(1000);
         // 250 ring agents: 32 + 9·250 + 6·500 = 5282 files, as measured (5278).
         assert_eq!(busiest_agent_process(&ring, 250), 5282);
         assert_eq!(fit_open_files(&ring, 250, true, Some(20_000)).ok(), Some(250));
@@ -168,14 +175,7 @@ mod tests {
 
     #[test]
     fn one_process_per_uav_fits_the_common_limit_of_1024() {
-        use common::scenario::{Topology, TopologyKind};
         // Above 128 UAVs auto groups them; up to it every agent is its own process.
-        let ring = Topology {
-            kind: TopologyKind::Ring,
-            ..Topology::default()
-        }
-        .build(128, 0)
-        .unwrap();
-        assert_eq!(fit_open_files(&ring, 1, true, Some(1024)).ok(), Some(1));
+        assert_eq!(fit_open_files(&ring(128), 1, true, Some(1024)).ok(), Some(1));
     }
 }

@@ -85,9 +85,18 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             "--placement, --wait and --spin-us place processes; they have no effect with --in-process".into(),
         ));
     }
-    if !a.in_process {
+    // What the machine must hold for the processes, checked before anything is written.
+    let agents_per_process = if a.in_process {
+        1
+    } else {
         limits::check_memory(r.scenario.agents, 1, limits::available_memory_bytes())?;
-    }
+        limits::fit_open_files(
+            &r.graph,
+            agents_per_process(a, r.scenario.agents, !kills.is_empty())?,
+            a.agents_per_process.trim() == "auto",
+            node::raise_open_files_limit(),
+        )?
+    };
     let target = a
         .out
         .clone()
@@ -119,12 +128,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             },
             placement,
             spin_us,
-            agents_per_process: limits::fit_open_files(
-                &r.graph,
-                agents_per_process(a, r.scenario.agents, !kills.is_empty())?,
-                a.agents_per_process.trim() == "auto",
-                node::raise_open_files_limit(),
-            )?,
+            agents_per_process,
             trajectory_writes: writes,
             kills: kills.clone(),
             restarts: restarts.clone(),
