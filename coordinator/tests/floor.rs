@@ -99,3 +99,56 @@ fn bad_sizes_are_refused_in_one_line_before_anything_starts() {
         assert!(o.stdout.is_empty(), "{args:?}: no result line");
     }
 }
+
+#[test]
+fn agents_grouped_per_process_carry_the_same_hops() {
+    // 7 agents, 3 per process: processes of 3, 3 and 1 agents; every agent still publishes on
+    // its own broadcast service, and the plant still gets one control per agent and step.
+    let (n, every, warmup, steps) = (7u64, 4u64, 10u64, 60u64);
+    let v = run(&[
+        "--agents",
+        "7",
+        "--agents-per-process",
+        "3",
+        "--steps",
+        "60",
+        "--warmup",
+        "10",
+        "--topology",
+        "ring",
+        "--broadcast-every",
+        "4",
+    ]);
+    assert_eq!(v["agents_per_process"], 3, "{v}");
+    assert_eq!(
+        v["broadcasts"].as_u64().unwrap(),
+        published(n, every, warmup + steps),
+        "{v}"
+    );
+    // One process hosting them all.
+    let v = run(&[
+        "--agents",
+        "5",
+        "--agents-per-process",
+        "5",
+        "--steps",
+        "30",
+        "--warmup",
+        "0",
+    ]);
+    assert_eq!(
+        (v["agents_per_process"].as_u64(), v["steps"].as_u64()),
+        (Some(5), Some(30)),
+        "{v}"
+    );
+    for k in ["0", "8"] {
+        let o = Command::new(FLOOR)
+            .args(["--agents", "7", "--agents-per-process", k])
+            .output()
+            .expect("swarm-floor runs");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{k}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{k}: {err}");
+        assert!(err.contains("--agents-per-process must be in 1..=7"), "{k}: {err}");
+    }
+}

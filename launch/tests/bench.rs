@@ -189,6 +189,48 @@ fn spin_sweep_measures_each_budget_against_its_own_floor() {
 }
 
 #[test]
+fn grouped_agents_are_measured_against_a_grouped_floor() {
+    require_binaries();
+    // N = 3 with 2 per process: two agent processes in the run and in its floor; N = 2 hosts
+    // both in one.
+    let d = scratch("bench", "grouped");
+    let out = d.join("b");
+    let o = swarm_ok(&[
+        "bench",
+        "--agents",
+        "2,3",
+        "--agents-per-process",
+        "2",
+        "--t-end",
+        "0.05",
+        "--modes",
+        "multi-process,floor",
+        "--repeat",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let b = json(&out.join("bench.json"));
+    assert_eq!(b["agents_per_process"], 2);
+    let ms = b["measurements"].as_array().unwrap();
+    assert_eq!(ms.len(), 4, "{ms:?}");
+    for m in ms {
+        assert_eq!(m["agents_per_process"], 2, "{m}");
+        if m["mode"] == "multi-process" {
+            let procs = m["samples"][0]["procs"]["agent_processes"].as_u64();
+            let want = m["agents"].as_u64().map(|n| n.div_ceil(2));
+            assert_eq!(procs, want, "{m}");
+        }
+    }
+    let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
+    assert!(csv.starts_with("mode,agents,agents_per_process,"), "{csv}");
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("host up to 2 agents per agent process"), "{text}");
+    assert!(text.contains("N = 3, per step, 2 agents per process"), "{text}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn bad_flags_exit_2_with_one_line() {
     let d = scratch("bench", "bad");
     let out = d.join("b");
@@ -197,6 +239,7 @@ fn bad_flags_exit_2_with_one_line() {
         vec!["bench", "--agents", "0", "--out", out],
         vec!["bench", "--agents", "3", "--t-end", "-1", "--out", out],
         vec!["bench", "--agents", "3", "--repeat", "0", "--out", out],
+        vec!["bench", "--agents", "3", "--agents-per-process", "0", "--out", out],
         vec!["bench", "--agents", "3", "--topology", "edges", "--out", out],
         vec!["bench", "--agents", "3", "--timeout", "0", "--out", out],
         vec!["bench", "--agents", "3", "--spin-sweep", "0", "--out", out],

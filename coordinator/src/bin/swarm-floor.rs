@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! swarm-floor --agents 10 --steps 6000 [--pin none|one-core|spread] [--wait block|spin-then-block]
-//!             [--topology ring] [--broadcast-every 18]
+//!             [--topology ring] [--broadcast-every 18] [--agents-per-process 1]
 //! {"agents":10,"steps":6000,"us_per_step":201.3,"p50_us":..,"p99_us":..,"pin":"none","wait":"block",...}
 //! ```
 //! As in a real run, every agent has its own broadcast service, subscribed by its neighbours
@@ -13,6 +13,10 @@
 //! had. Each step an agent drains the services of the neighbours that sent in the step before,
 //! and the coordinator those of every agent that did, after the release (a real run reads who
 //! sent off the states' quiet set; here the schedule says it), then all of them at the end.
+//! With `--agents-per-process K` an agent process hosts K agents as `swarm-agent --count K`
+//! does: one node with the control and states subscriptions, one controls publisher and the
+//! waiter, and for each hosted agent a node of its own with its broadcast ports; one
+//! notification of the plant per process and step.
 //!
 //! The launcher re-executes itself once per process (`--role coordinator|plant|agent`), reaps
 //! every child, kills the others as soon as one fails, and removes the run's stale resources.
@@ -29,8 +33,8 @@ use common::control::Broadcast;
 use common::msg::{AgentMsg, ControlsMsg, Header};
 use common::scenario::{Topology, TopologyKind};
 use common::transport::{
-    cleanup_run_as, dead_nodes_as, Endpoint, Flavor, Futex, Role, Socket, Subscriber, Topic, TransportConfig,
-    WaitOutcome, WaitPolicy, Waiter, Wake,
+    cleanup_run_as, dead_nodes_as, Endpoint, Flavor, Futex, Publisher, Role, Socket, Subscriber, Topic,
+    TransportConfig, WaitOutcome, WaitPolicy, Waiter, Wake,
 };
 
 /// The step number that tells everybody to stop.
@@ -123,9 +127,12 @@ enum RoleArg {
 #[derive(Debug, Parser)]
 #[command(about = "Bare iceoryx2 lockstep loop: the IPC floor of one swarm step")]
 struct Cli {
-    /// number of agent processes N
+    /// number of agents N
     #[arg(long, default_value_t = 3)]
     agents: usize,
+    /// agents hosted by one agent process (as `swarm run --agents-per-process K`)
+    #[arg(long, default_value_t = 1)]
+    agents_per_process: usize,
     /// timed steps
     #[arg(long, default_value_t = 6000)]
     steps: u64,
@@ -162,7 +169,7 @@ struct Cli {
     /// internal: the role of a child process
     #[arg(long, value_enum, hide = true)]
     role: Option<RoleArg>,
-    /// internal: agent id (1-based) or process index for pinning
+    /// internal: the first agent id (1-based) of an agent process
     #[arg(long, hide = true, default_value_t = 0)]
     id: u32,
     /// internal: run id shared by the children
@@ -182,6 +189,13 @@ fn main() -> ExitCode {
         eprintln!(
             "error: --agents must be in 1..={MAX_AGENTS} and --steps at least 1 (got {} and {})",
             cli.agents, cli.steps
+        );
+        return ExitCode::from(2);
+    }
+    if cli.role.is_none() && !(1..=cli.agents).contains(&cli.agents_per_process) {
+        eprintln!(
+            "error: --agents-per-process must be in 1..={} (the number of agents; got {})",
+            cli.agents, cli.agents_per_process
         );
         return ExitCode::from(2);
     }
@@ -231,6 +245,7 @@ fn launcher(cli: &Cli) -> Result<()> {
             .arg(format!("{role:?}").to_lowercase())
             .args(["--id", &id.to_string(), "--run-id", &run_id])
             .args(["--agents", &cli.agents.to_string()])
+            .args(["--agents-per-process", &cli.agents_per_process.to_string()])
             .args(["--steps", &cli.steps.to_string()])
             .args(["--warmup", &cli.warmup.to_string()])
             .args(["--spin-us", &cli.spin_us.to_string()])
@@ -249,7 +264,7 @@ fn launcher(cli: &Cli) -> Result<()> {
 
     let outcome = (|| -> Result<String> {
         children.push(("plant".into(), spawn(RoleArg::Plant, 0, false)?));
-        for id in 1..=cli.agents as u32 {
+        for id in (1..=cli.agents as u32).step_by(cli.agents_per_process) {
             children.push((format!("agent-{id}"), spawn(RoleArg::Agent, id, false)?));
         }
         children.push(("coordinator".into(), spawn(RoleArg::Coordinator, 0, true)?));
@@ -326,11 +341,12 @@ fn supervise(cli: &Cli, children: &mut [(String, Child)]) -> Result<String> {
 // ---------------------------------------------------------------- children
 
 fn child<F: Flavor>(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
-    // process index for pinning: coordinator 0, plant 1, agent i → i + 1
+    // process index for pinning: coordinator 0, plant 1, agent process p (0-based) → p + 2
+    let k = cli.agents_per_process.clamp(1, cli.agents.max(1));
     let index = match role {
         RoleArg::Coordinator => 0,
         RoleArg::Plant => 1,
-        RoleArg::Agent => cli.id as usize + 1,
+        RoleArg::Agent => (cli.id as usize).saturating_sub(1) / k + 2,
     };
     pin_self(cli.pin, index)?;
     let graph = Topology {
@@ -348,6 +364,10 @@ fn child<F: Flavor>(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
         .max()
         .unwrap_or(0)
         .min(cli.agents.saturating_sub(1));
+    // As `common::node::transport_config`: the readers of control and states are the agent
+    // processes, and each controls publisher sends one sample per hosted agent.
+    cfg.agent_processes = cli.agents.div_ceil(k);
+    cfg.controls_per_step = k;
     let policy = match cli.wait {
         WaitMode::Block => WaitPolicy::Block,
         WaitMode::SpinThenBlock => WaitPolicy::SpinThenBlock(Duration::from_micros(cli.spin_us)),
@@ -358,8 +378,12 @@ fn child<F: Flavor>(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
         RoleArg::Coordinator => coordinator::<F>(cli, &cfg, policy, timeout, startup),
         RoleArg::Plant => plant::<F>(&cfg, policy, timeout, startup),
         RoleArg::Agent => {
-            let neighbours: Vec<u32> = graph.neighbours[cli.id as usize - 1].iter().map(|e| e.0).collect();
-            agent::<F>(cli.id, &neighbours, cli.broadcast_every, &cfg, policy, timeout, startup)
+            let first = cli.id.max(1);
+            let last = (first as usize + k - 1).min(cli.agents) as u32;
+            let hosted: Vec<(u32, Vec<u32>)> = (first..=last)
+                .map(|id| (id, graph.neighbours[id as usize - 1].iter().map(|e| e.0).collect()))
+                .collect();
+            agent::<F>(&hosted, cli.broadcast_every, &cfg, policy, timeout, startup)
         }
     }
 }
@@ -391,6 +415,7 @@ fn coordinator<F: Flavor>(
     startup: Duration,
 ) -> Result<()> {
     let n = cfg.agents;
+    let procs = cfg.agent_processes;
     let ep = Endpoint::<F>::open_as(cfg, Role::Coordinator)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut wake_me = ep.waiter(Wake::Coordinator)?;
@@ -408,14 +433,14 @@ fn coordinator<F: Flavor>(
     // last, so these counts mean "every process has all its ports".
     let t0 = Instant::now();
     loop {
-        let agents_ready = wake_agents.counts().receivers >= n && control.counts().receivers >= n;
+        let agents_ready = wake_agents.counts().receivers >= procs && control.counts().receivers >= procs;
         let plant_ready = states.counts().senders >= 1 && wake_me.counts().senders >= 1;
         if agents_ready && plant_ready {
             break;
         }
         if t0.elapsed() > startup {
             bail!(
-                "start-up barrier: {} of {n} agents and plant={plant_ready} after {startup:?}",
+                "start-up barrier: {} of {procs} agent processes and plant={plant_ready} after {startup:?}",
                 wake_agents.counts().receivers
             );
         }
@@ -471,7 +496,8 @@ fn coordinator<F: Flavor>(
     };
     let (control_bytes, broadcast_bytes) = real_sample_lens(common::msg::run_tag(&cfg.run_id), 1, 1000)?;
     println!(
-        "{{\"agents\":{n},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\",\"trigger\":\"{}\",\"topology\":\"{:?}\",\"broadcast_every\":{},\"broadcasts\":{received},\"control_bytes\":{control_bytes},\"broadcast_bytes\":{broadcast_bytes}}}",
+        "{{\"agents\":{n},\"agents_per_process\":{},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\",\"trigger\":\"{}\",\"topology\":\"{:?}\",\"broadcast_every\":{},\"broadcasts\":{received},\"control_bytes\":{control_bytes},\"broadcast_bytes\":{broadcast_bytes}}}",
+        cli.agents_per_process,
         cli.steps,
         elapsed.as_secs_f64() * 1e6 / cli.steps as f64,
         pct(0.5),
@@ -483,27 +509,60 @@ fn coordinator<F: Flavor>(
     Ok(())
 }
 
-fn agent<F: Flavor>(
+/// One hosted agent's broadcast ports, on its own node (kept alive by `_ep`).
+struct HostedPorts<F: Flavor> {
     id: u32,
-    neighbours: &[u32],
+    neighbours: Vec<u32>,
+    inbound: Vec<Subscriber<F>>,
+    outbound: Publisher<F>,
+    broadcast_len: usize,
+    control_len: usize,
+    _ep: Option<Endpoint<F>>,
+}
+
+/// An agent process hosting `hosted` (id, neighbours): the shared ports on the first agent's
+/// node, the broadcast ports on each agent's own.
+fn agent<F: Flavor>(
+    hosted: &[(u32, Vec<u32>)],
     broadcast_every: u64,
     cfg: &TransportConfig,
     policy: WaitPolicy,
     timeout: Duration,
     startup: Duration,
 ) -> Result<()> {
-    // A step number of the same varint length as the paper run's (128..16384).
-    let (control_len, broadcast_len) = real_sample_lens(common::msg::run_tag(&cfg.run_id), id, 1000)?;
-    let ep = Endpoint::<F>::open_as(cfg, Role::Agent(id))?;
+    let Some((first, _)) = hosted.first() else {
+        bail!("an agent process with no agents");
+    };
+    let ep = Endpoint::<F>::open_as(cfg, Role::Agent(*first))?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut controls = ep.publisher(Topic::Controls)?;
-    // As a real agent: its own broadcast service, and its neighbours' (read after their sends).
-    let mut outbound = ep.publisher(Topic::BroadcastFrom(id))?;
-    let mut inbound = neighbours
-        .iter()
-        .map(|&j| ep.subscriber(Topic::BroadcastFrom(j)))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut ports = Vec::with_capacity(hosted.len());
+    for (i, (id, neighbours)) in hosted.iter().enumerate() {
+        let own = if i == 0 {
+            None
+        } else {
+            Some(Endpoint::<F>::open_as(cfg, Role::Agent(*id))?)
+        };
+        let node = own.as_ref().unwrap_or(&ep);
+        // As a real agent: its own broadcast service, and its neighbours' (read after their
+        // sends). A step number of the same varint length as the paper run's (128..16384).
+        let (control_len, broadcast_len) = real_sample_lens(common::msg::run_tag(&cfg.run_id), *id, 1000)?;
+        let inbound = neighbours
+            .iter()
+            .map(|&j| node.subscriber(Topic::BroadcastFrom(j)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let outbound = node.publisher(Topic::BroadcastFrom(*id))?;
+        ports.push(HostedPorts {
+            id: *id,
+            neighbours: neighbours.clone(),
+            inbound,
+            outbound,
+            broadcast_len,
+            control_len,
+            _ep: own,
+        });
+    }
     let wake_plant = ep.notifier(Wake::Plant)?;
     let mut wake_me = ep.waiter(Wake::Agents)?; // last: the coordinator's barrier counts it
     wake_me.set_policy(policy);
@@ -531,25 +590,32 @@ fn agent<F: Flavor>(
         drain_discard(&mut states)?;
         for step in released.iter().flatten().copied() {
             first = false;
-            // Only the neighbours that broadcast in the previous step (a real agent reads that
-            // off the states header).
-            for (sub, &j) in inbound.iter_mut().zip(neighbours) {
-                if step != STOP && step > 0 && sends_at(step - 1, j, broadcast_every) {
-                    drain_discard(sub)?;
+            for h in ports.iter_mut() {
+                // Only the neighbours that broadcast in the previous step (a real agent reads
+                // that off the states header).
+                for (sub, &j) in h.inbound.iter_mut().zip(&h.neighbours) {
+                    if step != STOP && step > 0 && sends_at(step - 1, j, broadcast_every) {
+                        drain_discard(sub)?;
+                    }
                 }
-            }
-            if step != STOP && sends_at(step, id, broadcast_every) {
-                outbound.send_with(broadcast_len, |buf| {
+                let (id, broadcast_len, control_len) = (h.id, h.broadcast_len, h.control_len);
+                if step != STOP && sends_at(step, id, broadcast_every) {
+                    h.outbound.send_with(broadcast_len, |buf| {
+                        buf[..4].copy_from_slice(&id.to_le_bytes());
+                        buf[4..12].copy_from_slice(&step.to_le_bytes());
+                        Ok::<_, std::convert::Infallible>(broadcast_len)
+                    })?;
+                }
+                controls.send_with(control_len, |buf| {
                     buf[..4].copy_from_slice(&id.to_le_bytes());
                     buf[4..12].copy_from_slice(&step.to_le_bytes());
-                    Ok::<_, std::convert::Infallible>(broadcast_len)
+                    Ok::<_, std::convert::Infallible>(control_len)
                 })?;
+                if step == STOP {
+                    // One stop per process is enough for the plant.
+                    break;
+                }
             }
-            controls.send_with(control_len, |buf| {
-                buf[..4].copy_from_slice(&id.to_le_bytes());
-                buf[4..12].copy_from_slice(&step.to_le_bytes());
-                Ok::<_, std::convert::Infallible>(control_len)
-            })?;
             wake_plant.notify()?;
             if step == STOP {
                 return Ok(());

@@ -25,6 +25,8 @@ pub struct Case {
     pub steps: u64,
     /// Deadline of one child.
     pub deadline: Duration,
+    /// Agents hosted by one agent process, in the multi-process run and the floor (1..=N).
+    pub agents_per_process: usize,
 }
 
 impl Case {
@@ -58,6 +60,8 @@ pub struct ProcStats {
     /// Over the agent processes (`agent-<id>`, or `agents-<first>-<last>` hosting several).
     pub agent_rss_mean_kib: f64,
     pub agent_rss_max_kib: u64,
+    /// Agent processes of the run: N, or ⌈N / K⌉ with `--agents-per-process K`.
+    pub agent_processes: usize,
     pub plant_rss_kib: u64,
     pub coordinator_rss_kib: u64,
     /// CPU time (user + sys, s) of all agents together, of the plant, of the coordinator, and
@@ -267,6 +271,7 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
     let _ = std::fs::remove_dir_all(&dir);
     let mut cmd = Command::new(std::env::current_exe()?);
     cmd.args(["run", "--quiet", "--agents", &c.agents.to_string()])
+        .args(["--agents-per-process", &c.agents_per_process.to_string()])
         .args(["--t-end", &c.t_end_s.to_string()])
         .args(p.run_args())
         .arg("--out")
@@ -311,6 +316,7 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
     let procs = ProcStats {
         agent_rss_mean_kib: agent_rss.iter().sum::<u64>() as f64 / agent_rss.len().max(1) as f64,
         agent_rss_max_kib: agent_rss.iter().copied().max().unwrap_or(0),
+        agent_processes: agent_rss.len(),
         plant_rss_kib: rss_of("plant"),
         coordinator_rss_kib: rss_of("coordinator"),
         agents_cpu_s: role_cpu(&|n| n.starts_with("agent")),
@@ -342,6 +348,7 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
 /// The floor's output line.
 #[derive(Debug, Deserialize)]
 struct FloorLine {
+    agents_per_process: usize,
     steps: u64,
     us_per_step: f64,
     p50_us: f64,
@@ -370,6 +377,7 @@ pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode) -> Re
     let probe = Probe::start();
     let mut cmd = Command::new(crate::multi::binary("swarm-floor")?);
     cmd.args(["--agents", &c.agents.to_string(), "--steps", &c.steps.to_string()])
+        .args(["--agents-per-process", &c.agents_per_process.to_string()])
         .args(["--warmup", &FLOOR_WARMUP_STEPS.to_string()])
         // The scenario's own graph for N = 3 is the paper's star.
         .args(["--topology", &c.topology_flag().unwrap_or_else(|| "star".into())])
@@ -384,6 +392,12 @@ pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode) -> Re
         .last()
         .and_then(|l| serde_json::from_str(l).ok())
         .ok_or_else(|| Failure::Run(format!("{what}: no result line in {:?}", f.stdout.trim())))?;
+    if line.agents_per_process != c.agents_per_process {
+        return Err(Failure::Run(format!(
+            "{what}: hosted {} agents per process, not {}",
+            line.agents_per_process, c.agents_per_process
+        )));
+    }
     Ok(Sample {
         us_per_step: line.us_per_step,
         steps: line.steps,

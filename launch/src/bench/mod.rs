@@ -71,6 +71,11 @@ pub struct BenchArgs {
     /// Also measure the main placement spinning for each of these budgets (µs, comma-separated).
     #[arg(long, value_name = "US,…", value_delimiter = ',')]
     pub spin_sweep: Vec<u64>,
+    /// Agents hosted by one agent process, in the multi-process runs and their floors alike (as
+    /// `swarm run --agents-per-process K`; at most N of each size). Default 1, the system's
+    /// shape: one process per UAV.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub agents_per_process: usize,
     /// Graph: star, line, ring, complete, random (default: the paper's star for N = 3, a ring
     /// otherwise).
     #[arg(long, value_name = "T")]
@@ -133,6 +138,8 @@ impl Mode {
 pub struct Measurement {
     pub mode: Mode,
     pub agents: usize,
+    /// Agents per agent process (None in-process).
+    pub agents_per_process: Option<usize>,
     /// None in-process (one process, nothing to place).
     pub policy: Option<Policy>,
     /// The policy of `--placement`/`--wait` (the main table), not only a sweep point.
@@ -155,6 +162,8 @@ impl Measurement {
 pub struct Plan {
     pub agents: Vec<usize>,
     pub t_end_s: f64,
+    /// `--agents-per-process` (each N hosts at most N per process).
+    pub agents_per_process: usize,
     /// Runs per measurement (with `repeat_auto`, the least).
     pub repeat: usize,
     /// More runs where they are short ([`auto_repeats`]).
@@ -192,6 +201,9 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
     let repeat_auto = a.repeat.is_none() && !a.quick;
     if repeat == 0 {
         return bad("--repeat must be at least 1".into());
+    }
+    if a.agents_per_process == 0 {
+        return bad("--agents-per-process must be at least 1".into());
     }
     if let Some(t) = a.timeout {
         if !(t.is_finite() && t > 0.0) {
@@ -248,6 +260,7 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
     Ok(Plan {
         agents,
         t_end_s,
+        agents_per_process: a.agents_per_process,
         repeat,
         repeat_auto,
         modes,
@@ -367,11 +380,13 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
             topology: topo,
             steps: r.steps,
             deadline: deadline(&p, n, r.steps),
+            agents_per_process: p.agents_per_process.min(n),
         };
         if p.modes.contains(&Mode::InProcess) {
             let mut m = Measurement {
                 mode: Mode::InProcess,
                 agents: n,
+                agents_per_process: None,
                 policy: None,
                 main: true,
                 samples: vec![],
@@ -411,6 +426,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                 let floor = Measurement {
                     mode: Mode::Floor,
                     agents: n,
+                    agents_per_process: Some(case.agents_per_process),
                     policy: Some(pol),
                     main: pol == main,
                     samples: vec![],

@@ -72,8 +72,11 @@ where
     ticks.sort_by(f64::total_cmp);
     ticks.dedup();
     let title = format!(
-        "µs per step against N — {} CPUs, {} s simulated, median of {}",
-        rep.machine.cpus, rep.t_end_s, rep.repeat
+        "µs per step against N — {} CPUs, {} s simulated, median of {}{}",
+        rep.machine.cpus,
+        rep.t_end_s,
+        rep.repeat,
+        rep.shape_text()
     );
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 20))

@@ -109,6 +109,8 @@ impl Machine {
 pub struct Row {
     pub mode: Mode,
     pub agents: usize,
+    /// Agents per agent process (None in-process).
+    pub agents_per_process: Option<usize>,
     pub placement: Option<&'static str>,
     pub wait: Option<&'static str>,
     /// The poll budget of a spinning wait (µs).
@@ -194,6 +196,8 @@ pub struct Report {
     pub machine: Machine,
     pub t_end_s: f64,
     pub dt_s: f64,
+    /// `--agents-per-process` of the multi-process runs and floors (at most N of each size).
+    pub agents_per_process: usize,
     /// Runs per measurement: `3`, or `3–15 (as many as fit 6 s)`.
     pub repeat: String,
     pub topology: String,
@@ -232,6 +236,7 @@ fn row(m: &Measurement, dt_s: f64) -> Row {
     Row {
         mode: m.mode,
         agents: m.agents,
+        agents_per_process: m.agents_per_process,
         placement: m.policy.map(Policy::placement_name),
         wait: m.policy.map(Policy::wait_name),
         spin_us: m.policy.map(Policy::spin_us).filter(|&us| us > 0),
@@ -326,6 +331,7 @@ impl Report {
             machine,
             t_end_s: p.t_end_s,
             dt_s: p.dt_s,
+            agents_per_process: p.agents_per_process,
             repeat: repeat_text(p),
             topology: p
                 .topology
@@ -338,6 +344,11 @@ impl Report {
             best,
             measurements,
         }
+    }
+
+    /// `, K agents per process` when the runs were grouped (empty for one per process).
+    pub fn shape_text(&self) -> String {
+        shape_text(self.agents_per_process)
     }
 
     pub fn main_rows(&self) -> impl Iterator<Item = &Row> {
@@ -354,7 +365,7 @@ impl Report {
              wake-up round trip between two processes: {} at the start; {} at the end\n\
              (cores: CPU time of the run's processes / its wall time; others: cores other processes kept busy meanwhile;\n\
              floor: the same hops and broadcast services, as many broadcasts per step as the multi-process run had;\n\
-             floor-socket: that loop on iceoryx2's stock service, whose events go through a Unix socket — a reference, not the targets' floor)",
+             floor-socket: that loop on iceoryx2's stock service, whose events go through a Unix socket — a reference, not the targets' floor){}",
             m.cpus,
             m.cpu_model,
             m.kernel,
@@ -365,6 +376,14 @@ impl Report {
             self.repeat,
             switch_text(&m.switch_start),
             m.switch_end.as_ref().map_or("-".into(), switch_text),
+            if self.agents_per_process > 1 {
+                format!(
+                    "\nmulti-process runs and floors host up to {} agents per agent process (`--agents-per-process`)",
+                    self.agents_per_process
+                )
+            } else {
+                String::new()
+            },
         );
         let _ = writeln!(
             t,
@@ -447,11 +466,18 @@ impl Report {
             let _ = writeln!(t, "  {}", line_label("multi-process − floor", &o.fit, o.tail_exponent));
         }
         let _ = writeln!(t, "\ntargets:");
+        let width = self
+            .targets
+            .iter()
+            .map(|g| g.what.chars().count())
+            .max()
+            .unwrap_or(0)
+            .max(62);
         for g in &self.targets {
             let unit = |v: String| format!("{v} {}", g.unit).trim_end().to_string();
             let _ = writeln!(
                 t,
-                "  {:<62} {:>10}  (≤ {:<8})  {}",
+                "  {:<width$} {:>10}  (≤ {:<8})  {}",
                 g.what,
                 g.measured.map_or("-".into(), |m| unit(sig_against(m, g.limit))),
                 unit(sig(g.limit)),
@@ -489,7 +515,7 @@ impl Report {
         let json = serde_json::to_string_pretty(self).map_err(|e| Failure::Run(format!("encoding bench.json: {e}")))?;
         std::fs::write(dir.join("bench.json"), json + "\n")?;
         let mut csv = String::from(
-            "mode,agents,placement,wait,spin_us,trajectory,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\
+            "mode,agents,agents_per_process,placement,wait,spin_us,trajectory,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\
              cpu_us_per_step,max_rss_kib,agent_rss_mean_kib,agent_rss_max_kib,plant_rss_kib,coordinator_rss_kib,agents_cpu_us_per_step,\
              plant_cpu_us_per_step,coordinator_cpu_us_per_step,launcher_cpu_us_per_step,p50_us,p99_us,floor_ratio,socket_floor_ratio,load1_mean,\
              other_cores_mean\n",
@@ -498,9 +524,10 @@ impl Report {
         for r in &self.rows {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.mode.name(),
                 r.agents,
+                r.agents_per_process.map_or(String::new(), |k| k.to_string()),
                 r.placement.unwrap_or(""),
                 r.wait.unwrap_or(""),
                 r.spin_us.map_or(String::new(), |us| us.to_string()),
@@ -659,8 +686,19 @@ fn best_policies(rows: &[Row]) -> Vec<Best> {
         .collect()
 }
 
-/// The issue's targets, judged on the main rows.
+/// `, K agents per process` for K > 1.
+fn shape_text(k: usize) -> String {
+    if k > 1 {
+        format!(", {k} agents per process")
+    } else {
+        String::new()
+    }
+}
+
+/// The issue's targets, judged on the main rows (for the multi-process ones, in the shape
+/// measured: one process per UAV unless `--agents-per-process` says otherwise).
 fn targets(rows: &[Row], fits: &[ModeFit], p: &Plan) -> Vec<Target> {
+    let shape = shape_text(p.agents_per_process);
     let main = |mode: Mode, n: usize| rows.iter().find(|r| r.mode == mode && r.agents == n && r.main);
     // The in-process targets are for the paper's 30 s (6000 steps): µs per step × 6000.
     let steps_30s = (30.0 / p.dt_s).round();
@@ -708,28 +746,32 @@ fn targets(rows: &[Row], fits: &[ModeFit], p: &Plan) -> Vec<Target> {
         .reduce(|a, b| if b.0 > a.0 { b } else { a });
     push(
         match worst {
-            Some((_, n)) => format!("multi-process / floor, worst over N (N = {n})"),
-            None => "multi-process / floor, worst over N".into(),
+            Some((_, n)) => format!("multi-process / floor, worst over N (N = {n}){shape}"),
+            None => format!("multi-process / floor, worst over N{shape}"),
         },
         worst.map(|w| w.0),
         1.3,
         "×",
     );
     push(
-        "multi-process, N = 3, per step".into(),
+        format!("multi-process, N = 3, per step{shape}"),
         mp(3).and_then(|r| r.us_per_step),
         60.0,
         "µs",
     );
     push(
-        "multi-process, N = 100, per step".into(),
+        format!("multi-process, N = 100, per step{shape}"),
         mp(100).and_then(|r| r.us_per_step).map(|u| u * 1e-3),
         1.5,
         "ms",
     );
     for mode in [Mode::InProcess, Mode::MultiProcess] {
         push(
-            format!("{}: growth exponent at the largest N (1 = linear)", mode.name()),
+            format!(
+                "{}: growth exponent at the largest N (1 = linear){}",
+                mode.name(),
+                if mode == Mode::MultiProcess { shape.as_str() } else { "" }
+            ),
             fits.iter().find(|f| f.mode == mode).and_then(|f| f.tail_exponent),
             // 10 % over linear is within this machine's run-to-run noise.
             1.1,
