@@ -71,15 +71,17 @@ where
     let mut ticks: Vec<f64> = all.iter().map(|p| p.0).collect();
     ticks.sort_by(f64::total_cmp);
     ticks.dedup();
+    // The repeat count without its explanation: the title has to fit the width.
+    let repeat = rep.repeat.split(" (").next().unwrap_or(&rep.repeat);
     let title = format!(
-        "µs per step against N — {} CPUs, {} s simulated, median of {}{}",
+        "µs per step against N — {} CPUs, {} s simulated, median of {repeat}{}",
         rep.machine.cpus,
         rep.t_end_s,
-        rep.repeat,
         rep.shape_text()
     );
+    let title_px = if title.chars().count() > 72 { 17 } else { 20 };
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
+        .caption(title, ("sans-serif", title_px))
         .margin(14)
         .x_label_area_size(44)
         .y_label_area_size(64)
