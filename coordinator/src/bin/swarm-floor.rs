@@ -530,10 +530,10 @@ fn agent<F: Flavor>(
     timeout: Duration,
     startup: Duration,
 ) -> Result<()> {
-    let Some((first, _)) = hosted.first() else {
+    let Some((first_id, _)) = hosted.first() else {
         bail!("an agent process with no agents");
     };
-    let ep = Endpoint::<F>::open_as(cfg, Role::Agent(*first))?;
+    let ep = Endpoint::<F>::open_as(cfg, Role::Agent(*first_id))?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut controls = ep.publisher(Topic::Controls)?;
