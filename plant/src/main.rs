@@ -12,14 +12,15 @@ use common::control::Telemetry;
 use common::model::Controls;
 use common::msg::{Command, ControlMsg, ControlsMsg, Expect, NewlyDead, StatesKind, StatesMsg};
 use common::node::{plant_report_path, unix_s, write_report, DetectedFault, NodeArgs, PlantReport};
-use common::sim::{breakdown, Breakdown, Plant, RunFiles, TrajectoryRecorder};
+use common::sim::{breakdown, Breakdown, Plant, RunFiles, Suspicion, TrajectoryRecorder};
 use common::transport::{dead_nodes, list_dead_nodes, Endpoint, Role, Topic, WaitOutcome, Wake};
 
 /// The plant process of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
 #[command(name = "swarm-plant", version)]
 struct Args {
-    /// How long after a step's release a missing control makes the plant look for dead nodes (ms).
+    /// How long after a step's release a missing control makes the plant look for dead nodes
+    /// (ms), at least: slow steps and fruitless checks widen the wait (`common::sim::Suspicion`).
     #[arg(long, default_value_t = 5)]
     suspect_ms: u64,
     /// Spool trajectory rows as raw bits and write trajectory.csv after the last step
@@ -112,7 +113,8 @@ fn run(a: &Args) -> Result<()> {
     let mut advanced = vec![false; n];
     let mut row = plant.states().to_vec();
     let mut interrupted = false;
-    let suspect = Duration::from_millis(a.suspect_ms);
+    // At most a quarter of the step deadline, so that a check still comes well before it.
+    let mut suspicion = Suspicion::new(Duration::from_millis(a.suspect_ms), a.node.step_timeout() / 4);
     states_out.send_with(max_len, |b| {
         StatesMsg::encode(run, 0, StatesKind::States, plant.states(), [0; 4], &[], b)
     })?;
@@ -131,7 +133,9 @@ fn run(a: &Args) -> Result<()> {
         let mut dead_now: Vec<u32> = vec![];
         let mut joined: Vec<u32> = vec![];
         let mut next_check: Option<Instant> = None;
+        let suspect = suspicion.window();
         let mut backoff = suspect;
+        let mut checked = false;
         loop {
             // The control topic is drained every step (its buffer holds a few steps); the
             // release of step k starts the suspicion clock.
@@ -214,6 +218,10 @@ fn run(a: &Args) -> Result<()> {
                 let missing: Vec<u32> = (0..n).filter(|&i| !got[i]).map(|i| i as u32 + 1).collect();
                 let t_check = Instant::now();
                 let confirmed = confirm_dead(&a.node.run_id, &missing)?;
+                checked = true;
+                if confirmed.is_empty() {
+                    suspicion.false_alarm();
+                }
                 tracing::debug!(
                     step = k,
                     ?missing,
@@ -263,6 +271,9 @@ fn run(a: &Args) -> Result<()> {
         if interrupted {
             tracing::warn!(step = k, "stopped before the end");
             break;
+        }
+        if let (Some(t), false) = (released, checked) {
+            suspicion.step_completed(t.elapsed());
         }
         rep.controls_received += alive.iter().filter(|a| **a).count() as u64;
         let t = k as f64 * s.dt;

@@ -4,6 +4,7 @@
 mod fault;
 mod plant;
 mod record;
+mod suspicion;
 
 pub use fault::{failsafe_controls, orphan_telemetry, DropFilter, FaultRecord, Kill, Restart};
 
@@ -11,6 +12,7 @@ pub use plant::Plant;
 pub use record::{
     compose_summary, NullSink, Recorder, RunFiles, StepSink, Trace, TrajectoryRecorder, TrajectoryReport,
 };
+pub use suspicion::Suspicion;
 
 use std::time::Instant;
 
