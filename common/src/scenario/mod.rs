@@ -207,62 +207,72 @@ impl Scenario {
         validate_channel("controller.velocity", &self.controller.velocity)?;
         validate_channel("controller.attitude", &self.controller.attitude)?;
         let tp = &self.controller.trigger;
-        for (f, v) in [
-            ("sigma1", tp.sigma1),
-            ("sigma2", tp.sigma2),
-            ("varpi", tp.varpi),
-            ("m1_velocity", tp.m1_velocity),
-            ("m1_omega", tp.m1_omega),
-        ] {
-            positive_finite(&format!("controller.trigger.{f}"), v)?;
-        }
-        for (f, v) in [
-            ("sigma3", tp.sigma3),
-            ("sigma4", tp.sigma4),
-            ("zeta0", tp.zeta0),
-            ("c_omega_d", tp.c_omega_d),
-        ] {
-            non_negative(&format!("controller.trigger.{f}"), v)?;
-        }
+        check_fields(
+            "controller.trigger",
+            &[
+                ("sigma1", tp.sigma1),
+                ("sigma2", tp.sigma2),
+                ("varpi", tp.varpi),
+                ("m1_velocity", tp.m1_velocity),
+                ("m1_omega", tp.m1_omega),
+            ],
+            positive_finite,
+        )?;
+        check_fields(
+            "controller.trigger",
+            &[
+                ("sigma3", tp.sigma3),
+                ("sigma4", tp.sigma4),
+                ("zeta0", tp.zeta0),
+                ("c_omega_d", tp.c_omega_d),
+            ],
+            non_negative,
+        )?;
         // §7.6: the robust widths divide (2l²); the couplings, feedbacks and leaks may be
         // switched off for experiments, never reversed.
         let g = &self.controller.gains;
-        for (f, v) in [
-            ("l_v1", g.l_v1),
-            ("l_v2", g.l_v2),
-            ("l_omega1", g.l_omega1),
-            ("l_omega2", g.l_omega2),
-        ] {
-            positive_finite(&format!("controller.gains.{f}"), v)?;
-        }
-        for (f, v) in [
-            ("lambda_v", g.lambda_v),
-            ("k_v", g.k_v),
-            ("o_v", g.o_v),
-            ("lambda_omega", g.lambda_omega),
-            ("k1", g.k1),
-            ("k2", g.k2),
-            ("o_omega", g.o_omega),
-        ] {
-            non_negative(&format!("controller.gains.{f}"), v)?;
-        }
+        check_fields(
+            "controller.gains",
+            &[
+                ("l_v1", g.l_v1),
+                ("l_v2", g.l_v2),
+                ("l_omega1", g.l_omega1),
+                ("l_omega2", g.l_omega2),
+            ],
+            positive_finite,
+        )?;
+        check_fields(
+            "controller.gains",
+            &[
+                ("lambda_v", g.lambda_v),
+                ("k_v", g.k_v),
+                ("o_v", g.o_v),
+                ("lambda_omega", g.lambda_omega),
+                ("k1", g.k1),
+                ("k2", g.k2),
+                ("o_omega", g.o_omega),
+            ],
+            non_negative,
+        )?;
         let fz = &self.controller.fuzzy;
         if !(fz.sigma_lower > 0.0 && fz.sigma_upper >= fz.sigma_lower && fz.sigma_upper.is_finite()) {
             return Err(invalid("controller.fuzzy", "needs 0 < sigma_lower ≤ sigma_upper"));
         }
         let af = &self.airframe;
-        for (f, v) in [
-            ("mass_kg", af.mass_kg),
-            ("span_m", af.span_m),
-            ("wing_area_m2", af.wing_area_m2),
-            ("chord_m", af.chord_m),
-            ("rho_kgpm3", af.rho_kgpm3),
-            ("j_xx", af.j_xx),
-            ("j_yy", af.j_yy),
-            ("j_zz", af.j_zz),
-        ] {
-            positive_finite(&format!("airframe.{f}"), v)?;
-        }
+        check_fields(
+            "airframe",
+            &[
+                ("mass_kg", af.mass_kg),
+                ("span_m", af.span_m),
+                ("wing_area_m2", af.wing_area_m2),
+                ("chord_m", af.chord_m),
+                ("rho_kgpm3", af.rho_kgpm3),
+                ("j_xx", af.j_xx),
+                ("j_yy", af.j_yy),
+                ("j_zz", af.j_zz),
+            ],
+            positive_finite,
+        )?;
         if af.j_xx * af.j_zz <= af.j_xz * af.j_xz {
             return Err(invalid(
                 "airframe.j_xz",
@@ -295,12 +305,14 @@ impl Scenario {
                 ));
             }
         }
-        for (f, v) in [
-            ("metrics.window_s", self.metrics.window_s),
-            ("metrics.settle_band", self.metrics.settle_band),
-        ] {
-            positive_finite(f, v)?;
-        }
+        check_fields(
+            "metrics",
+            &[
+                ("window_s", self.metrics.window_s),
+                ("settle_band", self.metrics.settle_band),
+            ],
+            positive_finite,
+        )?;
         let graph = self.topology.build(n, self.seed)?;
         let initial_states = match &self.initial {
             Some(list) => {
@@ -346,6 +358,15 @@ fn non_negative(field: &str, v: f64) -> Result<(), ScenarioError> {
     }
 }
 
+/// `check` on every `(name, value)` of the table `prefix`, each reported as `prefix.name`.
+fn check_fields(
+    prefix: &str,
+    fields: &[(&str, f64)],
+    check: fn(&str, f64) -> Result<(), ScenarioError>,
+) -> Result<(), ScenarioError> {
+    fields.iter().try_for_each(|&(f, v)| check(&format!("{prefix}.{f}"), v))
+}
+
 fn validate_channel(prefix: &str, c: &ChannelParams) -> Result<(), ScenarioError> {
     for (f, v) in [("p1", c.p1), ("p2", c.p2)] {
         if !(v > 0.0 && v < 1.0) {
@@ -361,15 +382,17 @@ fn validate_channel(prefix: &str, c: &ChannelParams) -> Result<(), ScenarioError
             format!("must exceed eta_inf = {} (got {})", c.eta_inf, c.eta0),
         ));
     }
-    for (f, v) in [
-        ("q1", c.q1),
-        ("q2", c.q2),
-        ("c_relax", c.c_relax),
-        ("c_open", c.c_open),
-        ("delta", c.delta),
-    ] {
-        non_negative(&format!("{prefix}.{f}"), v)?;
-    }
+    check_fields(
+        "{prefix}",
+        &[
+            ("q1", c.q1),
+            ("q2", c.q2),
+            ("c_relax", c.c_relax),
+            ("c_open", c.c_open),
+            ("delta", c.delta),
+        ],
+        non_negative,
+    )?;
     positive_finite(&format!("{prefix}.s_exp"), c.s_exp)
 }
 
