@@ -1,16 +1,17 @@
 //! `swarm-agent`: one UAV's controller as its own process. Each step it reads its own state,
 //! lets its mechanism decide whether to broadcast (and publishes only then), and sends its
-//! controls to the plant. All control logic is `common::control`; this file moves bytes.
+//! controls to the plant. All control logic is `dstc_core::control`; this file moves bytes.
 
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use common::model::UavState;
-use common::msg::{is_quiet, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesKind, StatesMsg};
-use common::node::{agent_report_path, write_report, AgentReport, NodeArgs};
-use common::sim::AgentSlot;
-use common::transport::{Endpoint, Publisher, Role, Subscriber, Topic, WaitOutcome, Wake};
+use dstc_core::model::UavState;
+use dstc_core::sim::AgentSlot;
+use dstc_node::NodeArgs;
+use dstc_protocol::msg::{is_quiet, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesKind, StatesMsg};
+use dstc_rundir::report::{agent_report_path, write_report, AgentReport};
+use dstc_transport::{Endpoint, Publisher, Role, Subscriber, Topic, WaitOutcome, Wake};
 
 /// One UAV agent of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -35,9 +36,9 @@ struct Args {
 }
 
 fn main() {
-    let args: Args = common::node::parse_cli();
+    let args: Args = dstc_node::parse_cli();
     let name = format!("swarm-agent {}", args.id);
-    common::node::process_main(&name, &args.node, || run(&args))
+    dstc_node::process_main(&name, &args.node, || run(&args))
 }
 
 /// One hosted agent: its controller, its own node and ports (its iceoryx2 identity), its
@@ -117,7 +118,7 @@ fn run(a: &Args) -> Result<()> {
         took_ms = start_ports.elapsed().as_millis() as u64,
         "nodes and ports open"
     );
-    let run = common::msg::run_tag(&a.node.run_id);
+    let run = dstc_protocol::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
     // Samples of the shared subscriptions that failed their checks (reported by the first).
     let mut rejected = 0u64;
@@ -309,7 +310,7 @@ fn agent_step(
     run: u64,
     k: u64,
     t: f64,
-    cmd: &common::control::Commands,
+    cmd: &dstc_core::control::Commands,
     state: &UavState,
     last: bool,
 ) -> Result<bool> {

@@ -6,12 +6,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use common::control::Broadcast;
-use common::msg::{is_quiet, AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
-use common::node::{coordinator_report_path, unix_s, write_report, CoordinatorReport, NodeArgs};
-use common::output::TriggerLog;
-use common::sim::RunFiles;
-use common::transport::{Endpoint, Publisher, Role, Topic, WaitOutcome, Wake};
+use dstc_core::control::Broadcast;
+use dstc_node::{unix_s, NodeArgs};
+use dstc_protocol::msg::{is_quiet, AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
+use dstc_rundir::output::TriggerLog;
+use dstc_rundir::report::{coordinator_report_path, write_report, CoordinatorReport};
+use dstc_rundir::RunFiles;
+use dstc_transport::{Endpoint, Publisher, Role, Topic, WaitOutcome, Wake};
 
 /// The coordinator of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -34,8 +35,8 @@ struct Args {
 }
 
 fn main() {
-    let args: Args = common::node::parse_cli();
-    common::node::process_main("swarm-coordinator", &args.node, || run(&args))
+    let args: Args = dstc_node::parse_cli();
+    dstc_node::process_main("swarm-coordinator", &args.node, || run(&args))
 }
 
 fn parse_rejoin(s: &str) -> Result<(u64, u32), String> {
@@ -76,7 +77,7 @@ fn run(a: &Args) -> Result<()> {
     let plant = ep.notifier(Wake::Plant)?;
     let mut wake = ep.waiter(Wake::Coordinator)?;
     wake.set_policy(a.node.wait_policy());
-    let run = common::msg::run_tag(&a.node.run_id);
+    let run = dstc_protocol::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
     let mut log = TriggerLog::create(&RunFiles::new(&a.node.dir).triggers(), n, s.dt)?;
     let mut rep = CoordinatorReport {
@@ -142,14 +143,14 @@ fn run(a: &Args) -> Result<()> {
 #[allow(clippy::too_many_arguments)]
 fn step_loop(
     a: &Args,
-    r: &common::scenario::Resolved,
+    r: &dstc_core::scenario::Resolved,
     ex: &Expect,
     control: &mut Publisher,
-    states: &mut common::transport::Subscriber,
-    broadcasts: &mut [common::transport::Subscriber],
-    agents: &common::transport::Notifier,
-    plant: &common::transport::Notifier,
-    wake: &mut common::transport::Waiter,
+    states: &mut dstc_transport::Subscriber,
+    broadcasts: &mut [dstc_transport::Subscriber],
+    agents: &dstc_transport::Notifier,
+    plant: &dstc_transport::Notifier,
+    wake: &mut dstc_transport::Waiter,
     log: &mut TriggerLog,
     rep: &mut CoordinatorReport,
 ) -> Result<()> {
@@ -251,7 +252,7 @@ impl BroadcastCounter {
     /// unread shows up as rejected and breaks the launcher's count check.
     fn collect(
         &mut self,
-        subs: &mut [common::transport::Subscriber],
+        subs: &mut [dstc_transport::Subscriber],
         ex: &Expect,
         step: u64,
         all: bool,
@@ -323,10 +324,10 @@ fn rejoin(
     a: &Args,
     ex: &Expect,
     control: &mut Publisher,
-    states: &mut common::transport::Subscriber,
-    agents: &common::transport::Notifier,
-    plant: &common::transport::Notifier,
-    wake: &mut common::transport::Waiter,
+    states: &mut dstc_transport::Subscriber,
+    agents: &dstc_transport::Notifier,
+    plant: &dstc_transport::Notifier,
+    wake: &mut dstc_transport::Waiter,
     k: u64,
     n: usize,
     ids: &[u32],
@@ -374,8 +375,8 @@ fn rejoin(
 fn wait_states(
     a: &Args,
     ex: &Expect,
-    states: &mut common::transport::Subscriber,
-    wake: &mut common::transport::Waiter,
+    states: &mut dstc_transport::Subscriber,
+    wake: &mut dstc_transport::Waiter,
     step: u64,
     done: &mut bool,
     dead: &mut Vec<u32>,

@@ -51,7 +51,7 @@ fn counts_every_broadcast_it_publishes() {
 
 /// Encoded lengths of a real control and broadcast of agent 1 at step 1000 in run `run`.
 fn real_lens(run: u64) -> (u64, u64) {
-    use common::msg::{AgentMsg, ControlsMsg, Header};
+    use dstc_protocol::msg::{AgentMsg, ControlsMsg, Header};
     let mut buf = [0u8; 4096];
     let header = Header {
         run,
@@ -66,7 +66,7 @@ fn real_lens(run: u64) -> (u64, u64) {
     }
     .encode(&mut buf)
     .unwrap();
-    let b = common::control::Broadcast {
+    let b = dstc_core::control::Broadcast {
         uav: 1,
         step: 1000,
         mask: 0b1111,

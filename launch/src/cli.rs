@@ -1,8 +1,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-use common::scenario::TopologyKind;
-use common::trigger::MechanismKind;
+use dstc_core::scenario::TopologyKind;
+use dstc_core::trigger::MechanismKind;
 
 /// Fly a swarm of 6-DOF fixed-wing UAVs under prescribed-time fuzzy formation control with a
 /// dynamic self-triggered communication mechanism, and count the messages it really sends.

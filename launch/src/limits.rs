@@ -3,7 +3,7 @@
 //! is refused in one line instead of failing minutes later (the kernel's OOM killer, or
 //! iceoryx2's `InternalFailure` when a process runs out of descriptors).
 
-use common::scenario::Graph;
+use dstc_core::scenario::Graph;
 
 use crate::outdir;
 use crate::Failure;
@@ -116,7 +116,7 @@ mod tests {
     use super::*;
 
     fn ring(n: usize) -> Graph {
-        use common::scenario::{Topology, TopologyKind};
+        use dstc_core::scenario::{Topology, TopologyKind};
         Topology {
             kind: TopologyKind::Ring,
             ..Topology::default()

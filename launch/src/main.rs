@@ -40,7 +40,7 @@ impl From<std::io::Error> for Failure {
 }
 
 fn main() -> ExitCode {
-    let args: cli::Cli = common::node::parse_cli();
+    let args: cli::Cli = dstc_node::parse_cli();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -60,7 +60,7 @@ fn main() -> ExitCode {
         cli::Command::Scenario {
             action: cli::ScenarioAction::Print,
         } => {
-            print!("{}", common::scenario::commented_toml());
+            print!("{}", dstc_core::scenario::commented_toml());
             Ok(())
         }
     };

@@ -9,11 +9,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use common::node::{self, AgentReport, CoordinatorReport, PlantReport};
-use common::output::ProcessUsage;
-use common::output::{Summary, Timing};
-use common::scenario::Resolved;
-use common::sim::compose_summary;
+use dstc_core::scenario::Resolved;
+use dstc_node as node;
+use dstc_rundir::compose_summary;
+use dstc_rundir::output::ProcessUsage;
+use dstc_rundir::output::{Summary, Timing};
+use dstc_rundir::report::{self, AgentReport, CoordinatorReport, PlantReport};
 
 use crate::Failure;
 
@@ -25,9 +26,9 @@ pub struct MultiOptions {
     /// Spin budget before blocking (µs); 0 blocks at once.
     pub spin_us: u64,
     /// `--kill`: agents to SIGKILL at step boundaries.
-    pub kills: Vec<common::sim::Kill>,
+    pub kills: Vec<dstc_core::sim::Kill>,
     /// `--restart`: agents to start again at step boundaries (each after a kill of it).
-    pub restarts: Vec<common::sim::Restart>,
+    pub restarts: Vec<dstc_core::sim::Restart>,
     /// `--agents-per-process K`: agent controllers hosted per agent process.
     pub agents_per_process: usize,
     /// `--trajectory-writes`, resolved.
@@ -289,13 +290,13 @@ pub fn run(
     for p in procs.iter_mut() {
         p.kill_and_reap();
     }
-    if let Err(e) = common::transport::cleanup_run(&run_id) {
+    if let Err(e) = dstc_transport::cleanup_run(&run_id) {
         tracing::warn!("cleaning the run's iceoryx2 resources: {e}");
     }
     // Every child is reaped: whatever their nodes left behind can go.
     let pids: Vec<u32> = procs.iter().map(|p| p.child.id()).collect();
-    common::transport::sweep_nodes_of(&pids);
-    common::transport::sweep_service_records_of(&run_id);
+    dstc_transport::sweep_nodes_of(&pids);
+    dstc_transport::sweep_service_records_of(&run_id);
     let first_failure = outcome?;
     // Agents that ended by themselves before the end: when, for the detection latency.
     for p in procs.iter() {
@@ -311,7 +312,7 @@ pub fn run(
     let was_interrupted = interrupted.load(Ordering::SeqCst);
     let mut summary = summarize(r, dir, spawn_unix, wall, first_failure, was_interrupted, &kills)?;
     summary.processes = procs.iter().filter_map(|p| p.usage.clone()).collect();
-    summary.policy = Some(common::output::RunPolicy {
+    summary.policy = Some(dstc_rundir::output::RunPolicy {
         placement: opt.placement.name().into(),
         spin_us: opt.spin_us,
         agents_per_process: opt.agents_per_process,
@@ -360,8 +361,8 @@ fn plant_grace(r: &Resolved, writes: node::TrajectoryWrites) -> Duration {
 #[allow(clippy::too_many_arguments)]
 fn supervise(
     procs: &mut Vec<Proc>,
-    plan: &[common::sim::Kill],
-    restarts: &[common::sim::Restart],
+    plan: &[dstc_core::sim::Kill],
+    restarts: &[dstc_core::sim::Restart],
     respawn: &Respawn,
     kills: &mut KillLog,
     interrupted: &Arc<AtomicBool>,
@@ -589,10 +590,10 @@ fn summarize(
     kills: &KillLog,
 ) -> Result<Summary, Failure> {
     let n = r.scenario.agents;
-    let plant: Option<PlantReport> = node::read_report(&node::plant_report_path(dir)).ok();
-    let coord: Option<CoordinatorReport> = node::read_report(&node::coordinator_report_path(dir)).ok();
+    let plant: Option<PlantReport> = report::read_report(&report::plant_report_path(dir)).ok();
+    let coord: Option<CoordinatorReport> = report::read_report(&report::coordinator_report_path(dir)).ok();
     let agents: Vec<Option<AgentReport>> = (1..=n as u32)
-        .map(|id| node::read_report(&node::agent_report_path(dir, id)).ok())
+        .map(|id| report::read_report(&report::agent_report_path(dir, id)).ok())
         .collect();
     let traj = plant.as_ref().map(|p| p.trajectory.clone()).unwrap_or_default();
     // Sent: what each agent counted; an agent killed before it could report is credited with
@@ -667,7 +668,7 @@ fn summarize(
                     ("died", f.detected_at_step, died)
                 }
             };
-            summary.faults.push(common::sim::FaultRecord {
+            summary.faults.push(dstc_core::sim::FaultRecord {
                 agent: f.agent,
                 kind: kind.into(),
                 at_step,

@@ -92,7 +92,7 @@ impl Staged {
         let csv = rows.saturating_mul(TRAJECTORY_ROW_BYTES);
         let spool = if spooled {
             // The plant's `trajectory.spool` exists next to the CSV until the CSV is complete.
-            rows.saturating_mul(common::output::SPOOL_RECORD as u64)
+            rows.saturating_mul(dstc_rundir::output::SPOOL_RECORD as u64)
         } else {
             0
         };

@@ -5,9 +5,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use common::output::Summary;
-use common::scenario::{Resolved, Scenario};
-use common::sim::{self, Outcome, Recorder, RunFiles};
+use dstc_core::scenario::{Resolved, Scenario};
+use dstc_core::sim::Outcome;
+use dstc_rundir::output::Summary;
+use dstc_rundir::{Recorder, RunFiles};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::{PlacementArg, RunArgs, TrajectoryWritesArg, WaitArg};
@@ -15,7 +16,7 @@ use crate::limits;
 use crate::multi;
 use crate::outdir;
 use crate::Failure;
-use common::node;
+use dstc_node as node;
 
 /// The scenario of a run: the file (or the paper default) with the flags applied, validated.
 pub fn resolve(a: &RunArgs) -> Result<Resolved, Failure> {
@@ -154,7 +155,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     }
     let mut rec = Recorder::create(&files, &r)?;
     let pb = progress_bar(a, r.steps);
-    let res = sim::run_with_faults(&r, &kills, &restarts, &mut rec, |k| {
+    let res = dstc_protocol::run_with_faults(&r, &kills, &restarts, &mut rec, |k| {
         if let Some(pb) = &pb {
             pb.set_position(k);
         }
@@ -162,7 +163,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     if let Some(pb) = pb {
         pb.finish_and_clear();
     }
-    let summary = sim::summarize(&r, rec, &res, wall.elapsed().as_secs_f64())?;
+    let summary = dstc_rundir::summarize(&r, rec, &res, wall.elapsed().as_secs_f64())?;
     let outcome = res.outcome;
     write_summary(&files, &summary)?;
     std::fs::write(
@@ -209,16 +210,19 @@ fn parse_at(flag: &str, spec: &str, r: &Resolved) -> Result<(u32, u64), Failure>
 /// kill, restart, kill, …; a restart comes at least `delay + 2` steps after its kill (the
 /// death is announced one boundary after the kill, and no broadcast of the dead agent may
 /// still be on its way), a new kill at least one step after the restart.
-fn parse_faults(a: &RunArgs, r: &Resolved) -> Result<(Vec<sim::Kill>, Vec<sim::Restart>), Failure> {
+fn parse_faults(
+    a: &RunArgs,
+    r: &Resolved,
+) -> Result<(Vec<dstc_core::sim::Kill>, Vec<dstc_core::sim::Restart>), Failure> {
     let mut kills = Vec::new();
     let mut restarts = Vec::new();
     for spec in &a.kill {
         let (agent, step) = parse_at("kill", spec, r)?;
-        kills.push(sim::Kill { agent, step });
+        kills.push(dstc_core::sim::Kill { agent, step });
     }
     for spec in &a.restart {
         let (agent, step) = parse_at("restart", spec, r)?;
-        restarts.push(sim::Restart { agent, step });
+        restarts.push(dstc_core::sim::Restart { agent, step });
     }
     let gap = r.scenario.comm_delay_steps + 2;
     for id in 1..=r.scenario.agents as u32 {

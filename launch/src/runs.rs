@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
 use clap::Args;
-use common::output::Summary;
+use dstc_rundir::output::Summary;
 
 use crate::Failure;
 

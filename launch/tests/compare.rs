@@ -169,7 +169,7 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
         assert_eq!(sigma1, f(&b["sigma1"]), "{run} ran the tuned σ₁");
         assert!(out.join(format!("scenarios/{run}.toml")).exists());
     }
-    // With the paper's σ₁ the event-triggered ones fire only at t = 0 (spec §9.4).
+    // With the paper's σ₁ the event-triggered ones fire only at t = 0 (model.md §9.4).
     assert_eq!(t["runs"]["detcm"]["messages"]["broadcasts_sent"], 12);
 
     // The sync metric, recomputed from the CSV.
@@ -186,7 +186,7 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
     }
 
     // The stronger disturbance: DSTCM holds with the boundaries opened; the paper run's
-    // boundaries never open (spec §4.3).
+    // boundaries never open (model.md §4.3).
     let x8 = &t["runs"]["disturbance-x8-dstcm"];
     assert_eq!(x8["status"], "completed");
     assert_eq!(x8["constraints_held"], true);

@@ -93,7 +93,7 @@ fn kill_by_flag_is_detected_and_matches_in_process() {
     );
     let lag = f["detected_at_step"].as_u64().unwrap() - 2400;
     assert!(lag <= 2, "detected {lag} steps late");
-    // The bound is 50 ms (see ../shared/checks/faults.py); under a parallel test load
+    // Detection is specified within 50 ms (docs/faults.md); under a parallel test load
     // we only insist on the order of magnitude.
     let ms = f["detected_after_ms"].as_f64().unwrap();
     assert!(ms < 250.0, "detection took {ms} ms");

@@ -1,5 +1,5 @@
 //! `swarm-plant`: integrates every UAV's 6-DOF model. Each step it waits for the controls of
-//! every live agent, records the row, integrates (`common::sim::Plant`) and publishes the
+//! every live agent, records the row, integrates (`dstc_core::sim::Plant`) and publishes the
 //! states of the next step. A missing control is noticed through a bounded wait and confirmed
 //! through iceoryx2's dead-node view; the orphaned UAV then flies under the failsafe. It
 //! writes `trajectory.csv` and `plant.json`.
@@ -8,19 +8,22 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use common::control::Telemetry;
-use common::model::Controls;
-use common::msg::{Command, ControlMsg, ControlsMsg, Expect, NewlyDead, StatesKind, StatesMsg};
-use common::node::{plant_report_path, unix_s, write_report, DetectedFault, NodeArgs, PlantReport};
-use common::sim::{breakdown, Breakdown, Plant, RunFiles, Suspicion, TrajectoryRecorder};
-use common::transport::{dead_nodes, list_dead_nodes, Endpoint, Role, Topic, WaitOutcome, Wake};
+use dstc_core::control::Telemetry;
+use dstc_core::model::Controls;
+use dstc_core::sim::{breakdown, Breakdown, Plant};
+use dstc_node::{unix_s, NodeArgs};
+use dstc_protocol::msg::{Command, ControlMsg, ControlsMsg, Expect, NewlyDead, StatesKind, StatesMsg};
+use dstc_protocol::Suspicion;
+use dstc_rundir::report::{plant_report_path, write_report, DetectedFault, PlantReport};
+use dstc_rundir::{RunFiles, TrajectoryRecorder};
+use dstc_transport::{dead_nodes, list_dead_nodes, Endpoint, Role, Topic, WaitOutcome, Wake};
 
 /// The plant process of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
 #[command(name = "swarm-plant", version)]
 struct Args {
     /// How long after a step's release a missing control makes the plant look for dead nodes
-    /// (ms), at least: slow steps and fruitless checks widen the wait (`common::sim::Suspicion`).
+    /// (ms), at least: slow steps and fruitless checks widen the wait (`dstc_protocol::Suspicion`).
     #[arg(long, default_value_t = 5)]
     suspect_ms: u64,
     /// Spool trajectory rows as raw bits and write trajectory.csv after the last step
@@ -35,8 +38,8 @@ struct Args {
 const MAX_BACKOFF: Duration = Duration::from_millis(160);
 
 fn main() {
-    let args: Args = common::node::parse_cli();
-    common::node::process_main("swarm-plant", &args.node, || run(&args))
+    let args: Args = dstc_node::parse_cli();
+    dstc_node::process_main("swarm-plant", &args.node, || run(&args))
 }
 
 /// Which of `missing` (1-based ids) iceoryx2 reports dead; errors if the coordinator is.
@@ -70,7 +73,7 @@ fn run(a: &Args) -> Result<()> {
     // Last port: the coordinator's start-up barrier counts it.
     let mut wake = ep.waiter(Wake::Plant)?;
     wake.set_policy(a.node.wait_policy());
-    let run = common::msg::run_tag(&a.node.run_id);
+    let run = dstc_protocol::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
     let max_len = states_out.max_len();
     let mut plant = Plant::new(&r);
@@ -106,7 +109,7 @@ fn run(a: &Args) -> Result<()> {
     let mut alive = vec![true; n];
     let mut got = vec![false; n];
     // Agents whose control of the step said that nothing fired: no broadcast to read (the
-    // quiet set of the next states; see common::msg::StatesMsg).
+    // quiet set of the next states; see dstc_protocol::msg::StatesMsg).
     let mut quiet = vec![false; n];
     // UAVs already integrated to the next step: each as soon as its control is in, so only
     // the last one's RK4 step is left when the step's controls are complete.

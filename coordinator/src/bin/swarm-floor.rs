@@ -1,6 +1,6 @@
 //! `swarm-floor` — the IPC floor of the lockstep loop: the same hops as the real system
 //! (coordinator → N agents → plant → coordinator, and the broadcast services of the graph)
-//! over `common::transport`, no physics, no control, no files.
+//! over `dstc_transport`, no physics, no control, no files.
 //!
 //! ```text
 //! swarm-floor --agents 10 --steps 6000 [--pin none|one-core|spread] [--wait block|spin-then-block]
@@ -29,10 +29,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, ValueEnum};
-use common::control::Broadcast;
-use common::msg::{AgentMsg, ControlsMsg, Header};
-use common::scenario::{Topology, TopologyKind};
-use common::transport::{
+use dstc_core::control::Broadcast;
+use dstc_core::scenario::{Topology, TopologyKind};
+use dstc_protocol::msg::{AgentMsg, ControlsMsg, Header};
+use dstc_transport::{
     cleanup_run_as, dead_nodes_as, Endpoint, Flavor, Futex, Publisher, Role, Socket, Subscriber, Topic,
     TransportConfig, WaitOutcome, WaitPolicy, Waiter, Wake,
 };
@@ -41,7 +41,7 @@ use common::transport::{
 const STOP: u64 = u64::MAX;
 /// Bytes of a real agent's samples in a run tagged `run` at step `step`: its control (header,
 /// controls and the telemetry of the row, ≈ 310 B) and a broadcast (header, mask, four
-/// values), as `common::msg` encodes them. Floor samples are this long (the floor writes only
+/// values), as `dstc_protocol::msg` encodes them. Floor samples are this long (the floor writes only
 /// id and step into them; decoding them is the real run's work, not IPC).
 fn real_sample_lens(run: u64, id: u32, step: u64) -> Result<(usize, usize)> {
     let mut buf = [0u8; 4096];
@@ -101,7 +101,7 @@ fn wait_name(w: WaitMode) -> &'static str {
     }
 }
 
-/// The iceoryx2 service type of every process (`common::transport::Flavor`).
+/// The iceoryx2 service type of every process (`dstc_transport::Flavor`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Trigger {
     /// the transport of `swarm run`: events through a futex word in shared memory
@@ -181,9 +181,9 @@ struct Cli {
 const MAX_AGENTS: usize = 1000;
 
 fn main() -> ExitCode {
-    let cli: Cli = common::node::parse_cli();
+    let cli: Cli = dstc_node::parse_cli();
     // As `swarm run`'s processes: a shell's soft limit (often 1024) is too low at large N.
-    common::node::raise_open_files_limit();
+    dstc_node::raise_open_files_limit();
     if cli.role.is_none() && (!(1..=MAX_AGENTS).contains(&cli.agents) || cli.steps == 0) {
         // Bad input, like a bad flag: one line, exit 2, nothing started.
         eprintln!(
@@ -364,7 +364,7 @@ fn child<F: Flavor>(cli: &Cli, role: RoleArg, run_id: &str) -> Result<()> {
         .max()
         .unwrap_or(0)
         .min(cli.agents.saturating_sub(1));
-    // As `common::node::transport_config`: the readers of control and states are the agent
+    // As `dstc_node::transport_config`: the readers of control and states are the agent
     // processes, and each controls publisher sends one sample per hosted agent.
     cfg.agent_processes = cli.agents.div_ceil(k);
     cfg.controls_per_step = k;
@@ -494,7 +494,7 @@ fn coordinator<F: Flavor>(
         WaitMode::Block => "block".to_string(),
         WaitMode::SpinThenBlock => format!("spin-then-block-{}us", cli.spin_us),
     };
-    let (control_bytes, broadcast_bytes) = real_sample_lens(common::msg::run_tag(&cfg.run_id), 1, 1000)?;
+    let (control_bytes, broadcast_bytes) = real_sample_lens(dstc_protocol::msg::run_tag(&cfg.run_id), 1, 1000)?;
     println!(
         "{{\"agents\":{n},\"agents_per_process\":{},\"steps\":{},\"us_per_step\":{:.1},\"p50_us\":{:.1},\"p99_us\":{:.1},\"pin\":\"{pin}\",\"wait\":\"{wait}\",\"trigger\":\"{}\",\"topology\":\"{:?}\",\"broadcast_every\":{},\"broadcasts\":{received},\"control_bytes\":{control_bytes},\"broadcast_bytes\":{broadcast_bytes}}}",
         cli.agents_per_process,
@@ -547,7 +547,7 @@ fn agent<F: Flavor>(
         let node = own.as_ref().unwrap_or(&ep);
         // As a real agent: its own broadcast service, and its neighbours' (read after their
         // sends). A step number of the same varint length as the paper run's (128..16384).
-        let (control_len, broadcast_len) = real_sample_lens(common::msg::run_tag(&cfg.run_id), *id, 1000)?;
+        let (control_len, broadcast_len) = real_sample_lens(dstc_protocol::msg::run_tag(&cfg.run_id), *id, 1000)?;
         let inbound = neighbours
             .iter()
             .map(|&j| node.subscriber(Topic::BroadcastFrom(j)))

@@ -5,9 +5,10 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use common::output::Summary;
-use common::scenario::{Resolved, Scenario, TopologyKind};
-use common::sim::{run_in_process, NullSink, Outcome};
+use dstc_core::scenario::{Resolved, Scenario, TopologyKind};
+use dstc_core::sim::{NullSink, Outcome};
+use dstc_protocol::run_in_process;
+use dstc_rundir::output::Summary;
 use serde::{Deserialize, Serialize};
 
 use super::child::{self, Finished};

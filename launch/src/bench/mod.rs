@@ -18,7 +18,7 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
-use common::transport::{Flavor, Futex, Socket};
+use dstc_transport::{Flavor, Futex, Socket};
 use serde::Serialize;
 
 use crate::cli::{PlacementArg, WaitArg};
@@ -211,8 +211,8 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
         }
     }
     if let Some(t) = &a.topology {
-        match t.parse::<common::scenario::TopologyKind>() {
-            Ok(common::scenario::TopologyKind::Edges | common::scenario::TopologyKind::Matrix) => {
+        match t.parse::<dstc_core::scenario::TopologyKind>() {
+            Ok(dstc_core::scenario::TopologyKind::Edges | dstc_core::scenario::TopologyKind::Matrix) => {
                 return bad(format!("--topology {t}: edges and matrix need a scenario file"));
             }
             Ok(_) => {}
@@ -239,7 +239,7 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
         }
         dt_s = r.scenario.dt;
     }
-    let cpus = common::node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
+    let cpus = dstc_node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
     let main_policies = agents
         .iter()
         .map(|&n| Policy::from_flags(a.placement, a.wait, a.spin_us, n, cpus))

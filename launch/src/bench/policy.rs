@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use crate::cli::{PlacementArg, WaitArg};
-use common::node::Placement;
+use dstc_node::Placement;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]

@@ -60,7 +60,7 @@ pub fn switch_text(c: &super::switch::SwitchCost) -> String {
 }
 
 fn allowed() -> Vec<usize> {
-    common::node::allowed_cpus().unwrap_or_default()
+    dstc_node::allowed_cpus().unwrap_or_default()
 }
 
 fn loadavg() -> [f64; 3] {
@@ -89,7 +89,7 @@ impl Machine {
             kernel,
             load_start: loadavg(),
             load_end: [f64::NAN; 3],
-            started_unix_s: common::node::unix_s(),
+            started_unix_s: dstc_node::unix_s(),
             finished_unix_s: 0.0,
             switch_start: super::switch::probe(&allowed()),
             switch_end: None,
@@ -98,7 +98,7 @@ impl Machine {
 
     pub fn finish(mut self) -> Self {
         self.load_end = loadavg();
-        self.finished_unix_s = common::node::unix_s();
+        self.finished_unix_s = dstc_node::unix_s();
         self.switch_end = Some(super::switch::probe(&allowed()));
         self
     }

@@ -46,7 +46,7 @@ pub fn probe(cpus: &[usize]) -> SwitchCost {
 fn round_trip_us(parent_cpu: usize, child_cpu: usize) -> std::io::Result<f64> {
     std::thread::scope(|s| {
         s.spawn(|| -> std::io::Result<f64> {
-            common::node::pin_to_cpu(parent_cpu)?;
+            dstc_node::pin_to_cpu(parent_cpu)?;
             let mut child = Command::new(std::env::current_exe()?)
                 .args(["bench", "--switch-probe-child", "--probe-cpu", &child_cpu.to_string()])
                 .stdin(Stdio::piped())
@@ -91,7 +91,7 @@ fn round_trip_us(parent_cpu: usize, child_cpu: usize) -> std::io::Result<f64> {
 /// stdin to stdout until EOF.
 pub fn child(cpu: Option<usize>) -> Result<(), crate::Failure> {
     if let Some(c) = cpu {
-        common::node::pin_to_cpu(c).map_err(|e| crate::Failure::Run(e.to_string()))?;
+        dstc_node::pin_to_cpu(c).map_err(|e| crate::Failure::Run(e.to_string()))?;
     }
     let (mut i, mut o) = (std::io::stdin().lock(), std::io::stdout().lock());
     let mut b = [0u8; 1];

@@ -19,9 +19,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use clap::Args;
-use common::output::Summary;
-use common::scenario::Scenario;
-use common::trigger::MechanismKind;
+use dstc_core::scenario::Scenario;
+use dstc_core::trigger::MechanismKind;
+use dstc_rundir::output::Summary;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::outdir;
@@ -167,7 +167,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         &resolved.graph,
         crate::run::auto_agents_per_process(base.agents),
         true,
-        common::node::raise_open_files_limit(),
+        dstc_node::raise_open_files_limit(),
     )?;
     if base.comm_delay_steps == 0 {
         return Err(Failure::Input(
@@ -385,7 +385,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         scenario: base.name.clone(),
         command,
         focus_uav: focus as u32 + 1,
-        channels: common::CHANNELS,
+        channels: dstc_core::CHANNELS,
         horizon_s: base.t_end,
         window_s: base.metrics.window_s,
         mechanisms: MechanismKind::ALL.iter().map(|m| m.name().to_string()).collect(),

@@ -1,7 +1,7 @@
 //! The paper's own numbers (Lu, Yuan & Wang 2025, Tables 2 and 3; UAV 2; channels V, φ, θ, ψ),
 //! printed beside ours. The paper has no periodic or `none` rows and no trigger counts.
 
-use common::trigger::MechanismKind;
+use dstc_core::trigger::MechanismKind;
 use serde::Serialize;
 
 /// One channel of Table 2: ISE, ITSE, IAE, ITAE, Mp, Ts (s) — m/s or deg.
@@ -17,7 +17,7 @@ pub struct Table2Row {
 
 impl Table2Row {
     /// Our run's row, from its channel metrics.
-    pub fn of(m: &common::metrics::ChannelMetrics) -> Self {
+    pub fn of(m: &dstc_core::metrics::ChannelMetrics) -> Self {
         row(m.ise, m.itse, m.iae, m.itae, m.mp, m.ts)
     }
 }
@@ -97,7 +97,7 @@ pub fn table3(m: MechanismKind) -> Option<[Table3Row; 4]> {
 mod tests {
     use super::*;
 
-    /// The paper's own arithmetic (spec §11.3): RMSE² × 30 s = ISE, 25 s / monitoring = the
+    /// The paper's own arithmetic (model.md §11.3): RMSE² × 30 s = ISE, 25 s / monitoring = the
     /// average interval, 1 − monitoring/5000 = the reduction. Catches a mistyped digit.
     #[test]
     fn paper_tables_are_self_consistent() {

@@ -2,7 +2,7 @@
 
 use std::fmt::Write;
 
-use common::trigger::MechanismKind;
+use dstc_core::trigger::MechanismKind;
 
 use super::paper;
 use super::tables::{RunRow, Set, Tables};
@@ -210,7 +210,7 @@ fn table2(o: &mut String, t: &Tables) {
     let _ = writeln!(
         o,
         "Raw errors `e = V − V_r` (m/s) and `φ − φ_r` (deg); Ts is the end of the last excursion \
-         outside 2 % of the initial error (spec §11.1).\n"
+         outside 2 % of the initial error (model.md §11.1).\n"
     );
     let _ = writeln!(o, "| run | ch | ISE | ITSE | IAE | ITAE | Mp | Ts (s) |");
     let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
@@ -243,7 +243,7 @@ fn table3(o: &mut String, t: &Tables) {
     let _ = writeln!(
         o,
         "Monitoring = steps at which the trigger rule was evaluated; reduction = 1 − monitoring / \
-         steps in the window; average interval = window / monitoring (the paper's definitions, spec \
+         steps in the window; average interval = window / monitoring (the paper's definitions, docs/model.md \
          §11.2). The paper prints no trigger counts.\n"
     );
     let _ = writeln!(
@@ -336,7 +336,7 @@ fn baseline(o: &mut String, t: &Tables) {
     let _ = writeln!(o, "## Fair baseline at equal accuracy\n");
     let _ = writeln!(
         o,
-        "With the paper's σ₁ = 0.001, DETCM and SETCM fire only at t = 0 (spec §9.4: an event needs \
+        "With the paper's σ₁ = 0.001, DETCM and SETCM fire only at t = 0 (model.md §9.4: an event needs \
          |ξ| ≥ √(Θ/σ₁) ≥ 31.6, which υ_V and e_ω never reach), so their neighbours fly the whole run \
          on the initial values, and their \"message count\" is no baseline. Compare therefore searches, \
          for each, the σ₁ at which it is **as accurate as DSTCM**, with in-process runs (bit-identical \
@@ -346,7 +346,7 @@ fn baseline(o: &mut String, t: &Tables) {
         o,
         "*Accuracy* = {}. ITAE is the Table-2 column in which the mechanisms differ (stale \
          neighbour values leave late residuals); ISE and RMSE move only in the 3rd–4th digit \
-         whatever the mechanism (spec §12.1), so \"equal RMSE\" would be met by any σ₁, even the \
+         whatever the mechanism (model.md §12.1), so \"equal RMSE\" would be met by any σ₁, even the \
          degenerate one. *Equal* = the ratio is at most 1 + {} %. Search: σ₁ on a log grid \
          σ₁·10^(j/2) over 10 decades; the chosen σ₁ is the smallest from which on every grid point \
          passes (accuracy is not monotone at small σ₁, where a few late events can make things \
@@ -553,7 +553,7 @@ fn disturbance(o: &mut String, t: &Tables, figs: &Figures) {
         o,
         "The scenario with its disturbances scaled by {} (`scenarios/{}.toml`; for the paper \
          scenario the same as the shipped `scenarios/disturbance-x8.toml`). The self-adjusting \
-         boundaries (spec §4.3) open outwards when an error comes within Δ of them: the opening is \
+         boundaries (model.md §4.3) open outwards when an error comes within Δ of them: the opening is \
          U − P₁ and P₂ − L against the nominal envelope [P₂, P₁], computed from the L/U columns of \
          `trajectory.csv`. UAV {} shown; \"widest\" is over all UAVs.\n",
         d.scale, d.scenario, t.focus_uav
@@ -617,7 +617,7 @@ fn disturbance(o: &mut String, t: &Tables, figs: &Figures) {
         if !div.is_empty() {
             let _ = writeln!(
                 o,
-                "\nAt this scale the margin is thin (spec §5.4: the boundaries hold with margins down \
+                "\nAt this scale the margin is thin (model.md §5.4: the boundaries hold with margins down \
                  to 10⁻³ between ×7.5 and ×8.5, and break at ×10), and which runs survive depends on \
                  small differences in the held neighbour values: diverged — {}. A diverged run stops \
                  at the step the error left its envelope, cleanly, with its results up to it.",
@@ -656,31 +656,31 @@ fn differences(o: &mut String, t: &Tables) {
         o,
         "- **Ts**: ours {ts} s (DSTCM) against the paper's ≈ 30 s. The paper's Ts ≈ 29.95–30 s means \
          its errors never stayed inside the 2 % band until the end of the record (ripple or \
-         disturbance residuals); ours settle at 4–6 s and stay (spec §12.1).\n\
+         disturbance residuals); ours settle at 4–6 s and stay (model.md §12.1).\n\
          - **DSTCM events in 25 s**: ours {mon} against the paper's 59 / 76 / 77 / 73. The velocity \
-         count is matched by the tuned constant of the derivative bound (M_1V = 74, spec §9.6, D12); \
+         count is matched by the tuned constant of the derivative bound (M_1V = 74, model.md §9.6, D12); \
          the attitude channels fire a little less often because our attitude errors settle sooner \
-         (the |ω_d| term shortens intervals only during transients). The reference implementation of \
-         the spec gives the same 59 / 67 / 69 / 66 (spec §12.2).\n\
+         (the |ω_d| term shortens intervals only during transients). An independent reference \
+         implementation gives the same 59 / 67 / 69 / 66 (model.md §12.2).\n\
          - **ISE / RMSE**: ours {ise} against 22.75 / 26.85 / 29.80 / 39.13. The closed loop follows \
          the designed trajectory e ≈ ½(P₁ + P₂) + hS almost exactly, so ISE is set by the envelopes \
-         and the linear shift S (spec §5.1, D3: it makes Mp = |e(0)| as in Table 2 and matches V's \
+         and the linear shift S (model.md §5.1, D3: it makes Mp = |e(0)| as in Table 2 and matches V's \
          ISE); the paper's attitude channels fit a faster-decaying shift. RMSE = √(ISE/30) follows.\n\
          - **ITAE**: ours {itae} against 26.05 / 18.07 / 22.26 / 24.29 — the paper's larger \
          time-weighted errors point to a persistent small residual in its simulation. The ordering \
          holds: with the paper's σ₁ our DETCM's ITAE exceeds DSTCM's by {gap} (V / φ / θ / ψ; the \
          paper: {paper_gap}), because its neighbours hold the t = 0 values all run.\n\
-         - **DETCM/SETCM with the paper's σ₁** send one value per signal, at t = 0 (spec §9.4, D15) — \
+         - **DETCM/SETCM with the paper's σ₁** send one value per signal, at t = 0 (model.md §9.4, D15) — \
          a finding reproduced, not fixed; the paper lists only their monitoring (5000) and \
          interval (0.005 s = 25 s / 5000), which we match. The fair comparison is the tuned baseline \
          above.\n\
-         - **Delivery delay**: a broadcast is used by the neighbours from the next step (spec §9.1, \
+         - **Delivery delay**: a broadcast is used by the neighbours from the next step (model.md §9.1, \
          the order a lockstep run of separate processes gives); the paper's idealised zero delay \
          changes the metrics only in the 4th–5th digit.\n\
          - **IT2 fuzzy basis** (docs/deviations.md): the firing strengths are normalised per input \
          before they are multiplied — the same basis (the products factorise), without the 0/0 \
          underflow of the literal form far from every centre; it changes no number here.\n\
-         - **Unknown values chosen** (J_xx, J_yy, J_zz, K₁, Δ, the fuzzy sets, ζ₀, M_k): spec §14 \
+         - **Unknown values chosen** (J_xx, J_yy, J_zz, K₁, Δ, the fuzzy sets, ζ₀, M_k): model.md §14 \
          and docs/deviations.md, D1–D16.\n"
     );
 }

@@ -3,9 +3,9 @@
 
 use std::collections::BTreeMap;
 
-use common::metrics::ChannelMetrics;
-use common::output::Summary;
-use common::trigger::MechanismKind;
+use dstc_core::metrics::ChannelMetrics;
+use dstc_core::trigger::MechanismKind;
+use dstc_rundir::output::Summary;
 use serde::Serialize;
 
 use super::paper::{self, Table2Row, Table3Row};
@@ -336,8 +336,9 @@ pub fn monitoring_window(row: &RunRow) -> u64 {
 mod tests {
     use super::*;
     use crate::compare::traj::SyncTotals;
-    use common::scenario::Scenario;
-    use common::sim::{run_in_process, summarize, Recorder, RunFiles};
+    use dstc_core::scenario::Scenario;
+    use dstc_protocol::run_in_process;
+    use dstc_rundir::{summarize, Recorder, RunFiles};
 
     fn summary_of(m: MechanismKind) -> Summary {
         let dir = std::env::temp_dir().join(format!("swarm-compare-tables-{}-{}", m.name(), std::process::id()));

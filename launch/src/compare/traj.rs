@@ -1,13 +1,13 @@
 //! What compare reads from a run's `trajectory.csv` beyond its summary: the synchronisation
-//! metric over the graph, and how far the self-adjusting boundaries opened (spec §4.3).
+//! metric over the graph, and how far the self-adjusting boundaries opened (model.md §4.3).
 
 use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 
-use common::perf::{ChannelParams, PerformanceBound, PerformanceFunction};
-use common::scenario::Resolved;
-use common::CHANNELS;
+use dstc_core::perf::{ChannelParams, PerformanceBound, PerformanceFunction};
+use dstc_core::scenario::Resolved;
+use dstc_core::CHANNELS;
 use serde::Serialize;
 
 use crate::Failure;
@@ -171,7 +171,7 @@ fn nominal(p: &ChannelParams, e0: f64) -> PerformanceBound {
             eta_inf: p.eta_inf,
             t_f: p.t_f,
         },
-        s0: common::sgn(e0),
+        s0: dstc_core::sgn(e0),
         p1: p.p1,
         p2: p.p2,
     }
@@ -279,7 +279,7 @@ pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::scenario::Scenario;
+    use dstc_core::scenario::Scenario;
 
     /// A 3-UAV star: edges (1,2) and (1,3), weight 1.
     fn star() -> Vec<Vec<(u32, f64)>> {
@@ -313,8 +313,8 @@ mod tests {
             agents: 2,
             dt: 0.5,
             t_end: 1.0,
-            topology: common::scenario::Topology {
-                kind: common::scenario::TopologyKind::Line,
+            topology: dstc_core::scenario::Topology {
+                kind: dstc_core::scenario::TopologyKind::Line,
                 ..Default::default()
             },
             initial: None,
@@ -324,7 +324,7 @@ mod tests {
         let r = s.resolve().unwrap();
         let p = s.controller.attitude;
         let env = nominal(&p, -1.0).eval(0.5);
-        let header = common::output::trajectory_header();
+        let header = dstc_rundir::output::trajectory_header();
         let cols = Columns::from_header(&header).unwrap();
         let width = header.split(',').count();
         let row = |k: u64, uav: u32, e: f64, up_extra: f64| {

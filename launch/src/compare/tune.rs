@@ -4,16 +4,17 @@
 //! Accuracy = UAV 2's ITAE, channel by channel relative to DSTCM's, averaged over the four
 //! channels ([`accuracy_ratio`]). ITAE is the Table-2 column in which the mechanisms differ
 //! (stale neighbour values show up as late residuals); ISE and RMSE move only in the 3rd–4th
-//! digit (spec §12.1), so "equal RMSE" would be met by any σ₁, even the degenerate one.
+//! digit (model.md §12.1), so "equal RMSE" would be met by any σ₁, even the degenerate one.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use common::control::{Broadcast, Telemetry};
-use common::metrics::{ChannelMetrics, SwarmMetrics};
-use common::model::{Controls, UavState};
-use common::scenario::Scenario;
-use common::sim::{run_in_process, Outcome, StepSink};
-use common::trigger::MechanismKind;
+use dstc_core::control::{Broadcast, Telemetry};
+use dstc_core::metrics::{ChannelMetrics, SwarmMetrics};
+use dstc_core::model::{Controls, UavState};
+use dstc_core::scenario::Scenario;
+use dstc_core::sim::{Outcome, StepSink};
+use dstc_core::trigger::MechanismKind;
+use dstc_protocol::run_in_process;
 use serde::Serialize;
 
 use super::traj::{SyncMetric, SyncTotals};

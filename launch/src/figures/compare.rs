@@ -11,7 +11,7 @@ use super::output::DrawResult;
 use super::style::{self, Curve, PAPER_ORDER};
 use super::tracking::{self, Grid, COMMAND, STATE};
 use super::triggers::{self, IntervalSeries, RasterRow, SIGNAL};
-use common::CHANNELS;
+use dstc_core::CHANNELS;
 
 /// The compared runs with their labels and colours.
 pub struct RunSet<'a> {
@@ -435,7 +435,7 @@ pub fn metrics<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &RunSet) ->
             s.tag()
         ),
     )?;
-    type Get = fn(&common::metrics::ChannelMetrics) -> f64;
+    type Get = fn(&dstc_core::metrics::ChannelMetrics) -> f64;
     let panels: [(&str, Get); 4] = [
         ("ISE (unit² · s)", |m| m.ise),
         ("ITAE (unit · s²)", |m| m.itae),

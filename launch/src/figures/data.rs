@@ -9,9 +9,9 @@ use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 
-use common::output::Summary;
-use common::scenario::Scenario;
-use common::{CHANNELS, R2D};
+use dstc_core::scenario::Scenario;
+use dstc_core::{CHANNELS, R2D};
+use dstc_rundir::output::Summary;
 
 use super::decimate::{bucket_size, Band, BandDecimator, MinMax, Series};
 use super::lyapunov::{self, LyapunovSums};
@@ -607,7 +607,7 @@ mod tests {
     }
 
     fn header() -> String {
-        common::output::trajectory_header()
+        dstc_rundir::output::trajectory_header()
     }
 
     /// A row of `trajectory.csv` with every value 0 except the named ones.

@@ -1,6 +1,6 @@
 //! Decimation of long time series to a bounded number of points that keeps every peak.
 //!
-//! A plain stride would drop the one-step spikes of `e_ω` at command jumps (spec §7.4), so each
+//! A plain stride would drop the one-step spikes of `e_ω` at command jumps (model.md §7.4), so each
 //! bucket of samples is replaced by its minimum and its maximum, in time order.
 
 /// `(t, y)` points of one curve (s, unit of the quantity).

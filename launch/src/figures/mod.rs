@@ -94,9 +94,9 @@ pub fn report_command(run_dir: &Path, out: Option<&Path>) -> Result<(), Failure>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::scenario::Scenario;
-    use common::sim::{self, Recorder, RunFiles};
-    use common::trigger::MechanismKind;
+    use dstc_core::scenario::Scenario;
+    use dstc_core::trigger::MechanismKind;
+    use dstc_rundir::{Recorder, RunFiles};
 
     fn scratch(tag: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("swarm-figures-{tag}-{}", std::process::id()));
@@ -116,8 +116,8 @@ mod tests {
         std::fs::create_dir_all(dir).unwrap();
         let files = RunFiles::new(dir);
         let mut rec = Recorder::create(&files, &r).unwrap();
-        let res = sim::run_in_process(&r, &[], &mut rec, |_| {}).unwrap();
-        let summary = sim::summarize(&r, rec, &res, 0.0).unwrap();
+        let res = dstc_protocol::run_in_process(&r, &[], &mut rec, |_| {}).unwrap();
+        let summary = dstc_rundir::summarize(&r, rec, &res, 0.0).unwrap();
         std::fs::write(files.summary(), serde_json::to_string_pretty(&summary).unwrap()).unwrap();
         std::fs::write(dir.join("scenario.toml"), r.scenario.to_toml().unwrap()).unwrap();
     }

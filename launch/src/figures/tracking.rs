@@ -10,7 +10,7 @@ use plotters::prelude::*;
 use super::data::{Marks, Run};
 use super::output::DrawResult;
 use super::style::{self, Curve, Shade, PAPER_ORDER};
-use common::CHANNELS;
+use dstc_core::CHANNELS;
 
 pub const STATE: [&str; 4] = ["V", "phi", "theta", "psi"];
 pub const COMMAND: [&str; 4] = ["V_r", "phi_r", "theta_r", "psi_r"];
@@ -129,7 +129,7 @@ fn grid<'a>(run: &'a Run, title: String, y_name: &'a str) -> Grid<'a> {
     }
 }
 
-/// `fig6_transformed_errors`: E of every UAV inside its boundaries L, U (spec §4.3, §5.1).
+/// `fig6_transformed_errors`: E of every UAV inside its boundaries L, U (model.md §4.3, §5.1).
 pub fn fig6<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> DrawResult {
     let title = format!(
         "Transformed errors E with self-adjusting boundaries L, U (cf. Fig. 6) — {}",
@@ -190,13 +190,13 @@ pub fn fig7<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dra
     })
 }
 
-/// `upsilon_barrier`: υ = ln((E − L)/(U − E)) per channel (spec §5.2) — 0 mid-envelope, ±∞ at a
+/// `upsilon_barrier`: υ = ln((E − L)/(U − E)) per channel (model.md §5.2) — 0 mid-envelope, ±∞ at a
 /// boundary; the velocity υ is what the velocity layer broadcasts.
 pub fn upsilon<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> DrawResult {
     let body = style::title(
         root,
         &format!(
-            "Barrier coordinates υ = ln((E − L)/(U − E)), spec §5.2 — {}",
+            "Barrier coordinates υ = ln((E − L)/(U − E)), model.md §5.2 — {}",
             style::run_tag(run)
         ),
     )?;

@@ -14,7 +14,7 @@ use super::style::{self, Curve, PAPER_ORDER};
 /// Above this many events per series, markers and stems become a plain (decimated) line.
 const MAX_MARKERS: usize = 400;
 
-/// The signal each channel broadcasts (spec §9.1) and its axis title.
+/// The signal each channel broadcasts (model.md §9.1) and its axis title.
 pub const SIGNAL: [(&str, &str); 4] = [
     ("upsilon_velocity", "υ_V (dimensionless)"),
     ("e_omega_p", "e_p (deg/s)"),

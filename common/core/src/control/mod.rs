@@ -1,0 +1,471 @@
+//! The distributed controller of one UAV (model.md §6–§7) and the **agent step** of §13, split in
+//! its two causal phases: [`AgentController::sense`] (transforms, virtual rate, triggers —
+//! steps 2–3) and [`AgentController::act`] (thrust and surfaces from the held neighbour values,
+//! adaptive laws — step 4).
+
+mod commands;
+mod inbox;
+
+pub use commands::{CommandProfile, Commands};
+pub use inbox::{Broadcast, Inbox, NeighbourValues};
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::fuzzy::{It2Basis, It2System};
+use crate::model::{Aerodynamics, Controls, FixedWingParams, RollPitchTrig, UavState};
+use crate::perf::{ChannelOutput, ChannelParams, ErrorTransform};
+use crate::trigger::{MechanismKind, Trigger, TriggerMechanism, TriggerOutcome, TriggerParams};
+use crate::{D2R, R2D};
+
+/// Controller gains of §7.6.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gains {
+    /// `λ_V`: velocity consensus coupling.
+    pub lambda_v: f64,
+    /// `k_V`: velocity feedback.
+    pub k_v: f64,
+    /// `l_{V1}, l_{V2}`: robust-term widths.
+    pub l_v1: f64,
+    pub l_v2: f64,
+    /// `o_V`: leak of the velocity adaptive law (1/s).
+    pub o_v: f64,
+    /// `λ_ω`: rate consensus coupling (same on all three axes).
+    pub lambda_omega: f64,
+    /// `K₁`: attitude feedback — chosen, D8.
+    pub k1: f64,
+    /// `K₂`: rate feedback.
+    pub k2: f64,
+    pub l_omega1: f64,
+    pub l_omega2: f64,
+    /// `o_ω`: leak of the rate adaptive law (1/s).
+    pub o_omega: f64,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self {
+            lambda_v: 10.0,
+            k_v: 20.0,
+            l_v1: 1.0,
+            l_v2: 1.0,
+            o_v: 5.0,
+            lambda_omega: 20.0,
+            k1: 10.0,
+            k2: 20.0,
+            l_omega1: 1.0,
+            l_omega2: 1.0,
+            o_omega: 1.0,
+        }
+    }
+}
+
+/// Which own value enters the consensus terms (§6.5c, D6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ConsensusOwn {
+    /// The agent's own current value (default; stable).
+    Current,
+    /// The agent's own last broadcast value (the paper's literal form; diverges under DSTCM).
+    Sampled,
+}
+
+/// The singular `υ⁻¹` term of (P38) (§6.5a, D5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SingularTerm {
+    /// Omitted (default).
+    Omit,
+    /// Regularised `c_s υ/((υ² + ε_s²)F)`, `c_s = 0.5`, `ε_s = 0.2`.
+    Reg,
+}
+
+/// Everything one agent's controller needs besides its neighbours (model.md §5.5, §7.6, §8, §9).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerParams {
+    pub velocity: ChannelParams,
+    pub attitude: ChannelParams,
+    pub gains: Gains,
+    pub fuzzy: It2Basis,
+    pub trigger: TriggerParams,
+    pub consensus_own: ConsensusOwn,
+    pub singular: SingularTerm,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self {
+            velocity: ChannelParams::paper_velocity(),
+            attitude: ChannelParams::paper_attitude(),
+            gains: Gains::default(),
+            fuzzy: It2Basis::default(),
+            trigger: TriggerParams::default(),
+            consensus_own: ConsensusOwn::Current,
+            singular: SingularTerm::Omit,
+        }
+    }
+}
+
+/// What one agent step reports besides its controls: the quantities of `trajectory.csv` and
+/// the metrics (§11), fixed-size so it can travel in a control message.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Telemetry {
+    /// Airspeed `V` (m/s).
+    pub airspeed_mps: f64,
+    /// Commands `V_r` (m/s) and `φ_r` (deg).
+    pub v_ref_mps: f64,
+    pub att_ref_deg: [f64; 3],
+    /// Per channel (velocity, roll, pitch, yaw): raw error `e`, shifted `E`, boundaries `L`, `U`,
+    /// transformed `υ` (m/s or deg; υ dimensionless).
+    pub e: [f64; 4],
+    pub big_e: [f64; 4],
+    pub lower: [f64; 4],
+    pub upper: [f64; 4],
+    pub upsilon: [f64; 4],
+    /// Rate errors `e_ω` and virtual rates `ω_d` (deg/s).
+    pub e_omega_dps: [f64; 3],
+    pub omega_d_dps: [f64; 3],
+    /// Adaptive estimates `Φ̂_V`, `Φ̂_ω`.
+    pub phi_hat_v: f64,
+    pub phi_hat_omega: f64,
+    /// Bit c: channel c was monitored / fired at this step.
+    pub monitored_mask: u8,
+    pub fired_mask: u8,
+}
+
+/// A constraint violation found at a step (§5.4): `Π ∉ (0,1)` or a non-finite quantity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Violation {
+    /// Channel index into [`crate::CHANNELS`].
+    pub channel: u8,
+}
+
+/// Results of the sense phase kept for the act phase of the same step.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sensed {
+    ch: [ChannelOutput; 4],
+    aero_force: Vector3<f64>,
+    /// The sensed state with the sin/cos of its roll and pitch (for `R₂`, `R₂⁻¹` and
+    /// gravity); `None` once `act` has used it.
+    state: Option<(UavState, RollPitchTrig)>,
+    e_omega: Vector3<f64>,
+    omega_d_dot: Vector3<f64>,
+    sigma_v: f64,
+    s_omega: [f64; 3],
+    cmd: Commands,
+    outcomes: [TriggerOutcome; 4],
+    qbar_ok: bool,
+    moment: Vector3<f64>,
+    control_matrix: nalgebra::Matrix3<f64>,
+    omega_d: Vector3<f64>,
+}
+
+/// The controller of one UAV with all its internal state (transforms, adaptive estimates,
+/// triggers, last virtual rate). Plain data; cloning it forks the controller.
+#[derive(Clone, Debug)]
+pub struct AgentController {
+    id: u32,
+    params: ControllerParams,
+    /// `params.fuzzy` ready to evaluate (its constants computed once).
+    fuzzy: It2System,
+    airframe: FixedWingParams,
+    inertia: nalgebra::Matrix3<f64>,
+    dt: f64,
+    lambda_max: f64,
+    transforms: Option<[ErrorTransform; 4]>,
+    triggers: [Trigger; 4],
+    phi_hat_v: f64,
+    phi_hat_omega: f64,
+    omega_d_prev: Option<Vector3<f64>>,
+    sensed: Sensed,
+    origin_t: f64,
+}
+
+impl AgentController {
+    /// A controller for UAV `id` (1-based) whose transforms start at the first `sense` call.
+    /// `lambda_max` is `λ_max(𝓛)` of the communication graph (§9.6).
+    pub fn new(
+        id: u32,
+        params: ControllerParams,
+        airframe: FixedWingParams,
+        mechanism: MechanismKind,
+        dt: f64,
+        lambda_max: f64,
+    ) -> Self {
+        let trig = Trigger::new(mechanism, params.trigger, dt);
+        Self {
+            id,
+            params,
+            fuzzy: params.fuzzy.system(),
+            airframe,
+            inertia: airframe.inertia(),
+            dt,
+            lambda_max,
+            transforms: None,
+            triggers: [trig; 4],
+            phi_hat_v: 0.0,
+            phi_hat_omega: 0.0,
+            omega_d_prev: None,
+            sensed: Sensed::default(),
+            origin_t: 0.0,
+        }
+    }
+
+    pub fn id(&self) -> u32 {
+        self.id
+    }
+
+    pub fn mechanism(&self) -> MechanismKind {
+        self.triggers[0].kind()
+    }
+
+    /// Steps 2–3 of §13 at step `k`, time `t`: air data, the four channel transforms (advancing
+    /// their boundaries), the virtual rate `ω_d`, the rate error, and the triggers. Returns the
+    /// broadcast of this step (possibly empty) or the violated channel.
+    pub fn sense(&mut self, k: u64, t: f64, s: &UavState, cmd: &Commands) -> Result<Broadcast, Violation> {
+        let p = &self.params;
+        let g = &p.gains;
+        let dt = self.dt;
+        let aero = Aerodynamics::of(&self.airframe, s);
+        let v_air = aero.air.airspeed_mps;
+        let att_deg = s.euler_rad * R2D;
+        let e_raw = [
+            v_air - cmd.v_ref_mps,
+            att_deg.x - cmd.att_ref_deg[0],
+            att_deg.y - cmd.att_ref_deg[1],
+            att_deg.z - cmd.att_ref_deg[2],
+        ];
+        if self.transforms.is_none() {
+            self.origin_t = t;
+            self.transforms = Some([
+                ErrorTransform::new(p.velocity, e_raw[0], t),
+                ErrorTransform::new(p.attitude, e_raw[1], t),
+                ErrorTransform::new(p.attitude, e_raw[2], t),
+                ErrorTransform::new(p.attitude, e_raw[3], t),
+            ]);
+        }
+        let Some(tr) = self.transforms.as_mut() else {
+            unreachable!("initialised above")
+        };
+        let mut ch = [ChannelOutput::default(); 4];
+        for c in 0..4 {
+            ch[c] = tr[c].step(e_raw[c], t, dt);
+        }
+        if let Some(c) = (0..4).find(|&c| !ch[c].holds()) {
+            return Err(Violation { channel: c as u8 });
+        }
+
+        // Virtual rate (P71): φ̇* = φ̇_r + hṠ + F⁻¹(−K₁υ − ς), ω_d = R₂(φ) φ̇* (deg/s).
+        let mut att_dot_star = Vector3::zeros();
+        for l in 0..3 {
+            let o = &ch[l + 1];
+            att_dot_star[l] = cmd.att_ref_rate_dps[l] + o.h_s_dot + (-g.k1 * o.upsilon - o.varsigma) / o.gain_f;
+        }
+        let trig = RollPitchTrig::of(&s.euler_rad);
+        let omega_d = trig.r2_euler_to_rates() * att_dot_star;
+        let e_omega = s.rates_body_radps * R2D - omega_d;
+        let omega_d_dot = match self.omega_d_prev {
+            Some(prev) => (omega_d - prev) / dt,
+            None => Vector3::zeros(),
+        };
+        self.omega_d_prev = Some(omega_d);
+
+        // Fuzzy bases (§8): Σ_V over the three body axes, S_ωlᵀS_ωl per rate channel.
+        let fz = &self.fuzzy;
+        let v = &s.vel_body_mps;
+        let ups_v = ch[0].upsilon;
+        let sigma_v = if v_air > 0.0 {
+            // The first input is the same on the three axes: its memberships once.
+            let m_ups = fz.memberships(ups_v / 2.0);
+            (0..3)
+                .map(|a| v[a] * v[a] * fz.norm_sq_with(&m_ups, v[a] / v_air))
+                .sum::<f64>()
+                / (v_air * v_air)
+        } else {
+            0.0
+        };
+        let mut s_omega = [0.0; 3];
+        for l in 0..3 {
+            s_omega[l] = fz.norm_sq(ch[l + 1].upsilon, e_omega[l] / 5.0);
+        }
+
+        // Communication (§9): one trigger per signal; M_k from the current Φ̂ (§13 step 3).
+        let lm = self.lambda_max;
+        let tp = &p.trigger;
+        let mut outcomes = [TriggerOutcome::default(); 4];
+        let (f_v, phi_v) = (ch[0].gain_f, self.phi_hat_v);
+        outcomes[0] = self.triggers[0].evaluate(k, ups_v, &|| {
+            tp.m1_velocity
+                + (lm * g.lambda_v
+                    + g.k_v
+                    + f_v * f_v / (2.0 * g.l_v2 * g.l_v2)
+                    + f_v * f_v * phi_v * sigma_v / (2.0 * g.l_v1 * g.l_v1))
+                    * ups_v.abs()
+        });
+        for l in 0..3 {
+            let (x, f_l, ups_l, wd, s_l, phi_w) = (
+                e_omega[l],
+                ch[l + 1].gain_f,
+                ch[l + 1].upsilon,
+                omega_d[l],
+                s_omega[l],
+                self.phi_hat_omega,
+            );
+            outcomes[l + 1] = self.triggers[l + 1].evaluate(k, x, &|| {
+                tp.m1_omega
+                    + (g.k2
+                        + lm * g.lambda_omega
+                        + 1.0 / (2.0 * g.l_omega2 * g.l_omega2)
+                        + phi_w * s_l / (2.0 * g.l_omega1 * g.l_omega1))
+                        * x.abs()
+                    + f_l * ups_l.abs()
+                    + tp.c_omega_d * wd.abs()
+            });
+        }
+        let mut b = Broadcast {
+            uav: self.id,
+            step: k,
+            mask: 0,
+            values: [0.0; 4],
+        };
+        let values = [ups_v, e_omega[0], e_omega[1], e_omega[2]];
+        for c in 0..4 {
+            if outcomes[c].fired {
+                b.mask |= 1 << c;
+                b.values[c] = values[c];
+            }
+        }
+        self.sensed = Sensed {
+            ch,
+            aero_force: aero.force_body_n,
+            state: Some((*s, trig)),
+            e_omega,
+            omega_d_dot,
+            sigma_v,
+            s_omega,
+            cmd: *cmd,
+            outcomes,
+            qbar_ok: aero.air.qbar_pa > 0.0,
+            moment: aero.moment_body_nm,
+            control_matrix: aero.control_effectiveness,
+            omega_d,
+        };
+        Ok(b)
+    }
+
+    /// Step 4 of §13: thrust (P38) and surfaces (P70) from this step's sensed values and the
+    /// neighbour values held in `nb` (what arrived by the end of the previous step), then the
+    /// Euler step of both adaptive laws (P39, P72). Call once after each successful `sense`.
+    pub fn act(&mut self, nb: &NeighbourValues) -> (Controls, Telemetry) {
+        let p = &self.params;
+        let g = &p.gains;
+        let dt = self.dt;
+        let se = &self.sensed;
+        let Some((s, trig)) = se.state else {
+            return (Controls::default(), Telemetry::default());
+        };
+        let ch = &se.ch;
+        let af = &self.airframe;
+        let v_air = s.airspeed_mps();
+        let comm = self.mechanism() != MechanismKind::None;
+
+        // Consensus terms with the own current (or sampled) value and neighbours' held values.
+        let own = match p.consensus_own {
+            ConsensusOwn::Current => [ch[0].upsilon, se.e_omega[0], se.e_omega[1], se.e_omega[2]],
+            ConsensusOwn::Sampled => [0, 1, 2, 3].map(|c| self.triggers[c].held()),
+        };
+        let cons = if comm { nb.consensus(&own) } else { [0.0; 4] };
+
+        // Velocity layer (P38, P39).
+        let v = &s.vel_body_mps;
+        let g_body = trig.gravity_body(af.gravity_mps2);
+        let vel = &ch[0];
+        let (f_v, ups_v) = (vel.gain_f, vel.upsilon);
+        let omega_v = v.dot(&(g_body + se.aero_force / af.mass_kg)) / v_air - se.cmd.v_ref_rate_mps2 - vel.h_s_dot;
+        let chi = v.x / (af.mass_kg * v_air);
+        let mut bracket = (-g.lambda_v * cons[0] - g.k_v * ups_v - vel.varsigma) / f_v
+            - omega_v
+            - f_v * self.phi_hat_v * se.sigma_v * ups_v / (2.0 * g.l_v1 * g.l_v1)
+            - f_v * ups_v / (2.0 * g.l_v2 * g.l_v2);
+        if p.singular == SingularTerm::Reg {
+            let (c_s, eps) = (0.5, 0.2);
+            bracket -= c_s * ups_v / ((ups_v * ups_v + eps * eps) * f_v);
+        }
+        let thrust = bracket / chi;
+        let phi_v_dot = f_v * f_v * ups_v * ups_v * se.sigma_v / (2.0 * g.l_v1 * g.l_v1) - g.o_v * self.phi_hat_v;
+
+        // Attitude layer (P70, P72), deg/s².
+        let e_w = se.e_omega;
+        let upsilon_w = Vector3::new(e_w[0] * se.s_omega[0], e_w[1] * se.s_omega[1], e_w[2] * se.s_omega[2]);
+        let f_ups = Vector3::new(
+            ch[1].gain_f * ch[1].upsilon,
+            ch[2].gain_f * ch[2].upsilon,
+            ch[3].gain_f * ch[3].upsilon,
+        );
+        let eta_phi = upsilon_w * (self.phi_hat_omega / (2.0 * g.l_omega1 * g.l_omega1))
+            + e_w / (2.0 * g.l_omega2 * g.l_omega2)
+            + trig.r2_inv_rates_to_euler().transpose() * f_ups;
+        let c_w = Vector3::new(cons[1], cons[2], cons[3]);
+        let w_dot_cmd = -e_w * g.k2 - eta_phi - c_w * g.lambda_omega + se.omega_d_dot;
+        let w = &s.rates_body_radps;
+        let jw = self.inertia * w;
+        let rhs = self.inertia * (w_dot_cmd * D2R) + w.cross(&jw) - se.moment;
+        let surfaces = if se.qbar_ok {
+            se.control_matrix
+                .lu()
+                .solve(&rhs)
+                .unwrap_or_else(|| Vector3::repeat(f64::NAN))
+        } else {
+            Vector3::repeat(f64::NAN)
+        };
+        let phi_w_dot = e_w.dot(&upsilon_w) / (2.0 * g.l_omega1 * g.l_omega1) - g.o_omega * self.phi_hat_omega;
+
+        let telemetry = Telemetry {
+            airspeed_mps: v_air,
+            v_ref_mps: se.cmd.v_ref_mps,
+            att_ref_deg: se.cmd.att_ref_deg,
+            e: ch.map(|o| o.e),
+            big_e: ch.map(|o| o.big_e),
+            lower: ch.map(|o| o.lower),
+            upper: ch.map(|o| o.upper),
+            upsilon: ch.map(|o| o.upsilon),
+            e_omega_dps: [e_w[0], e_w[1], e_w[2]],
+            omega_d_dps: [se.omega_d[0], se.omega_d[1], se.omega_d[2]],
+            phi_hat_v: self.phi_hat_v,
+            phi_hat_omega: self.phi_hat_omega,
+            monitored_mask: mask(se.outcomes.map(|o| o.monitored)),
+            fired_mask: mask(se.outcomes.map(|o| o.fired)),
+        };
+        self.phi_hat_v += dt * phi_v_dot;
+        self.phi_hat_omega += dt * phi_w_dot;
+        self.sensed.state = None;
+        (
+            Controls {
+                thrust_n: thrust,
+                surfaces_rad: surfaces,
+            },
+            telemetry,
+        )
+    }
+
+    /// The full agent step (sense, then act) for a delivery delay ≥ 1, where the held values
+    /// do not depend on this step's broadcasts.
+    pub fn step(
+        &mut self,
+        k: u64,
+        t: f64,
+        s: &UavState,
+        cmd: &Commands,
+        nb: &NeighbourValues,
+    ) -> Result<(Broadcast, Controls, Telemetry), Violation> {
+        let b = self.sense(k, t, s, cmd)?;
+        let (u, tel) = self.act(nb);
+        Ok((b, u, tel))
+    }
+}
+
+fn mask(bits: [bool; 4]) -> u8 {
+    bits.iter().enumerate().fold(0, |m, (i, &b)| m | ((b as u8) << i))
+}

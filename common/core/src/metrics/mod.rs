@@ -1,0 +1,259 @@
+//! Metrics of model.md §11 per UAV per channel: ISE, ITSE, IAE, ITAE, Mp, Ts, RMSE; trigger and
+//! monitoring counts with inter-event intervals; the constraint monitor `L < E < U`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::Telemetry;
+
+/// Running sums for one channel of one UAV. Errors in m/s (velocity) or degrees (attitude).
+#[derive(Clone, Debug, Default)]
+pub struct ChannelAccumulator {
+    ise: f64,
+    itse: f64,
+    iae: f64,
+    itae: f64,
+    mp: f64,
+    e0: Option<f64>,
+    /// Last index `k` with `|e_k| > band·|e_0|`.
+    last_outside: Option<u64>,
+    samples: u64,
+    triggers: u64,
+    monitoring: u64,
+    triggers_window: u64,
+    monitoring_window: u64,
+    last_fire: Option<u64>,
+    first_fire: Option<u64>,
+    min_gap: Option<u64>,
+    violations: u64,
+    min_margin: f64,
+}
+
+/// Final metrics of one channel (the `channels.<name>` object of `summary.json`). The default
+/// is a channel that never ran: every count and integral 0, no intervals.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ChannelMetrics {
+    /// Broadcasts over the whole run (including t = 0).
+    pub triggers: u64,
+    /// Steps at which the trigger rule was evaluated, whole run.
+    pub monitoring: u64,
+    /// The same two counts over the Table-3 window `[0, window_s)`.
+    pub triggers_window: u64,
+    pub monitoring_window: u64,
+    /// Shortest and mean actual interval between consecutive broadcasts (s); null with < 2.
+    pub min_interval_s: Option<f64>,
+    pub avg_interval_s: Option<f64>,
+    /// The paper's "average interval": window / monitoring_window (s, §11.2).
+    pub avg_interval_paper_s: Option<f64>,
+    /// Reduction of monitoring against every-step monitoring over the window (%, §11.2).
+    pub reduction_pct: f64,
+    pub ise: f64,
+    pub itse: f64,
+    pub iae: f64,
+    pub itae: f64,
+    /// `max |e_k|`.
+    pub mp: f64,
+    /// `(k* + 1)Δt`, k* the last index outside the settling band (s).
+    pub ts: f64,
+    /// `√(ISE / T)`.
+    pub rmse: f64,
+    /// Steps with `Π ∉ (0,1)`, and the smallest `min(Π, 1−Π)` seen.
+    pub violations: u64,
+    pub min_margin: f64,
+}
+
+impl ChannelAccumulator {
+    pub fn new() -> Self {
+        Self {
+            min_margin: f64::INFINITY,
+            ..Self::default()
+        }
+    }
+
+    /// Adds step `k` (time `t`, before integration) of one channel.
+    #[allow(clippy::too_many_arguments)]
+    pub fn add(
+        &mut self,
+        k: u64,
+        t: f64,
+        dt: f64,
+        in_window: bool,
+        e: f64,
+        (lower, big_e, upper): (f64, f64, f64),
+        monitored: bool,
+        fired: bool,
+        band: f64,
+    ) {
+        let e0 = *self.e0.get_or_insert(e);
+        self.ise += e * e * dt;
+        self.itse += t * e * e * dt;
+        self.iae += e.abs() * dt;
+        self.itae += t * e.abs() * dt;
+        self.mp = self.mp.max(e.abs());
+        if e.abs() > band * e0.abs() {
+            self.last_outside = Some(k);
+        }
+        self.samples += 1;
+        if monitored {
+            self.monitoring += 1;
+            self.monitoring_window += in_window as u64;
+        }
+        if fired {
+            self.triggers += 1;
+            self.triggers_window += in_window as u64;
+            if let Some(prev) = self.last_fire {
+                let gap = k - prev;
+                self.min_gap = Some(self.min_gap.map_or(gap, |g| g.min(gap)));
+            }
+            self.first_fire.get_or_insert(k);
+            self.last_fire = Some(k);
+        }
+        let d = upper - lower;
+        let pi = (big_e - lower) / d;
+        if !(lower < big_e && big_e < upper) {
+            self.violations += 1;
+        }
+        let margin = pi.min(1.0 - pi);
+        if margin.is_finite() {
+            self.min_margin = self.min_margin.min(margin);
+        }
+    }
+
+    /// Metrics over `steps` samples of `dt`, with the Table-3 `window_s`.
+    pub fn finish(&self, dt: f64, window_s: f64, window_steps: u64) -> ChannelMetrics {
+        let horizon = self.samples as f64 * dt;
+        let fires = self.triggers;
+        let intervals = match (self.first_fire, self.last_fire) {
+            (Some(a), Some(b)) if fires >= 2 => Some((b - a) as f64 * dt / (fires - 1) as f64),
+            _ => None,
+        };
+        ChannelMetrics {
+            triggers: self.triggers,
+            monitoring: self.monitoring,
+            triggers_window: self.triggers_window,
+            monitoring_window: self.monitoring_window,
+            min_interval_s: self.min_gap.map(|g| g as f64 * dt),
+            avg_interval_s: intervals,
+            avg_interval_paper_s: (self.monitoring_window > 0).then(|| window_s / self.monitoring_window as f64),
+            reduction_pct: if window_steps > 0 {
+                100.0 * (1.0 - self.monitoring_window as f64 / window_steps as f64)
+            } else {
+                0.0
+            },
+            ise: self.ise,
+            itse: self.itse,
+            iae: self.iae,
+            itae: self.itae,
+            mp: self.mp,
+            ts: self.last_outside.map_or(0.0, |k| (k + 1) as f64 * dt),
+            rmse: if horizon > 0.0 {
+                (self.ise / horizon).sqrt()
+            } else {
+                0.0
+            },
+            violations: self.violations,
+            min_margin: if self.min_margin.is_finite() {
+                self.min_margin
+            } else {
+                0.0
+            },
+        }
+    }
+}
+
+/// Accumulators of all channels of all UAVs.
+#[derive(Clone, Debug)]
+pub struct SwarmMetrics {
+    dt: f64,
+    window_s: f64,
+    band: f64,
+    window_steps: u64,
+    uavs: Vec<[ChannelAccumulator; 4]>,
+}
+
+impl SwarmMetrics {
+    pub fn new(n: usize, dt: f64, window_s: f64, band: f64, steps: u64) -> Self {
+        let window_steps = ((window_s / dt).round() as u64).min(steps);
+        Self {
+            dt,
+            window_s,
+            band,
+            window_steps,
+            uavs: (0..n)
+                .map(|_| std::array::from_fn(|_| ChannelAccumulator::new()))
+                .collect(),
+        }
+    }
+
+    /// Adds the telemetry of UAV `uav` (1-based) at step `k`.
+    pub fn add(&mut self, uav: u32, k: u64, tel: &Telemetry) {
+        let t = k as f64 * self.dt;
+        let in_window = k < self.window_steps;
+        let Some(chs) = self.uavs.get_mut(uav as usize - 1) else {
+            return;
+        };
+        for (c, acc) in chs.iter_mut().enumerate() {
+            acc.add(
+                k,
+                t,
+                self.dt,
+                in_window,
+                tel.e[c],
+                (tel.lower[c], tel.big_e[c], tel.upper[c]),
+                tel.monitored_mask & (1 << c) != 0,
+                tel.fired_mask & (1 << c) != 0,
+                self.band,
+            );
+        }
+    }
+
+    /// Per UAV, the four channels' metrics.
+    pub fn finish(&self) -> Vec<[ChannelMetrics; 4]> {
+        self.uavs
+            .iter()
+            .map(|chs| std::array::from_fn(|c| chs[c].finish(self.dt, self.window_s, self.window_steps)))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integrals_of_a_known_signal() {
+        let mut a = ChannelAccumulator::new();
+        let dt = 0.01;
+        // e = 1 for 100 steps then 0 for 100: ISE = IAE = 1, Mp = 1, Ts = 1 s.
+        for k in 0..200u64 {
+            let e = if k < 100 { 1.0 } else { 0.0 };
+            a.add(
+                k,
+                k as f64 * dt,
+                dt,
+                true,
+                e,
+                (-2.0, 0.0, 2.0),
+                k % 50 == 0,
+                k % 50 == 0,
+                0.02,
+            );
+        }
+        let m = a.finish(dt, 2.0, 200);
+        assert!((m.ise - 1.0).abs() < 1e-12 && (m.iae - 1.0).abs() < 1e-12);
+        assert!((m.ts - 1.0).abs() < 1e-12 && m.mp == 1.0);
+        assert!((m.rmse - (0.5f64).sqrt()).abs() < 1e-12);
+        assert_eq!((m.triggers, m.monitoring), (4, 4));
+        assert_eq!(m.min_interval_s, Some(0.5));
+        assert_eq!(m.avg_interval_s, Some(0.5));
+        assert_eq!(m.violations, 0);
+        assert_eq!(m.min_margin, 0.5);
+        assert_eq!(m.reduction_pct, 98.0);
+    }
+
+    #[test]
+    fn violation_is_counted() {
+        let mut a = ChannelAccumulator::new();
+        a.add(0, 0.0, 0.01, true, 1.0, (-1.0, 1.5, 1.0), true, true, 0.02);
+        assert_eq!(a.finish(0.01, 1.0, 1).violations, 1);
+    }
+}

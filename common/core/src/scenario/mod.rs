@@ -1,0 +1,471 @@
+//! Scenarios (model.md §10): a serde-typed description with the paper scenario embedded as the
+//! default, TOML files that override any subset of it, validation, and resolution into a
+//! graph and initial states.
+
+mod initial;
+mod print;
+mod topology;
+
+pub use initial::InitialCondition;
+pub use print::commented_toml;
+pub use topology::{Graph, Topology, TopologyKind};
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// The largest swarm a scenario may describe. In-process that is ≈ 0.6 GB and 3.4 s for the
+/// first two steps of a ring; across processes the machine's memory bounds N well below it.
+pub const MAX_AGENTS: usize = 100_000;
+
+/// The longest delivery delay of a broadcast, in steps (50 s at the paper's dt).
+pub const MAX_DELAY_STEPS: u64 = 10_000;
+
+use crate::control::{CommandProfile, ControllerParams};
+use crate::model::{Disturbance, FixedWingParams, UavState};
+use crate::perf::ChannelParams;
+use crate::trigger::MechanismKind;
+
+/// Error of loading or validating a scenario; every message names the offending field.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ScenarioError {
+    #[error("scenario file {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("invalid {field}: {reason}")]
+    Invalid { field: String, reason: String },
+}
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+/// What the metrics look at (model.md §11).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsParams {
+    /// Window for the Table-3 counts (s): triggers and monitoring over `[0, window_s)`.
+    pub window_s: f64,
+    /// Settling band of `T_s`, relative to the initial error (§11.1).
+    pub settle_band: f64,
+}
+
+impl Default for MetricsParams {
+    fn default() -> Self {
+        Self {
+            window_s: 25.0,
+            settle_band: 0.02,
+        }
+    }
+}
+
+/// The plant's inputs for a UAV whose agent is dead (docs/faults.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Failsafe {
+    /// Keep the last controls the agent sent (default: a smooth continuation of the manoeuvre).
+    Hold,
+    /// Neutral surfaces and the thrust that balances drag at the current airspeed.
+    Neutral,
+}
+
+/// A complete run description. `Default` is the paper scenario of §10.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Name used in run directories and reports.
+    pub name: String,
+    /// Number of UAVs `N ≥ 1`.
+    pub agents: usize,
+    /// Step `Δt` (s).
+    pub dt: f64,
+    /// Horizon (s).
+    pub t_end: f64,
+    /// Seed of everything random (random graphs, generated initial conditions).
+    pub seed: u64,
+    /// Communication mechanism.
+    pub mechanism: MechanismKind,
+    /// Delivery delay of a broadcast (steps; §9.1). Multi-process runs need ≥ 1.
+    pub comm_delay_steps: u64,
+    /// Probability that a broadcast value is lost at its sender (message-fault experiments).
+    pub comm_drop_prob: f64,
+    /// What the plant applies to a UAV whose agent died.
+    pub failsafe: Failsafe,
+    pub topology: Topology,
+    pub airframe: FixedWingParams,
+    pub controller: ControllerParams,
+    pub commands: CommandProfile,
+    /// Per-UAV initial conditions; omitted ⇒ the paper's for N = 3, generated otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub initial: Option<Vec<InitialCondition>>,
+    pub disturbances: Vec<Disturbance>,
+    pub metrics: MetricsParams,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: "paper".into(),
+            agents: 3,
+            dt: 0.005,
+            t_end: 30.0,
+            seed: 0,
+            mechanism: MechanismKind::Dstcm,
+            comm_delay_steps: 1,
+            comm_drop_prob: 0.0,
+            failsafe: Failsafe::Hold,
+            topology: Topology::default(),
+            airframe: FixedWingParams::default(),
+            controller: ControllerParams::default(),
+            commands: CommandProfile::Paper,
+            initial: None,
+            disturbances: vec![Disturbance::paper()],
+            metrics: MetricsParams::default(),
+        }
+    }
+}
+
+/// A validated scenario with its graph and initial states.
+#[derive(Clone, Debug)]
+pub struct Resolved {
+    pub scenario: Scenario,
+    pub graph: Graph,
+    pub initial_states: Vec<UavState>,
+    /// Number of steps `round(t_end / dt)`.
+    pub steps: u64,
+}
+
+impl Scenario {
+    /// Parses a TOML override of the paper scenario; `path` only labels errors.
+    pub fn from_toml(text: &str, path: &str) -> Result<Self, ScenarioError> {
+        toml::from_str::<Scenario>(text).map_err(|e| {
+            let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            let msg = e.message().replace('\n', " ");
+            ScenarioError::Parse {
+                path: path.into(),
+                message: match line {
+                    Some(l) => format!("line {l}: {msg}"),
+                    None => msg,
+                },
+            }
+        })
+    }
+
+    /// Loads a scenario file.
+    pub fn load(path: &std::path::Path) -> Result<Self, ScenarioError> {
+        let label = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Parse {
+            path: label.clone(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(&text, &label)
+    }
+
+    /// The scenario as TOML (every field; floats round-trip exactly).
+    pub fn to_toml(&self) -> Result<String, ScenarioError> {
+        toml::to_string(self).map_err(|e| invalid("scenario", e.to_string()))
+    }
+
+    /// Validates every field and builds the graph and the initial states.
+    ///
+    /// `agents` is bounded by [`MAX_AGENTS`]; a multi-process run is further bounded by the
+    /// machine's memory (the launcher checks it).
+    pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
+        let n = self.agents;
+        if !(1..=MAX_AGENTS).contains(&n) {
+            return Err(invalid("agents", format!("must be in 1..={MAX_AGENTS} (got {n})")));
+        }
+        positive_finite("dt", self.dt)?;
+        positive_finite("t_end", self.t_end)?;
+        if self.dt > self.t_end {
+            return Err(invalid(
+                "dt",
+                format!("must not exceed t_end (dt = {}, t_end = {})", self.dt, self.t_end),
+            ));
+        }
+        let steps = (self.t_end / self.dt).round();
+        if steps > 1e9 {
+            return Err(invalid("t_end", format!("t_end / dt = {steps} steps is too many")));
+        }
+        // Each agent's inbox holds the broadcasts in flight, so the delay sizes it.
+        if self.comm_delay_steps > MAX_DELAY_STEPS || self.comm_delay_steps as f64 > steps {
+            return Err(invalid(
+                "comm_delay_steps",
+                format!(
+                    "must be at most {MAX_DELAY_STEPS} and at most the run's {steps} steps (got {})",
+                    self.comm_delay_steps
+                ),
+            ));
+        }
+        if !(0.0..1.0).contains(&self.comm_drop_prob) {
+            return Err(invalid(
+                "comm_drop_prob",
+                format!("must be in [0, 1) (got {})", self.comm_drop_prob),
+            ));
+        }
+        validate_channel("controller.velocity", &self.controller.velocity)?;
+        validate_channel("controller.attitude", &self.controller.attitude)?;
+        let tp = &self.controller.trigger;
+        check_fields(
+            "controller.trigger",
+            &[
+                ("sigma1", tp.sigma1),
+                ("sigma2", tp.sigma2),
+                ("varpi", tp.varpi),
+                ("m1_velocity", tp.m1_velocity),
+                ("m1_omega", tp.m1_omega),
+            ],
+            positive_finite,
+        )?;
+        check_fields(
+            "controller.trigger",
+            &[
+                ("sigma3", tp.sigma3),
+                ("sigma4", tp.sigma4),
+                ("zeta0", tp.zeta0),
+                ("c_omega_d", tp.c_omega_d),
+            ],
+            non_negative,
+        )?;
+        // §7.6: the robust widths divide (2l²); the couplings, feedbacks and leaks may be
+        // switched off for experiments, never reversed.
+        let g = &self.controller.gains;
+        check_fields(
+            "controller.gains",
+            &[
+                ("l_v1", g.l_v1),
+                ("l_v2", g.l_v2),
+                ("l_omega1", g.l_omega1),
+                ("l_omega2", g.l_omega2),
+            ],
+            positive_finite,
+        )?;
+        check_fields(
+            "controller.gains",
+            &[
+                ("lambda_v", g.lambda_v),
+                ("k_v", g.k_v),
+                ("o_v", g.o_v),
+                ("lambda_omega", g.lambda_omega),
+                ("k1", g.k1),
+                ("k2", g.k2),
+                ("o_omega", g.o_omega),
+            ],
+            non_negative,
+        )?;
+        let fz = &self.controller.fuzzy;
+        if !(fz.sigma_lower > 0.0 && fz.sigma_upper >= fz.sigma_lower && fz.sigma_upper.is_finite()) {
+            return Err(invalid("controller.fuzzy", "needs 0 < sigma_lower ≤ sigma_upper"));
+        }
+        let af = &self.airframe;
+        check_fields(
+            "airframe",
+            &[
+                ("mass_kg", af.mass_kg),
+                ("span_m", af.span_m),
+                ("wing_area_m2", af.wing_area_m2),
+                ("chord_m", af.chord_m),
+                ("rho_kgpm3", af.rho_kgpm3),
+                ("j_xx", af.j_xx),
+                ("j_yy", af.j_yy),
+                ("j_zz", af.j_zz),
+            ],
+            positive_finite,
+        )?;
+        if af.j_xx * af.j_zz <= af.j_xz * af.j_xz {
+            return Err(invalid(
+                "airframe.j_xz",
+                "inertia matrix must be positive definite (j_xx·j_zz > j_xz²)",
+            ));
+        }
+        for (i, d) in self.disturbances.iter().enumerate() {
+            if d.uav < 1 || d.uav as usize > n {
+                return Err(invalid(
+                    format!("disturbances[{i}].uav"),
+                    format!(
+                        "must name a UAV in 1..={n} (got {}){}",
+                        d.uav,
+                        // The one a user meets first: `--agents 1` on the paper scenario.
+                        if *d == Disturbance::paper() {
+                            "; the paper scenario disturbs UAV 2 — fly 2 or more, or set `disturbances = []` in a scenario file"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            }
+            if !(d.start_s.is_finite() && d.end_s.is_finite() && d.start_s <= d.end_s) {
+                return Err(invalid(format!("disturbances[{i}]"), "needs finite start_s ≤ end_s"));
+            }
+            if !d.amplitude.iter().chain(d.freq_radps.iter()).all(|x| x.is_finite()) || !d.scale.is_finite() {
+                return Err(invalid(
+                    format!("disturbances[{i}]"),
+                    "amplitude, freq_radps and scale must be finite",
+                ));
+            }
+        }
+        check_fields(
+            "metrics",
+            &[
+                ("window_s", self.metrics.window_s),
+                ("settle_band", self.metrics.settle_band),
+            ],
+            positive_finite,
+        )?;
+        let graph = self.topology.build(n, self.seed)?;
+        let initial_states = match &self.initial {
+            Some(list) => {
+                if list.len() != n {
+                    return Err(invalid(
+                        "initial",
+                        format!("has {} entries but agents = {n}", list.len()),
+                    ));
+                }
+                list.iter()
+                    .enumerate()
+                    .map(|(i, ic)| ic.validate(i).map(|_| ic.state()))
+                    .collect::<Result<Vec<_>, _>>()?
+            }
+            None if n == 3 => InitialCondition::paper().iter().map(InitialCondition::state).collect(),
+            None => InitialCondition::generate(n, self.seed)
+                .iter()
+                .map(InitialCondition::state)
+                .collect(),
+        };
+        Ok(Resolved {
+            scenario: self.clone(),
+            graph,
+            initial_states,
+            steps: steps as u64,
+        })
+    }
+}
+
+fn positive_finite(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("must be > 0 and finite (got {v})")))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("must be ≥ 0 and finite (got {v})")))
+    }
+}
+
+/// `check` on every `(name, value)` of the table `prefix`, each reported as `prefix.name`.
+fn check_fields(
+    prefix: &str,
+    fields: &[(&str, f64)],
+    check: fn(&str, f64) -> Result<(), ScenarioError>,
+) -> Result<(), ScenarioError> {
+    fields.iter().try_for_each(|&(f, v)| check(&format!("{prefix}.{f}"), v))
+}
+
+fn validate_channel(prefix: &str, c: &ChannelParams) -> Result<(), ScenarioError> {
+    for (f, v) in [("p1", c.p1), ("p2", c.p2)] {
+        if !(v > 0.0 && v < 1.0) {
+            return Err(invalid(format!("{prefix}.{f}"), format!("must be in (0, 1) (got {v})")));
+        }
+    }
+    positive_finite(&format!("{prefix}.t_f"), c.t_f)?;
+    positive_finite(&format!("{prefix}.t_s"), c.t_s)?;
+    positive_finite(&format!("{prefix}.eta_inf"), c.eta_inf)?;
+    if !(c.eta0.is_finite() && c.eta0 > c.eta_inf) {
+        return Err(invalid(
+            format!("{prefix}.eta0"),
+            format!("must exceed eta_inf = {} (got {})", c.eta_inf, c.eta0),
+        ));
+    }
+    check_fields(
+        "{prefix}",
+        &[
+            ("q1", c.q1),
+            ("q2", c.q2),
+            ("c_relax", c.c_relax),
+            ("c_open", c.c_open),
+            ("delta", c.delta),
+        ],
+        non_negative,
+    )?;
+    positive_finite(&format!("{prefix}.s_exp"), c.s_exp)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_the_paper_and_resolves() {
+        let r = Scenario::default().resolve().unwrap();
+        assert_eq!(r.steps, 6000);
+        assert_eq!(r.graph.lambda_max, 3.0);
+        assert_eq!(r.initial_states[1].vel_body_mps.x, 42.0);
+    }
+
+    #[test]
+    fn partial_override() {
+        let s = Scenario::from_toml("t_end = 5.0\n[controller.velocity]\neta0 = 12.0\n", "x").unwrap();
+        assert_eq!(s.t_end, 5.0);
+        assert_eq!(s.controller.velocity.eta0, 12.0);
+        assert_eq!(s.controller.velocity.t_f, 7.0);
+        assert_eq!(s.agents, 3);
+    }
+
+    fn err_of(toml: &str) -> String {
+        match Scenario::from_toml(toml, "f.toml").and_then(|s| s.resolve()) {
+            Ok(_) => panic!("accepted: {toml}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let cases = [
+            ("agents = 0", "agents"),
+            ("agents = 100001", "1..=100000"),
+            ("[controller.gains]\nk_v = -1.0", "controller.gains.k_v"),
+            ("comm_delay_steps = 99999999999", "comm_delay_steps"),
+            ("t_end = 0.05\ncomm_delay_steps = 11", "the run's 10 steps"),
+            ("[controller.gains]\nl_v2 = 0.0", "controller.gains.l_v2"),
+            ("[controller.gains]\nk2 = inf", "controller.gains.k2"),
+            ("dt = -0.005", "dt"),
+            ("t_end = inf", "t_end"),
+            ("t_end = 0.0", "t_end"),
+            ("[controller.velocity]\np1 = 1.0", "controller.velocity.p1"),
+            ("[controller.attitude]\nt_f = 0.0", "controller.attitude.t_f"),
+            ("[controller.attitude]\nt_s = -1.0", "controller.attitude.t_s"),
+            ("[controller.velocity]\neta0 = 0.5", "controller.velocity.eta0"),
+            ("[controller.velocity]\neta_inf = 0.0", "controller.velocity.eta_inf"),
+            ("no_such_key = 1", "no_such_key"),
+            ("[topology]\nkind = \"edges\"\nedges = [[1, 2, 1.0]]", "connected"),
+            (
+                "[topology]\nkind = \"edges\"\nedges = [[1, 2, -1.0], [1, 3, 1.0]]",
+                "weight",
+            ),
+            (
+                "[topology]\nkind = \"matrix\"\nmatrix = [[0, 1, 1], [0, 0, 1], [1, 1, 0]]",
+                "symmetric",
+            ),
+            ("dt = = 1", "line 1"),
+        ];
+        for (toml, needle) in cases {
+            let e = err_of(toml);
+            assert!(e.contains(needle), "{toml:?} → {e:?}");
+            assert!(!e.contains('\n'), "one line: {e:?}");
+        }
+    }
+
+    #[test]
+    fn initial_list_must_match_agents() {
+        let e = err_of(
+            "agents = 2\n[[initial]]\nspeed_mps = 40.0\neuler_deg = [0.0, 0.0, 0.0]\npos_ned_m = [0.0, 0.0, -100.0]\n",
+        );
+        assert!(e.contains("initial"), "{e}");
+    }
+}

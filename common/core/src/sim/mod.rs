@@ -1,0 +1,107 @@
+//! The pieces a run is made of: the **plant step** (all UAVs, §2, §13 step 6), one agent's
+//! controller with its held neighbour values and inbox ([`AgentSlot`]), faults, and where a
+//! run's rows go ([`StepSink`]). The order in which a run calls them is the protocol's.
+
+mod fault;
+mod plant;
+mod sink;
+
+pub use fault::{failsafe_controls, orphan_telemetry, DropFilter, FaultRecord, Kill, Restart};
+pub use plant::Plant;
+pub use sink::{NullSink, StepSink, Trace};
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::{AgentController, Inbox, NeighbourValues};
+use crate::scenario::Resolved;
+use crate::CHANNELS;
+
+/// Why a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    Completed,
+    Diverged(Divergence),
+}
+
+/// One controller per UAV with its held neighbour values and its inbox of pending broadcasts.
+pub struct AgentSlot {
+    pub controller: AgentController,
+    pub neighbours: NeighbourValues,
+    pub inbox: Inbox,
+    /// Message loss at the sender (`comm_drop_prob`).
+    pub drop: DropFilter,
+}
+
+impl AgentSlot {
+    /// The agent of UAV `id` (1-based) of a resolved scenario.
+    pub fn new(r: &Resolved, id: u32) -> Self {
+        let s = &r.scenario;
+        let nb = &r.graph.neighbours[id as usize - 1];
+        Self {
+            controller: AgentController::new(id, s.controller, s.airframe, s.mechanism, s.dt, r.graph.lambda_max),
+            neighbours: NeighbourValues::new(nb),
+            inbox: Inbox::new(
+                s.comm_delay_steps,
+                4 * (nb.len() + 1) * (s.comm_delay_steps as usize + 1),
+            ),
+            drop: DropFilter::new(s.comm_drop_prob, s.seed, id),
+        }
+    }
+}
+
+/// What broke down (§5.4), shared by both run modes so they report it alike.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Breakdown {
+    /// `Π ∉ (0,1)` on this channel (index into [`CHANNELS`]).
+    Constraint(u8),
+    /// A non-finite control.
+    Control,
+    /// A non-finite state after integration.
+    State,
+}
+
+/// The divergence record of UAV `uav` at step `k`.
+pub fn breakdown(uav: u32, what: Breakdown, k: u64, dt: f64) -> Divergence {
+    match what {
+        Breakdown::Constraint(c) => divergence(uav, c as usize, k, dt, "constraint violated: Π left (0, 1)"),
+        Breakdown::Control => divergence(uav, 4, k, dt, "non-finite control"),
+        Breakdown::State => divergence(uav, 5, k, dt, "non-finite state"),
+    }
+}
+
+fn divergence(uav: u32, channel: usize, k: u64, dt: f64, reason: &str) -> Divergence {
+    Divergence {
+        uav,
+        channel: match channel {
+            0..=3 => CHANNELS[channel].to_string(),
+            4 => "control".to_string(),
+            _ => "state".to_string(),
+        },
+        step: k,
+        t: k as f64 * dt,
+        reason: reason.into(),
+    }
+}
+
+/// What an in-process run did besides its records.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    pub outcome: Outcome,
+    /// Wall time of the step loop (s).
+    pub loop_s: f64,
+    pub faults: Vec<FaultRecord>,
+    pub alive: Vec<bool>,
+    /// Broadcast values triggered (sent) and lost at the sender.
+    pub broadcasts_sent: u64,
+    pub broadcasts_dropped: u64,
+}
+
+/// The step at which the barrier transform broke down (§5.4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Divergence {
+    pub uav: u32,
+    pub channel: String,
+    pub step: u64,
+    pub t: f64,
+    pub reason: String,
+}

@@ -1,0 +1,268 @@
+use std::path::{Path, PathBuf};
+
+use crate::output::{
+    Channels, Divergence, Messages, Summary, Timing, TrajectorySpool, TrajectoryWriter, TriggerLog, UavSummary,
+};
+use dstc_core::control::{Broadcast, Telemetry};
+use dstc_core::metrics::ChannelMetrics;
+use dstc_core::metrics::SwarmMetrics;
+use dstc_core::model::{Controls, UavState};
+use dstc_core::scenario::Resolved;
+use dstc_core::sim::{Outcome, RunResult, StepSink};
+use serde::{Deserialize, Serialize};
+
+/// Paths of the files of a run directory.
+#[derive(Clone, Debug)]
+pub struct RunFiles {
+    pub dir: PathBuf,
+}
+
+impl RunFiles {
+    pub fn new(dir: &Path) -> Self {
+        Self { dir: dir.to_path_buf() }
+    }
+    pub fn trajectory(&self) -> PathBuf {
+        self.dir.join("trajectory.csv")
+    }
+    pub fn triggers(&self) -> PathBuf {
+        self.dir.join("triggers.csv")
+    }
+    pub fn summary(&self) -> PathBuf {
+        self.dir.join("summary.json")
+    }
+}
+
+/// Records the trajectory rows and the metrics (the plant's share of a run's outputs).
+pub struct TrajectoryRecorder {
+    rows: Rows,
+    metrics: SwarmMetrics,
+}
+
+/// Where the rows go: formatted at once, or spooled and formatted at the end.
+enum Rows {
+    Direct(TrajectoryWriter),
+    Spooled(TrajectorySpool),
+}
+
+/// What a [`TrajectoryRecorder`] found: the file's hash and row count, per-UAV metrics.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryReport {
+    pub sha256: String,
+    pub rows: u64,
+    pub uavs: Vec<[ChannelMetrics; 4]>,
+    /// Time spent writing the CSV from the spool after the last step (s; 0 if written row by
+    /// row).
+    #[serde(default)]
+    pub render_s: f64,
+}
+
+impl TrajectoryRecorder {
+    /// Formats every row as it comes (the in-process run: nothing to compete with).
+    pub fn create(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
+        Ok(Self::with(
+            Rows::Direct(TrajectoryWriter::create(&files.trajectory(), r.scenario.dt)?),
+            r,
+        ))
+    }
+
+    /// Spools the rows and formats them in [`finish`](Self::finish) (the plant: see
+    /// [`TrajectorySpool`]); the same file.
+    pub fn spooled(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
+        Ok(Self::with(
+            Rows::Spooled(TrajectorySpool::create(&files.trajectory(), r.scenario.dt)?),
+            r,
+        ))
+    }
+
+    fn with(rows: Rows, r: &Resolved) -> Self {
+        let s = &r.scenario;
+        Self {
+            rows,
+            metrics: SwarmMetrics::new(s.agents, s.dt, s.metrics.window_s, s.metrics.settle_band, r.steps),
+        }
+    }
+
+    /// Records step `k` of every UAV; the final row (`last`) is not part of the metrics, which
+    /// sample `k = 0..steps−1` (§11.1).
+    pub fn record(
+        &mut self,
+        k: u64,
+        states: &[UavState],
+        tels: &[Telemetry],
+        controls: &[Controls],
+        alive: &[bool],
+        last: bool,
+    ) -> std::io::Result<()> {
+        for (i, s) in states.iter().enumerate() {
+            let uav = i as u32 + 1;
+            match &mut self.rows {
+                Rows::Direct(w) => w.row(k, uav, s, &tels[i], &controls[i])?,
+                Rows::Spooled(w) => w.row(k, uav, s, &tels[i], &controls[i])?,
+            }
+            if !last && alive[i] {
+                self.metrics.add(i as u32 + 1, k, &tels[i]);
+            }
+        }
+        Ok(())
+    }
+
+    pub fn finish(self) -> std::io::Result<TrajectoryReport> {
+        let started = std::time::Instant::now();
+        let (rows, sha256, render_s) = match self.rows {
+            Rows::Direct(w) => (w.rows(), w.finish()?, 0.0),
+            Rows::Spooled(w) => (w.rows(), w.finish()?, started.elapsed().as_secs_f64()),
+        };
+        Ok(TrajectoryReport {
+            sha256,
+            rows,
+            uavs: self.metrics.finish(),
+            render_s,
+        })
+    }
+}
+
+/// Records a whole in-process run: trajectory, metrics and the broadcasts.
+pub struct Recorder {
+    traj: TrajectoryRecorder,
+    triggers: TriggerLog,
+}
+
+impl Recorder {
+    pub fn create(files: &RunFiles, r: &Resolved) -> std::io::Result<Self> {
+        Ok(Self {
+            traj: TrajectoryRecorder::create(files, r)?,
+            triggers: TriggerLog::create(&files.triggers(), r.scenario.agents, r.scenario.dt)?,
+        })
+    }
+
+    pub fn finish(
+        self,
+        r: &Resolved,
+        outcome: &Outcome,
+        wall_s: f64,
+        loop_s: f64,
+        mode: &str,
+    ) -> std::io::Result<Summary> {
+        let sent = self.triggers.total();
+        self.triggers.finish()?;
+        let report = self.traj.finish()?;
+        let divergence = match outcome {
+            Outcome::Completed => None,
+            Outcome::Diverged(d) => Some(d.clone()),
+        };
+        Ok(compose_summary(
+            r,
+            &report,
+            sent,
+            divergence,
+            Timing::new(wall_s, loop_s, r.steps),
+            mode,
+        ))
+    }
+}
+
+impl StepSink for Recorder {
+    fn step(
+        &mut self,
+        k: u64,
+        states: &[UavState],
+        tels: &[Telemetry],
+        controls: &[Controls],
+        alive: &[bool],
+        last: bool,
+    ) -> std::io::Result<()> {
+        self.traj.record(k, states, tels, controls, alive, last)
+    }
+
+    fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()> {
+        self.triggers.broadcast(b)
+    }
+}
+
+/// The summary of a run from the trajectory report and the broadcast count.
+pub fn compose_summary(
+    r: &Resolved,
+    report: &TrajectoryReport,
+    broadcasts_sent: u64,
+    divergence: Option<Divergence>,
+    timing: Timing,
+    mode: &str,
+) -> Summary {
+    let s = &r.scenario;
+    let violations = report.uavs.iter().flatten().map(|m| m.violations).sum::<u64>();
+    let min_margin = report
+        .uavs
+        .iter()
+        .flatten()
+        .map(|m| m.min_margin)
+        .fold(f64::INFINITY, f64::min);
+    let periodic = 4 * s.agents as u64 * r.steps;
+    Summary {
+        mode: mode.into(),
+        status: if divergence.is_some() { "diverged" } else { "completed" }.into(),
+        scenario: s.name.clone(),
+        mechanism: s.mechanism.name().into(),
+        agents: s.agents,
+        topology: format!("{:?}", s.topology.kind).to_lowercase(),
+        seed: s.seed,
+        dt: s.dt,
+        t_end: s.t_end,
+        steps: r.steps,
+        comm_delay_steps: s.comm_delay_steps,
+        constraints_held: violations == 0 && divergence.is_none(),
+        constraint_violations: violations,
+        min_margin: if min_margin.is_finite() { min_margin } else { 0.0 },
+        trajectory_sha256: report.sha256.clone(),
+        trajectory_rows: report.rows,
+        wall_s: timing.startup_s + timing.loop_s,
+        timing,
+        messages: Messages {
+            broadcasts_sent,
+            periodic_equivalent: periodic,
+            reduction_pct: if periodic > 0 {
+                100.0 * (1.0 - broadcasts_sent as f64 / periodic as f64)
+            } else {
+                0.0
+            },
+            ..Messages::default()
+        },
+        interrupted: false,
+        failure: None,
+        faults: vec![],
+        processes: vec![],
+        policy: None,
+        divergence,
+        uavs: report
+            .uavs
+            .iter()
+            .enumerate()
+            .map(|(i, m)| UavSummary {
+                id: i as u32 + 1,
+                alive: true,
+                channels: Channels::from_array(m.clone()),
+            })
+            .collect(),
+    }
+}
+
+/// Builds the summary of a finished in-process run.
+pub fn summarize(r: &Resolved, rec: Recorder, res: &RunResult, wall_s: f64) -> std::io::Result<Summary> {
+    let mut s = rec.finish(r, &res.outcome, wall_s, res.loop_s, "in-process")?;
+    s.messages.broadcasts_sent = res.broadcasts_sent;
+    s.messages.broadcasts_dropped = Some(res.broadcasts_dropped);
+    s.messages.reduction_pct = reduction(res.broadcasts_sent, s.messages.periodic_equivalent);
+    s.faults = res.faults.clone();
+    for (u, &a) in s.uavs.iter_mut().zip(res.alive.iter()) {
+        u.alive = a;
+    }
+    Ok(s)
+}
+
+/// `100 (1 − sent / periodic)`.
+pub fn reduction(sent: u64, periodic: u64) -> f64 {
+    if periodic > 0 {
+        100.0 * (1.0 - sent as f64 / periodic as f64)
+    } else {
+        0.0
+    }
+}

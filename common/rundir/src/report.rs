@@ -1,0 +1,97 @@
+//! The reports each process writes into the run directory (`agent-<id>.json`, `plant.json`,
+//! `coordinator.json`), from which the launcher composes `summary.json`.
+
+use std::path::{Path, PathBuf};
+
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+use crate::output::Divergence;
+use crate::record::TrajectoryReport;
+
+/// `agent-<id>.json`: what one agent sent.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct AgentReport {
+    pub id: u32,
+    /// Broadcast samples published (one per step with at least one trigger).
+    pub broadcast_samples: u64,
+    /// Channel values broadcast, per channel.
+    pub broadcasts: [u64; 4],
+    pub controls_sent: u64,
+    /// Channel values lost at the sender (`comm_drop_prob`).
+    pub dropped: u64,
+    /// Received samples that failed their checks.
+    pub rejected: u64,
+}
+
+/// `plant.json`: what the plant recorded and counted.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlantReport {
+    pub trajectory: TrajectoryReport,
+    pub controls_received: u64,
+    pub states_sent: u64,
+    pub rejected: u64,
+    pub divergence: Option<Divergence>,
+    /// Agents whose death the plant confirmed.
+    pub faults: Vec<DetectedFault>,
+    /// Per UAV: its agent was alive at the end.
+    pub alive: Vec<bool>,
+    /// Restarted agents that took their UAV back: (agent, step).
+    #[serde(default)]
+    pub rejoined: Vec<(u32, u64)>,
+    /// Stopped before the end (Ctrl-C or a stop from the coordinator).
+    pub interrupted: bool,
+}
+
+/// An agent death as the plant saw it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DetectedFault {
+    pub agent: u32,
+    /// The step whose control was missing.
+    pub detected_at_step: u64,
+    /// When iceoryx2 confirmed the node dead.
+    pub detected_unix_s: f64,
+}
+
+/// `coordinator.json`: what the coordinator received on the broadcast traffic, and the clock.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CoordinatorReport {
+    /// Channel values received, per UAV (index id − 1), per channel.
+    pub received: Vec<[u64; 4]>,
+    pub broadcast_samples: u64,
+    pub states_received: u64,
+    pub rejected: u64,
+    /// Unix time of the release of step 0 and of the end of the last step (s).
+    pub step0_unix_s: f64,
+    pub end_unix_s: f64,
+    /// Last step completed.
+    pub steps_done: u64,
+}
+
+impl CoordinatorReport {
+    pub fn broadcasts_received(&self) -> u64 {
+        self.received.iter().flatten().sum()
+    }
+}
+
+/// Writes a report as JSON (atomically: temporary file, then rename).
+pub fn write_report<T: Serialize>(path: &Path, report: &T) -> std::io::Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_vec_pretty(report).map_err(std::io::Error::other)?)?;
+    std::fs::rename(tmp, path)
+}
+
+/// Reads a report written by [`write_report`].
+pub fn read_report<T: DeserializeOwned>(path: &Path) -> std::io::Result<T> {
+    serde_json::from_slice(&std::fs::read(path)?).map_err(std::io::Error::other)
+}
+
+/// File names inside the run directory.
+pub fn agent_report_path(dir: &Path, id: u32) -> PathBuf {
+    dir.join(format!("agent-{id}.json"))
+}
+pub fn plant_report_path(dir: &Path) -> PathBuf {
+    dir.join("plant.json")
+}
+pub fn coordinator_report_path(dir: &Path) -> PathBuf {
+    dir.join("coordinator.json")
+}
