@@ -180,6 +180,11 @@ fn bad_input_is_refused_cleanly() {
             "[controller.attitude]\neta0 = 1.0\neta_inf = 2.0\n",
             "controller.attitude.eta0",
         ),
+        (
+            "delta.toml",
+            "[controller.attitude]\ndelta = -1.0\n",
+            "controller.attitude.delta",
+        ),
         ("unknown.toml", "no_such_key = 1\n", "no_such_key"),
         ("syntax.toml", "dt = = 1\n", "line 1"),
         (

@@ -8,20 +8,8 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use crate::output::Divergence;
 use crate::record::TrajectoryReport;
 
-/// `agent-<id>.json`: what one agent sent.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct AgentReport {
-    pub id: u32,
-    /// Broadcast samples published (one per step with at least one trigger).
-    pub broadcast_samples: u64,
-    /// Channel values broadcast, per channel.
-    pub broadcasts: [u64; 4],
-    pub controls_sent: u64,
-    /// Channel values lost at the sender (`comm_drop_prob`).
-    pub dropped: u64,
-    /// Received samples that failed their checks.
-    pub rejected: u64,
-}
+/// `agent-<id>.json`: what one agent sent (counted by the protocol's agent host).
+pub use dstc_protocol::AgentReport;
 
 /// `plant.json`: what the plant recorded and counted.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

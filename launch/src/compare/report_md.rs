@@ -677,11 +677,11 @@ fn differences(o: &mut String, t: &Tables) {
          - **Delivery delay**: a broadcast is used by the neighbours from the next step (model.md §9.1, \
          the order a lockstep run of separate processes gives); the paper's idealised zero delay \
          changes the metrics only in the 4th–5th digit.\n\
-         - **IT2 fuzzy basis** (docs/deviations.md): the firing strengths are normalised per input \
+         - **IT2 fuzzy basis** (docs/model.md §8): the firing strengths are normalised per input \
          before they are multiplied — the same basis (the products factorise), without the 0/0 \
          underflow of the literal form far from every centre; it changes no number here.\n\
-         - **Unknown values chosen** (J_xx, J_yy, J_zz, K₁, Δ, the fuzzy sets, ζ₀, M_k): model.md §14 \
-         and docs/deviations.md, D1–D16.\n"
+         - **Unknown values chosen** (J_xx, J_yy, J_zz, K₁, Δ, the fuzzy sets, ζ₀, M_k): docs/model.md §14, \
+         D1–D16.\n"
     );
 }
 

@@ -383,7 +383,7 @@ fn validate_channel(prefix: &str, c: &ChannelParams) -> Result<(), ScenarioError
         ));
     }
     check_fields(
-        "{prefix}",
+        prefix,
         &[
             ("q1", c.q1),
             ("q2", c.q2),
