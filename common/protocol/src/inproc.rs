@@ -5,13 +5,14 @@
 use std::convert::Infallible;
 use std::time::Instant;
 
-use dstc_core::control::{Broadcast, Telemetry};
-use dstc_core::model::Controls;
+use dstc_core::control::Broadcast;
+use dstc_core::model::UavState;
 use dstc_core::scenario::Resolved;
-use dstc_core::sim::{breakdown, Breakdown, FaultRecord, Kill, Outcome, Plant, Restart, RunResult, StepSink};
+use dstc_core::sim::{FaultRecord, Kill, Outcome, Restart, RunResult, StepSink};
 
 use crate::agent::{AgentHost, AgentOutput};
 use crate::msg::{Command, ControlsMsg};
+use crate::plant::{PlantOutput, PlantRole, Row, StepEnd};
 
 /// Runs a resolved scenario in one process and hands every step to `rec`. `kills` simulates
 /// agent deaths at step boundaries exactly as the multi-process run sees them: from the kill
@@ -37,68 +38,44 @@ pub fn run_with_faults(
     rec: &mut impl StepSink,
     mut progress: impl FnMut(u64),
 ) -> std::io::Result<RunResult> {
-    let s = &r.scenario;
-    let n = s.agents;
-    let dt = s.dt;
-    let mut plant = Plant::new(r);
+    let n = r.scenario.agents;
+    let mut plant = PlantRole::new(r);
     let mut host = AgentHost::new(r, 0, 1..=n as u32, &[], 0);
     let mut wires = Wires {
         broadcasts: Vec::with_capacity(n),
-        controls: vec![Controls::default(); n],
-        tels: vec![Telemetry::default(); n],
+        controls: Vec::with_capacity(n),
     };
-    let mut alive = vec![true; n];
-    let mut res = RunResult {
-        outcome: Outcome::Completed,
-        loop_s: 0.0,
-        faults: vec![],
-        alive: vec![],
-        broadcasts_sent: 0,
-        broadcasts_dropped: 0,
-    };
+    let mut faults = Vec::new();
     let mut members = Membership::new(n);
     let t0 = Instant::now();
+    plant.start(&mut Recording(rec))?;
     for k in 0..=r.steps {
-        let t = k as f64 * dt;
         let last = k == r.steps;
-        members.boundary(r, &mut host, k, restarts, &mut alive, &mut res.faults);
-        members.kill(&mut host, k, kills, &mut alive, &mut res.faults);
+        for id in members.boundary(r, &mut host, k, restarts, &mut faults) {
+            plant.on_command(k, &Command::Joined { id }, &mut Recording(rec))?;
+        }
+        for id in members.kill(&mut host, k, kills, plant.alive(), &mut faults) {
+            plant.confirm_dead(id);
+        }
         // Phase 1: every live agent senses its own state and decides its broadcasts.
         wires.broadcasts.clear();
-        let mut violated = None;
-        for (i, state) in plant.states().iter().enumerate().filter(|(i, _)| alive[*i]) {
-            let Ok(v) = host.sense(i, state, last, &mut wires);
-            if let Some(c) = v {
-                violated.get_or_insert((i, c));
-            }
+        for (i, state) in plant.states().iter().enumerate().filter(|(i, _)| plant.alive()[*i]) {
+            let Ok(_) = host.sense(i, state, last, &mut wires);
         }
         // The others' broadcasts of this step are on the wire even if one agent failed.
         deliver(&mut host, &wires.broadcasts, rec)?;
-        if let Some((i, c)) = violated {
-            let d = breakdown(i as u32 + 1, Breakdown::Constraint(c), k, dt);
-            return Ok(finish(res, &host, Outcome::Diverged(d), t0, alive));
+        // Phase 2: controls from the values held now (or the violation), to the plant.
+        wires.controls.clear();
+        for i in (0..n).filter(|&i| plant.alive()[i]) {
+            let Ok(()) = host.act(i, &mut wires);
         }
-        // Phase 2: controls from the values held now; the plant's failsafe for orphans.
-        let cmd = s.commands.at(t);
-        for (i, &live) in alive.iter().enumerate() {
-            if live {
-                let Ok(()) = host.act(i, &mut wires);
-            } else {
-                (wires.controls[i], wires.tels[i]) = plant.orphan(i, s.failsafe, &cmd, &wires.controls[i]);
-            }
+        for m in &wires.controls {
+            let _ = plant.on_controls(m);
         }
-        if let Some(i) = wires.controls.iter().position(|u| !u.is_finite()) {
-            let d = breakdown(i as u32 + 1, Breakdown::Control, k, dt);
-            return Ok(finish(res, &host, Outcome::Diverged(d), t0, alive));
-        }
-        rec.step(k, plant.states(), &wires.tels, &wires.controls, &alive, last)?;
-        if last {
-            break;
-        }
-        plant.step(k, &wires.controls);
-        if let Some(i) = plant.states().iter().position(|x| !x.is_finite()) {
-            let d = breakdown(i as u32 + 1, Breakdown::State, k + 1, dt);
-            return Ok(finish(res, &host, Outcome::Diverged(d), t0, alive));
+        match plant.finish_step(&mut Recording(rec))? {
+            StepEnd::Next => {}
+            StepEnd::Done => break,
+            StepEnd::Diverged(d) => return Ok(finish(&host, &plant, faults, Outcome::Diverged(d), t0)),
         }
         host.finish_step();
         if k % 100 == 0 {
@@ -106,15 +83,13 @@ pub fn run_with_faults(
         }
     }
     progress(r.steps);
-    Ok(finish(res, &host, Outcome::Completed, t0, alive))
+    Ok(finish(&host, &plant, faults, Outcome::Completed, t0))
 }
 
-/// What the agents send within one process: this step's broadcasts, and each UAV's controls
-/// and telemetry.
+/// What the agents send within one process: this step's broadcasts and controls.
 struct Wires {
     broadcasts: Vec<Broadcast>,
-    controls: Vec<Controls>,
-    tels: Vec<Telemetry>,
+    controls: Vec<ControlsMsg>,
 }
 
 impl AgentOutput for Wires {
@@ -124,10 +99,22 @@ impl AgentOutput for Wires {
         Ok(())
     }
     fn controls(&mut self, m: &ControlsMsg) -> Result<(), Infallible> {
-        let i = m.header.sender as usize - 1;
-        self.controls[i] = m.controls;
-        self.tels[i] = m.telemetry;
+        self.controls.push(*m);
         Ok(())
+    }
+}
+
+/// The plant's output in process: its rows go to the run's sink; its states are read by the
+/// agents straight from the role.
+struct Recording<'a, S>(&'a mut S);
+
+impl<S: StepSink> PlantOutput for Recording<'_, S> {
+    type Error = std::io::Error;
+    fn states(&mut self, _: u64, _: &[UavState], _: &[u32], _: &[bool]) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn row(&mut self, k: u64, r: &Row<'_>, last: bool) -> std::io::Result<()> {
+        self.0.step(k, r.states, r.tels, r.controls, r.alive, last)
     }
 }
 
@@ -160,9 +147,8 @@ impl Membership {
         host: &mut AgentHost,
         k: u64,
         restarts: &[Restart],
-        alive: &mut [bool],
         faults: &mut [FaultRecord],
-    ) {
+    ) -> Vec<u32> {
         for d in self.newly_dead.drain(..) {
             self.gone.push(d);
             let _ = host.on_command(k, &Command::Members { dead: d });
@@ -176,12 +162,12 @@ impl Membership {
         }
         for &id in &self.rejoining {
             self.gone.retain(|&g| g != id);
-            alive[id as usize - 1] = true;
             let _ = host.on_command(k, &Command::Joined { id });
             if let Some(f) = faults.iter_mut().rev().find(|f| f.agent == id) {
                 f.rejoined_at_step = Some(k);
             }
         }
+        self.rejoining.clone()
     }
 
     /// The kills of step `k`: from this step on the plant flies the UAV under the failsafe.
@@ -190,13 +176,13 @@ impl Membership {
         host: &mut AgentHost,
         k: u64,
         kills: &[Kill],
-        alive: &mut [bool],
+        alive: &[bool],
         faults: &mut Vec<FaultRecord>,
-    ) {
+    ) -> Vec<u32> {
+        let first = self.newly_dead.len();
         for kill in kills.iter().filter(|x| x.step == k) {
             let i = kill.agent as usize - 1;
-            if alive[i] {
-                alive[i] = false;
+            if alive[i] && !self.newly_dead[first..].contains(&kill.agent) {
                 host.kill(i);
                 self.newly_dead.push(kill.agent);
                 faults.push(FaultRecord {
@@ -209,17 +195,23 @@ impl Membership {
                 });
             }
         }
+        self.newly_dead[first..].to_vec()
     }
 }
 
-fn finish(mut res: RunResult, host: &AgentHost, outcome: Outcome, t0: Instant, alive: Vec<bool>) -> RunResult {
+fn finish(host: &AgentHost, plant: &PlantRole, faults: Vec<FaultRecord>, outcome: Outcome, t0: Instant) -> RunResult {
+    let mut res = RunResult {
+        outcome,
+        loop_s: t0.elapsed().as_secs_f64(),
+        faults,
+        alive: plant.alive().to_vec(),
+        broadcasts_sent: 0,
+        broadcasts_dropped: 0,
+    };
     for rep in host.reports() {
         res.broadcasts_sent += rep.broadcasts.iter().sum::<u64>();
         res.broadcasts_dropped += rep.dropped;
     }
-    res.outcome = outcome;
-    res.loop_s = t0.elapsed().as_secs_f64();
-    res.alive = alive;
     res
 }
 
