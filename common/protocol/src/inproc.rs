@@ -1,6 +1,6 @@
-//! The in-process driver: every agent (one [`AgentHost`] of all N), the plant and the
-//! coordinator's bookkeeping in one loop, in the order the processes take (§13, §9.1). Messages
-//! go straight from one role to the other; the only clock read is the loop's wall time.
+//! The in-process driver: the coordinator, the plant and every agent (one [`AgentHost`] of all
+//! N) in one loop, in the order the processes take (§13, §9.1). Messages go straight from one
+//! role to the other; the only clock read is the loop's wall time.
 
 use std::convert::Infallible;
 use std::time::Instant;
@@ -11,6 +11,7 @@ use dstc_core::scenario::Resolved;
 use dstc_core::sim::{FaultRecord, Kill, Outcome, Restart, RunResult, StepSink};
 
 use crate::agent::{AgentHost, AgentOutput};
+use crate::coordinator::{CoordinatorOutput, CoordinatorRole, Wake};
 use crate::msg::{Command, ControlsMsg};
 use crate::plant::{PlantOutput, PlantRole, Row, StepEnd};
 
@@ -39,51 +40,193 @@ pub fn run_with_faults(
     mut progress: impl FnMut(u64),
 ) -> std::io::Result<RunResult> {
     let n = r.scenario.agents;
-    let mut plant = PlantRole::new(r);
-    let mut host = AgentHost::new(r, 0, 1..=n as u32, &[], 0);
+    let mut roles = Roles {
+        coordinator: CoordinatorRole::new(n, r.steps),
+        plant: PlantRole::new(r),
+        host: AgentHost::new(r, 0, 1..=n as u32, &[], 0),
+    };
     let mut wires = Wires {
         broadcasts: Vec::with_capacity(n),
         controls: Vec::with_capacity(n),
     };
     let mut faults = Vec::new();
-    let mut members = Membership::new(n);
     let t0 = Instant::now();
-    plant.start(&mut Recording(rec))?;
+    roles.start(rec)?;
     for k in 0..=r.steps {
+        roles.boundary(r, k, restarts, &mut faults);
+        roles.kill(k, kills, &mut faults);
         let last = k == r.steps;
-        for id in members.boundary(r, &mut host, k, restarts, &mut faults) {
-            plant.on_command(k, &Command::Joined { id }, &mut Recording(rec))?;
-        }
-        for id in members.kill(&mut host, k, kills, plant.alive(), &mut faults) {
-            plant.confirm_dead(id);
-        }
         // Phase 1: every live agent senses its own state and decides its broadcasts.
         wires.broadcasts.clear();
+        let Roles { plant, host, .. } = &mut roles;
         for (i, state) in plant.states().iter().enumerate().filter(|(i, _)| plant.alive()[*i]) {
             let Ok(_) = host.sense(i, state, last, &mut wires);
         }
         // The others' broadcasts of this step are on the wire even if one agent failed.
-        deliver(&mut host, &wires.broadcasts, rec)?;
+        roles.deliver(k, &wires.broadcasts, rec)?;
         // Phase 2: controls from the values held now (or the violation), to the plant.
         wires.controls.clear();
-        for i in (0..n).filter(|&i| plant.alive()[i]) {
-            let Ok(()) = host.act(i, &mut wires);
+        for i in (0..n).filter(|&i| roles.plant.alive()[i]) {
+            let Ok(()) = roles.host.act(i, &mut wires);
         }
         for m in &wires.controls {
-            let _ = plant.on_controls(m);
+            let _ = roles.plant.on_controls(m);
         }
-        match plant.finish_step(&mut Recording(rec))? {
+        let mut out = PlantSide {
+            rec: &mut *rec,
+            coordinator: &mut roles.coordinator,
+        };
+        match roles.plant.finish_step(&mut out)? {
             StepEnd::Next => {}
             StepEnd::Done => break,
-            StepEnd::Diverged(d) => return Ok(finish(&host, &plant, faults, Outcome::Diverged(d), t0)),
+            StepEnd::Diverged(d) => return Ok(roles.finish(faults, Outcome::Diverged(d), t0)),
         }
-        host.finish_step();
+        roles.coordinator.step_done();
+        roles.host.finish_step();
         if k % 100 == 0 {
             progress(k);
         }
     }
     progress(r.steps);
-    Ok(finish(&host, &plant, faults, Outcome::Completed, t0))
+    Ok(roles.finish(faults, Outcome::Completed, t0))
+}
+
+/// The three roles of a run, driven in one process.
+struct Roles {
+    coordinator: CoordinatorRole,
+    plant: PlantRole,
+    host: AgentHost,
+}
+
+impl Roles {
+    /// The coordinator starts the run; the plant's states of step 0 are its first.
+    fn start(&mut self, rec: &mut impl StepSink) -> std::io::Result<()> {
+        let Ok(()) = self.coordinator.start(&mut cmds_of(&mut self.plant, &mut self.host));
+        self.plant.start(&mut PlantSide {
+            rec,
+            coordinator: &mut self.coordinator,
+        })
+    }
+
+    /// Step boundary `k`: the deaths the plant announced leave everybody's consensus, then the
+    /// restarts of `k` take their UAVs back. Every new controller is built from the membership
+    /// before this boundary's rejoins, then each rejoin is announced in id order.
+    fn boundary(&mut self, r: &Resolved, k: u64, restarts: &[Restart], faults: &mut [FaultRecord]) {
+        let Ok(_) = self.coordinator.boundary(&mut cmds_of(&mut self.plant, &mut self.host));
+        let mut rejoining: Vec<u32> = restarts.iter().filter(|x| x.step == k).map(|x| x.agent).collect();
+        if !rejoining.is_empty() {
+            rejoining.sort_unstable();
+            for &id in &rejoining {
+                self.host.rejoin(r, id as usize - 1, self.coordinator.gone());
+            }
+            // A restart of an agent that has not left is refused, as across processes.
+            let Ok(accepted) = self
+                .coordinator
+                .rejoin(&rejoining, &mut cmds_of(&mut self.plant, &mut self.host));
+            if accepted.is_ok() {
+                for &id in &rejoining {
+                    if let Some(f) = faults.iter_mut().rev().find(|f| f.agent == id) {
+                        f.rejoined_at_step = Some(k);
+                    }
+                }
+            }
+        }
+        let Ok(()) = self.coordinator.release(&mut cmds_of(&mut self.plant, &mut self.host));
+    }
+
+    /// The kills of step `k`: the plant flies those UAVs under the failsafe from this step on
+    /// (and announces the deaths with the next states).
+    fn kill(&mut self, k: u64, kills: &[Kill], faults: &mut Vec<FaultRecord>) {
+        for kill in kills.iter().filter(|x| x.step == k) {
+            let i = kill.agent as usize - 1;
+            if self.plant.alive()[i] {
+                self.host.kill(i);
+                self.plant.confirm_dead(kill.agent);
+                faults.push(FaultRecord {
+                    agent: kill.agent,
+                    kind: "killed".into(),
+                    at_step: k,
+                    detected_at_step: k,
+                    detected_after_ms: 0.0,
+                    rejoined_at_step: None,
+                });
+            }
+        }
+    }
+
+    /// Hands each broadcast of step `k` to the sender's neighbours, and to the coordinator,
+    /// which counts and logs it.
+    fn deliver(&mut self, k: u64, broadcasts: &[Broadcast], rec: &mut impl StepSink) -> std::io::Result<()> {
+        self.coordinator.begin_count(k);
+        for b in broadcasts {
+            let sender = b.uav as usize - 1;
+            // The graph is undirected: whoever the sender listens to also hears it.
+            for idx in 0..self.host.neighbours(sender).len() {
+                let j = self.host.neighbours(sender)[idx];
+                let _ = self.host.receive(j as usize - 1, b.uav, b);
+            }
+            self.coordinator.on_broadcast(b.uav, k, b);
+        }
+        self.coordinator.count(&mut Log(rec))
+    }
+
+    fn finish(&self, faults: Vec<FaultRecord>, outcome: Outcome, t0: Instant) -> RunResult {
+        let mut res = RunResult {
+            outcome,
+            loop_s: t0.elapsed().as_secs_f64(),
+            faults,
+            alive: self.plant.alive().to_vec(),
+            broadcasts_sent: 0,
+            broadcasts_dropped: 0,
+        };
+        for rep in self.host.reports() {
+            res.broadcasts_sent += rep.broadcasts.iter().sum::<u64>();
+            res.broadcasts_dropped += rep.dropped;
+        }
+        res
+    }
+}
+
+fn cmds_of<'a>(plant: &'a mut PlantRole, host: &'a mut AgentHost) -> Commands<'a> {
+    Commands { plant, host }
+}
+
+/// The coordinator's commands reach the plant and the agents at once.
+struct Commands<'a> {
+    plant: &'a mut PlantRole,
+    host: &'a mut AgentHost,
+}
+
+impl CoordinatorOutput for Commands<'_> {
+    type Error = Infallible;
+    fn command(&mut self, step: u64, c: Command) -> Result<(), Infallible> {
+        // The plant's answer to a rejoin (the states again) needs no delivery in process.
+        let Ok(_) = self.plant.on_command(step, &c, &mut Discard);
+        let _ = self.host.on_command(step, &c);
+        Ok(())
+    }
+    fn wake(&mut self, _: Wake) -> Result<(), Infallible> {
+        Ok(())
+    }
+    fn counted(&mut self, _: &Broadcast) -> Result<(), Infallible> {
+        Ok(())
+    }
+}
+
+/// The coordinator's count, logged to the run's sink.
+struct Log<'a, S>(&'a mut S);
+
+impl<S: StepSink> CoordinatorOutput for Log<'_, S> {
+    type Error = std::io::Error;
+    fn command(&mut self, _: u64, _: Command) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn wake(&mut self, _: Wake) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn counted(&mut self, b: &Broadcast) -> std::io::Result<()> {
+        self.0.broadcast(b)
+    }
 }
 
 /// What the agents send within one process: this step's broadcasts and controls.
@@ -104,127 +247,33 @@ impl AgentOutput for Wires {
     }
 }
 
-/// The plant's output in process: its rows go to the run's sink; its states are read by the
-/// agents straight from the role.
-struct Recording<'a, S>(&'a mut S);
+/// The plant's output in process: its rows go to the run's sink, its states' announcements to
+/// the coordinator; the agents read the states themselves straight from the role.
+struct PlantSide<'a, S> {
+    rec: &'a mut S,
+    coordinator: &'a mut CoordinatorRole,
+}
 
-impl<S: StepSink> PlantOutput for Recording<'_, S> {
+impl<S: StepSink> PlantOutput for PlantSide<'_, S> {
     type Error = std::io::Error;
-    fn states(&mut self, _: u64, _: &[UavState], _: &[u32], _: &[bool]) -> std::io::Result<()> {
+    fn states(&mut self, step: u64, _: &[UavState], dead: &[u32], _: &[bool]) -> std::io::Result<()> {
+        self.coordinator.on_states(step, step, false, dead, &[]);
         Ok(())
     }
     fn row(&mut self, k: u64, r: &Row<'_>, last: bool) -> std::io::Result<()> {
-        self.0.step(k, r.states, r.tels, r.controls, r.alive, last)
+        self.rec.step(k, r.states, r.tels, r.controls, r.alive, last)
     }
 }
 
-/// The coordinator's membership bookkeeping of an in-process run: deaths announced at the
-/// step boundary after they happen, restarts at theirs — the commands a multi-process run
-/// sends, applied to the host in the same order.
-struct Membership {
-    /// Deaths of the last step, announced at this boundary.
-    newly_dead: Vec<u32>,
-    /// Left the consensus terms (announced) and not back yet.
-    gone: Vec<u32>,
-    rejoining: Vec<u32>,
-}
+/// Drops what the plant sends (its re-published states after a rejoin).
+struct Discard;
 
-impl Membership {
-    fn new(n: usize) -> Self {
-        Self {
-            newly_dead: Vec::with_capacity(n),
-            gone: Vec::with_capacity(n),
-            rejoining: Vec::new(),
-        }
+impl PlantOutput for Discard {
+    type Error = Infallible;
+    fn states(&mut self, _: u64, _: &[UavState], _: &[u32], _: &[bool]) -> Result<(), Infallible> {
+        Ok(())
     }
-
-    /// Step boundary `k`: the deaths noticed last step leave everybody's consensus, then the
-    /// restarts of `k` take their UAVs back. Every new controller is built from the membership
-    /// before this boundary's rejoins, then each rejoin is announced in id order.
-    fn boundary(
-        &mut self,
-        r: &Resolved,
-        host: &mut AgentHost,
-        k: u64,
-        restarts: &[Restart],
-        faults: &mut [FaultRecord],
-    ) -> Vec<u32> {
-        for d in self.newly_dead.drain(..) {
-            self.gone.push(d);
-            let _ = host.on_command(k, &Command::Members { dead: d });
-        }
-        self.rejoining.clear();
-        self.rejoining
-            .extend(restarts.iter().filter(|x| x.step == k).map(|x| x.agent));
-        self.rejoining.sort_unstable();
-        for &id in &self.rejoining {
-            host.rejoin(r, id as usize - 1, &self.gone);
-        }
-        for &id in &self.rejoining {
-            self.gone.retain(|&g| g != id);
-            let _ = host.on_command(k, &Command::Joined { id });
-            if let Some(f) = faults.iter_mut().rev().find(|f| f.agent == id) {
-                f.rejoined_at_step = Some(k);
-            }
-        }
-        self.rejoining.clone()
+    fn row(&mut self, _: u64, _: &Row<'_>, _: bool) -> Result<(), Infallible> {
+        Ok(())
     }
-
-    /// The kills of step `k`: from this step on the plant flies the UAV under the failsafe.
-    fn kill(
-        &mut self,
-        host: &mut AgentHost,
-        k: u64,
-        kills: &[Kill],
-        alive: &[bool],
-        faults: &mut Vec<FaultRecord>,
-    ) -> Vec<u32> {
-        let first = self.newly_dead.len();
-        for kill in kills.iter().filter(|x| x.step == k) {
-            let i = kill.agent as usize - 1;
-            if alive[i] && !self.newly_dead[first..].contains(&kill.agent) {
-                host.kill(i);
-                self.newly_dead.push(kill.agent);
-                faults.push(FaultRecord {
-                    agent: kill.agent,
-                    kind: "killed".into(),
-                    at_step: k,
-                    detected_at_step: k,
-                    detected_after_ms: 0.0,
-                    rejoined_at_step: None,
-                });
-            }
-        }
-        self.newly_dead[first..].to_vec()
-    }
-}
-
-fn finish(host: &AgentHost, plant: &PlantRole, faults: Vec<FaultRecord>, outcome: Outcome, t0: Instant) -> RunResult {
-    let mut res = RunResult {
-        outcome,
-        loop_s: t0.elapsed().as_secs_f64(),
-        faults,
-        alive: plant.alive().to_vec(),
-        broadcasts_sent: 0,
-        broadcasts_dropped: 0,
-    };
-    for rep in host.reports() {
-        res.broadcasts_sent += rep.broadcasts.iter().sum::<u64>();
-        res.broadcasts_dropped += rep.dropped;
-    }
-    res
-}
-
-/// Hands each broadcast to the sender's neighbours and logs it.
-fn deliver(host: &mut AgentHost, broadcasts: &[Broadcast], rec: &mut impl StepSink) -> std::io::Result<()> {
-    for b in broadcasts {
-        rec.broadcast(b)?;
-        let sender = b.uav as usize - 1;
-        // The graph is undirected: whoever the sender listens to also hears it.
-        for idx in 0..host.neighbours(sender).len() {
-            let j = host.neighbours(sender)[idx];
-            let _ = host.receive(j as usize - 1, b.uav, b);
-        }
-    }
-    Ok(())
 }
