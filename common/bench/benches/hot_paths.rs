@@ -315,7 +315,7 @@ fn messages(c: &mut Criterion) {
         g.bench_function(BenchmarkId::new("states", n), |b| {
             b.iter(|| {
                 publ.send_with(cap, |buf| {
-                    StatesMsg::encode(ex.run, 1000, StatesKind::States, &states, [0; 4], &[], buf)
+                    StatesMsg::encode(ex.run, 1000, StatesKind::States, &states, &[], &[], buf)
                 })
                 .expect("send");
                 let mut got = None;

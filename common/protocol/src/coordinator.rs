@@ -124,7 +124,14 @@ impl CoordinatorRole {
 
     /// The plant's states of `step` (`done`: its end instead), with the deaths it found
     /// while waiting for the step before and its quiet set. `waited` is the step expected.
-    pub fn on_states(&mut self, waited: u64, step: u64, done: bool, dead: &[u32], quiet: &[u8]) -> StatesSeen {
+    pub fn on_states(
+        &mut self,
+        waited: u64,
+        step: u64,
+        done: bool,
+        dead: impl IntoIterator<Item = u32>,
+        quiet: &[u8],
+    ) -> StatesSeen {
         if done {
             self.done = true;
             return StatesSeen::Done;
@@ -134,7 +141,7 @@ impl CoordinatorRole {
             return StatesSeen::Other;
         }
         self.tally.states_received += 1;
-        self.dead.extend(dead.iter().copied().filter(|&d| d != 0));
+        self.dead.extend(dead);
         self.quiet.clear();
         self.quiet.extend_from_slice(quiet);
         StatesSeen::Step

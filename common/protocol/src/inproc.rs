@@ -257,7 +257,7 @@ struct PlantSide<'a, S> {
 impl<S: StepSink> PlantOutput for PlantSide<'_, S> {
     type Error = std::io::Error;
     fn states(&mut self, step: u64, _: &[UavState], dead: &[u32], _: &[bool]) -> std::io::Result<()> {
-        self.coordinator.on_states(step, step, false, dead, &[]);
+        self.coordinator.on_states(step, step, false, dead.iter().copied(), &[]);
         Ok(())
     }
     fn row(&mut self, k: u64, r: &Row<'_>, last: bool) -> std::io::Result<()> {

@@ -78,7 +78,7 @@ fn encode<T: Serialize>(msg: &T, buf: &mut [u8]) -> Result<usize, MsgError> {
         .map_err(|e| MsgError::Encode(e.to_string()))
 }
 
-/// Coordinator → everybody ([`crate::transport::Topic::Control`]).
+/// Coordinator → everybody (the `control` topic).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Command {
     /// Every process is up (the coordinator saw all their ports): the plant publishes the
@@ -119,7 +119,7 @@ impl ControlMsg {
     }
 }
 
-/// Agent → neighbours and coordinator ([`crate::transport::Topic::Broadcast`]): the channels
+/// Agent → neighbours and coordinator (its `broadcast/<id>` topic): the channels
 /// that fired at `header.step` (bit c of `mask` ⇒ `values[c]`), sent only on a trigger.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentMsg {
@@ -165,7 +165,7 @@ impl AgentMsg {
     }
 }
 
-/// Agent → plant ([`crate::transport::Topic::Controls`]): the controls of one step and what the
+/// Agent → plant (the `controls` topic): the controls of one step and what the
 /// agent computed on the way (for the trajectory and the metrics).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ControlsMsg {
@@ -199,42 +199,64 @@ pub enum StatesKind {
     Done,
 }
 
-/// Agents whose death the plant confirmed while waiting for one step's controls (0 = none).
-pub type NewlyDead = [u32; 4];
-
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 struct StatesHead {
     header: Header,
     kind: StatesKind,
     count: u32,
-    dead: NewlyDead,
+    /// How many agents the plant found dead while waiting for the step before.
+    dead: u32,
 }
 
 /// Bytes of one postcard-encoded `[f64; 12]` (postcard writes f64 as 8 fixed bytes).
 pub const STATE_BYTES: usize = 96;
 
-/// Plant → agents and coordinator ([`crate::transport::Topic::States`]): a `StatesHead`,
-/// `count` postcard-encoded `[f64; 12]` (so an agent decodes only its own state), then the
-/// *quiet set* of the step before: `⌈count/8⌉` bytes, bit `j − 1` set when the plant knows
-/// that agent `j` sent no broadcast at `step − 1` (its control said nothing fired). Receivers
-/// read only the broadcast services of the senders not in it; an unknown sender (no control
-/// heard, a re-published or first step) is never quiet, so nothing goes unread.
+/// Plant → agents and coordinator (the `states` topic): a `StatesHead`, `count`
+/// postcard-encoded `[f64; 12]` (so an agent decodes only its own state), then the *quiet set*
+/// of the step before: `⌈count/8⌉` bytes, bit `j − 1` set when the plant knows that agent `j`
+/// sent no broadcast at `step − 1` (its control said nothing fired), then the ids of the agents
+/// found dead while waiting for that step, 4 little-endian bytes each (any number of them).
+/// Receivers read only the broadcast services of the senders not in the quiet set; an unknown
+/// sender (no control heard, a re-published or first step) is never quiet, so nothing goes
+/// unread.
 pub struct StatesMsg;
 
+/// The agents a states sample announces dead (see [`StatesMsg::head`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dead<'a>(&'a [u8]);
+
+impl Dead<'_> {
+    /// How many agents are announced dead.
+    pub fn len(&self) -> usize {
+        self.0.len() / 4
+    }
+    /// Whether none is.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+    /// Their ids, in the order the plant found them.
+    pub fn iter(&self) -> impl Iterator<Item = u32> + '_ {
+        self.0
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+    }
+}
+
 impl StatesMsg {
-    /// Largest encoded sample for `n` UAVs.
+    /// Largest encoded sample for `n` UAVs (every one of them announced dead at most).
     pub const fn max_len(n: usize) -> usize {
-        64 + STATE_BYTES * n + n.div_ceil(8)
+        64 + STATE_BYTES * n + n.div_ceil(8) + 4 * n
     }
 
-    /// Encodes the states of all UAVs at `step`; `quiet[i]` marks UAV `i + 1` as known silent
-    /// at `step − 1` (an empty slice: none known).
+    /// Encodes the states of all UAVs at `step`; `dead` are the agents found dead while waiting
+    /// for the step before; `quiet[i]` marks UAV `i + 1` as known silent at `step − 1` (an empty
+    /// slice: none known).
     pub fn encode(
         run: u64,
         step: u64,
         kind: StatesKind,
         states: &[UavState],
-        dead: NewlyDead,
+        dead: &[u32],
         quiet: &[bool],
         buf: &mut [u8],
     ) -> Result<usize, MsgError> {
@@ -253,7 +275,7 @@ impl StatesMsg {
             },
             kind,
             count: states.len() as u32,
-            dead,
+            dead: dead.len() as u32,
         };
         let too_small = || MsgError::Encode("buffer too small".into());
         let mut at = encode(&head, buf)?;
@@ -267,19 +289,27 @@ impl StatesMsg {
         for (i, _) in quiet.iter().enumerate().filter(|(_, q)| **q) {
             bits[i / 8] |= 1 << (i % 8);
         }
-        Ok(at + bits.len())
+        at += bits.len();
+        let ids = buf.get_mut(at..at + 4 * dead.len()).ok_or_else(too_small)?;
+        for (c, d) in ids.chunks_exact_mut(4).zip(dead) {
+            c.copy_from_slice(&d.to_le_bytes());
+        }
+        Ok(at + ids.len())
     }
 
     /// The head and the bytes after it, checked: the run, the sender and, for states, that
-    /// there are `ex.agents` of them and the quiet set.
+    /// there are `ex.agents` of them, the quiet set and the dead ids.
     fn split<'a>(bytes: &'a [u8], ex: &Expect) -> Result<(StatesHead, &'a [u8]), MsgError> {
         let (h, rest): (StatesHead, _) = decode(bytes)?;
         ex.check(&h.header, |s| s == PLANT)?;
         let n = h.count as usize;
-        if h.kind == StatesKind::States && (h.count != ex.agents || rest.len() != n * STATE_BYTES + n.div_ceil(8)) {
+        let states_ok = h.kind == StatesKind::Done || h.count == ex.agents;
+        let len = (n * STATE_BYTES + n.div_ceil(8)).checked_add((h.dead as usize).checked_mul(4).unwrap_or(usize::MAX));
+        if !states_ok || h.dead > ex.agents || len != Some(rest.len()) {
             return Err(MsgError::Decode(format!(
-                "states sample with {} states in {} bytes for {} UAVs",
+                "states sample with {} states and {} dead in {} bytes for {} UAVs",
                 h.count,
+                h.dead,
                 rest.len(),
                 ex.agents
             )));
@@ -287,13 +317,15 @@ impl StatesMsg {
         Ok((h, rest))
     }
 
-    /// Decodes the header: `(header, kind, newly dead agents)`.
-    pub fn head(bytes: &[u8], ex: &Expect) -> Result<(Header, StatesKind, NewlyDead), MsgError> {
-        let (h, _) = Self::split(bytes, ex)?;
-        if h.dead.iter().any(|&d| d > ex.agents) {
-            return Err(MsgError::WrongSender(h.dead.iter().copied().max().unwrap_or(0)));
+    /// Decodes the header: `(header, kind, the agents announced dead)`.
+    pub fn head<'a>(bytes: &'a [u8], ex: &Expect) -> Result<(Header, StatesKind, Dead<'a>), MsgError> {
+        let (h, rest) = Self::split(bytes, ex)?;
+        let n = h.count as usize;
+        let dead = Dead(&rest[n * STATE_BYTES + n.div_ceil(8)..]);
+        if let Some(d) = dead.iter().find(|&d| !ex.is_agent(d)) {
+            return Err(MsgError::WrongSender(d));
         }
-        Ok((h.header, h.kind, h.dead))
+        Ok((h.header, h.kind, dead))
     }
 
     /// The state of UAV `uav` (1-based) from a states sample.
@@ -316,7 +348,8 @@ impl StatesMsg {
         if h.kind != StatesKind::States {
             return Err(MsgError::Decode("not a states sample".into()));
         }
-        Ok(&rest[h.count as usize * STATE_BYTES..])
+        let n = h.count as usize;
+        Ok(&rest[n * STATE_BYTES..n * STATE_BYTES + n.div_ceil(8)])
     }
 }
 
@@ -373,7 +406,7 @@ mod tests {
             .iter()
             .map(|i| i.state())
             .collect();
-        let n = StatesMsg::encode(7, 4, StatesKind::States, &states, [0; 4], &[], &mut buf).unwrap();
+        let n = StatesMsg::encode(7, 4, StatesKind::States, &states, &[], &[], &mut buf).unwrap();
         for id in 1..=3 {
             let (h, s) = StatesMsg::state_of(&buf[..n], &EX, id).unwrap();
             assert_eq!((h.step, s), (4, states[id as usize - 1]));
@@ -390,7 +423,7 @@ mod tests {
         let states = vec![UavState::from_array(&[1.0; 12]); 19];
         let quiet: Vec<bool> = (0..19).map(|i| i % 3 == 0 || i == 18).collect();
         let mut buf = vec![0u8; StatesMsg::max_len(19)];
-        let n = StatesMsg::encode(7, 2, StatesKind::States, &states, [0; 4], &quiet, &mut buf).unwrap();
+        let n = StatesMsg::encode(7, 2, StatesKind::States, &states, &[], &quiet, &mut buf).unwrap();
         // The head, 19 states, then ⌈19/8⌉ = 3 bytes of quiet set.
         assert_eq!(n, encoded_head_len(&buf) + 19 * STATE_BYTES + 3);
         let bits = StatesMsg::quiet(&buf[..n], &ex).unwrap();
@@ -401,10 +434,37 @@ mod tests {
         assert!(!is_quiet(bits, 0) && !is_quiet(bits, 25));
         // States still decode around it; a quiet set of the wrong length is refused.
         assert_eq!(StatesMsg::state_of(&buf[..n], &ex, 19).unwrap().0.step, 2);
-        assert!(StatesMsg::encode(7, 2, StatesKind::States, &states, [0; 4], &quiet[1..], &mut buf).is_err());
+        assert!(StatesMsg::encode(7, 2, StatesKind::States, &states, &[], &quiet[1..], &mut buf).is_err());
         // A truncated sample (the quiet set cut off) is rejected, not misread.
         assert!(StatesMsg::head(&buf[..n - 1], &ex).is_err());
         assert!(StatesMsg::quiet(&buf[..n - 1], &ex).is_err());
+    }
+
+    #[test]
+    fn any_number_of_deaths_round_trips() {
+        let ex = Expect { run: 7, agents: 12 };
+        let states = vec![UavState::from_array(&[1.0; 12]); 12];
+        let quiet: Vec<bool> = (0..12).map(|i| i % 2 == 0).collect();
+        let dead: Vec<u32> = vec![12, 1, 5, 6, 7, 8, 9];
+        let mut buf = vec![0u8; StatesMsg::max_len(12)];
+        let n = StatesMsg::encode(7, 3, StatesKind::States, &states, &dead, &quiet, &mut buf).unwrap();
+        let (h, kind, got) = StatesMsg::head(&buf[..n], &ex).unwrap();
+        assert_eq!((h.step, kind, got.len()), (3, StatesKind::States, 7));
+        assert_eq!(got.iter().collect::<Vec<_>>(), dead);
+        // The quiet set and the states are where they were.
+        let bits = StatesMsg::quiet(&buf[..n], &ex).unwrap();
+        assert!((1..=12).all(|id| is_quiet(bits, id) == quiet[id as usize - 1]));
+        assert_eq!(StatesMsg::state_of(&buf[..n], &ex, 12).unwrap().1, states[11]);
+        // Every UAV dead at once fits the largest sample.
+        let all: Vec<u32> = (1..=12).collect();
+        let n_all = StatesMsg::encode(7, 3, StatesKind::States, &states, &all, &quiet, &mut buf).unwrap();
+        assert_eq!(n_all, n + 5 * 4);
+        assert_eq!(StatesMsg::head(&buf[..n_all], &ex).unwrap().2.len(), 12);
+        // A dead id outside the run, or a cut-off list, is rejected.
+        let n_bad = StatesMsg::encode(7, 3, StatesKind::States, &states, &[13], &quiet, &mut buf).unwrap();
+        assert_eq!(StatesMsg::head(&buf[..n_bad], &ex), Err(MsgError::WrongSender(13)));
+        let n = StatesMsg::encode(7, 3, StatesKind::States, &states, &dead, &quiet, &mut buf).unwrap();
+        assert!(StatesMsg::head(&buf[..n - 2], &ex).is_err());
     }
 
     fn encoded_head_len(buf: &[u8]) -> usize {

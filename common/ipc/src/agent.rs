@@ -1,0 +1,336 @@
+//! `swarm-agent`: one UAV's controller as its own process. Each step it reads its own state,
+//! lets its mechanism decide whether to broadcast (and publishes only then), and sends its
+//! controls to the plant. The step itself is the protocol's agent host role (`dstc_protocol::AgentHost`); this
+//! file is its iceoryx2 driver: it moves bytes and waits.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use dstc_core::control::Broadcast;
+use dstc_core::model::UavState;
+use dstc_node::NodeArgs;
+use dstc_protocol::msg::{is_quiet, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, StatesKind, StatesMsg};
+use dstc_protocol::{AgentHost, AgentOutput, AgentReport, Released};
+use dstc_rundir::report::{agent_report_path, write_report};
+use dstc_transport::{Endpoint, Publisher, Role, Subscriber, Topic, TransportError, WaitOutcome, Waiter, Wake};
+
+/// One UAV agent of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
+#[derive(Debug, Parser)]
+#[command(name = "swarm-agent", version)]
+pub struct AgentArgs {
+    /// This agent's UAV id (1-based).
+    #[arg(long)]
+    pub id: u32,
+    /// Host this many agents in this process: UAVs id, id+1, …, each with its own node and
+    /// ports (`swarm run --agents-per-process`).
+    #[arg(long, default_value_t = 1)]
+    pub count: usize,
+    /// Restarted agent: take the UAV back at this step boundary (no start-up handshake; the
+    /// transforms start there, with that time as their origin).
+    #[arg(long, value_name = "STEP")]
+    pub rejoin_at: Option<u64>,
+    /// With --rejoin-at: the agents that have left the swarm at that boundary (not neighbours).
+    #[arg(long, value_delimiter = ',', value_name = "IDS")]
+    pub dead: Vec<u32>,
+    #[command(flatten)]
+    pub node: NodeArgs,
+}
+
+/// The iceoryx2 side of an agent process: one node per hosted agent (its identity, so a dead
+/// node names the UAV), each with its neighbours' broadcast services and its own.
+struct Ports {
+    /// Per hosted agent: its neighbours' broadcast services, in the host's neighbour order.
+    inbound: Vec<Vec<(u32, Subscriber)>>,
+    outbound: Vec<Publisher>,
+    controls: Publisher,
+    run: u64,
+    /// Keeps the nodes (and so every port above) alive.
+    _endpoints: Vec<Endpoint>,
+}
+
+impl AgentOutput for Ports {
+    type Error = TransportError;
+    fn broadcast(&mut self, slot: usize, b: &Broadcast) -> Result<(), TransportError> {
+        let p = &mut self.outbound[slot];
+        let msg = AgentMsg::broadcast(self.run, b);
+        p.send_with(p.max_len(), |buf| msg.encode(buf)).map(drop)
+    }
+    fn controls(&mut self, m: &ControlsMsg) -> Result<(), TransportError> {
+        let p = &mut self.controls;
+        p.send_with(p.max_len(), |buf| m.encode(buf)).map(drop)
+    }
+}
+
+/// Runs this role's process until the run ends.
+pub fn run(a: &AgentArgs) -> Result<()> {
+    let r = a.node.resolve().context("scenario")?;
+    let s = &r.scenario;
+    let n = s.agents;
+    let count = a.count.max(1) as u32;
+    let last_id = a.id.saturating_add(count - 1);
+    if a.id < 1 || last_id as usize > n {
+        bail!("--id {} --count {count} names UAVs outside this run (1..={n})", a.id);
+    }
+    if s.comm_delay_steps == 0 {
+        bail!("comm_delay_steps = 0 needs the in-process run (a broadcast cannot be used in the step that sends it)");
+    }
+    let run = dstc_protocol::msg::run_tag(&a.node.run_id);
+    let mut host = AgentHost::new(&r, run, a.id..=last_id, &a.dead, a.rejoin_at.unwrap_or(0));
+    let cfg = a.node.transport(&r);
+    let start_ports = Instant::now();
+    // The process's shared ports live on the first hosted agent's node.
+    let ep = Endpoint::open(&cfg, Role::Agent(a.id))?;
+    let mut control = ep.subscriber(Topic::Control)?;
+    let mut states = ep.subscriber(Topic::States)?;
+    // One controls publisher for the process (sized for `count` samples per step).
+    let controls = ep.publisher(Topic::Controls)?;
+    let mut endpoints = vec![ep];
+    let (mut inbound, mut outbound) = (Vec::new(), Vec::new());
+    for (slot, id) in (a.id..=last_id).enumerate() {
+        if slot > 0 {
+            endpoints.push(Endpoint::open(&cfg, Role::Agent(id))?);
+        }
+        let ep = &endpoints[slot];
+        // Only the neighbours' broadcast services: a drain costs O(degree).
+        let subs = r.graph.neighbours[id as usize - 1]
+            .iter()
+            .map(|&(j, _)| ep.subscriber(Topic::BroadcastFrom(j)).map(|s| (j, s)))
+            .collect::<Result<Vec<_>, _>>()?;
+        inbound.push(subs);
+        outbound.push(ep.publisher(Topic::BroadcastFrom(id))?);
+    }
+    let plant = endpoints[0].notifier(Wake::Plant)?;
+    // Last port: the coordinator's start-up barrier counts one waiter per agent process.
+    let mut wake = endpoints[0].waiter(Wake::Agents)?;
+    wake.set_policy(a.node.wait_policy());
+    tracing::info!(
+        agents = host.len(),
+        took_ms = start_ports.elapsed().as_millis() as u64,
+        "nodes and ports open"
+    );
+    let mut ports = Ports {
+        inbound,
+        outbound,
+        controls,
+        run,
+        _endpoints: endpoints,
+    };
+    let ex = Expect { run, agents: n as u32 };
+    // Samples of the shared subscriptions that failed their checks (reported by the first).
+    let mut rejected = 0u64;
+
+    // Start-up: the waiter is our last port; once the coordinator counts it, it starts the run.
+    // A restarted agent joins a running swarm: no start, its first step is the rejoin step.
+    let mut early_release = None;
+    if a.rejoin_at.is_none() {
+        early_release = wait_start(a, &mut control, &mut wake, &ex, &mut rejected)?;
+    }
+
+    let mut own: Vec<Option<UavState>> = vec![None; host.len()];
+    // The quiet set of this step's states (see `StatesMsg`): whose services need no read.
+    let mut quiet: Vec<u8> = Vec::new();
+    // From the second step on, a release always comes with a notification not consumed yet
+    // (the coordinator publishes, then notifies; it releases k + 1 only after our controls of
+    // k), so the step starts with the wait, not with an empty read of the control service.
+    let mut read_first = true;
+    loop {
+        let k = host.step_index();
+        let released = match early_release.take() {
+            Some(last) => Released::Step { last },
+            None => wait_release(
+                a,
+                &mut host,
+                &mut control,
+                &mut wake,
+                &ex,
+                &mut read_first,
+                &mut rejected,
+            )?,
+        };
+        let last = match released {
+            Released::Step { last } => last,
+            _ => {
+                tracing::info!(step = k, "stopped by the coordinator");
+                break;
+            }
+        };
+        let _step = tracing::debug_span!("step", k).entered();
+        read_states(a, &host, &mut states, &ex, &mut own, &mut quiet, &mut rejected)?;
+        let mut violated = false;
+        for (slot, state) in own.iter().enumerate() {
+            let Some(state) = state else { continue };
+            take_broadcasts(&mut host, &mut ports, slot, &quiet, &ex)?;
+            violated |= host.step(slot, state, last, &mut ports)?;
+        }
+        plant.notify()?;
+        if last || violated {
+            break;
+        }
+        host.finish_step();
+    }
+    let reports: Vec<AgentReport> = host.reports().cloned().collect();
+    for (i, rep) in reports.into_iter().enumerate() {
+        let mut rep = rep;
+        if i == 0 {
+            rep.rejected += rejected;
+        }
+        write_report(&agent_report_path(&a.node.dir, rep.id), &rep)?;
+    }
+    Ok(())
+}
+
+/// Waits for the coordinator's start. Returns the release of step 0 if it came in the same
+/// drain (`Some(last)`).
+fn wait_start(
+    a: &AgentArgs,
+    control: &mut Subscriber,
+    wake: &mut Waiter,
+    ex: &Expect,
+    rejected: &mut u64,
+) -> Result<Option<bool>> {
+    let start = Instant::now();
+    loop {
+        let mut started = false;
+        let mut early = None;
+        control.drain(|bytes| match ControlMsg::decode(bytes, ex) {
+            Ok(ControlMsg {
+                command: Command::Start | Command::Stop { .. },
+                ..
+            }) => started = true,
+            // The release of step 0 may come in the same drain as the start: keep it.
+            Ok(ControlMsg {
+                header,
+                command: Command::Step { last },
+            }) if header.step == 0 => {
+                started = true;
+                early = Some(last);
+            }
+            Ok(_) | Err(_) => *rejected += 1,
+        })?;
+        if started {
+            return Ok(early);
+        }
+        let left = a.node.startup_timeout().saturating_sub(start.elapsed());
+        match wake.wait(left)? {
+            WaitOutcome::Notified => {}
+            WaitOutcome::TimedOut => bail!("no start from the coordinator within {:?}", a.node.startup_timeout()),
+            WaitOutcome::Interrupted => bail!("interrupted during start-up"),
+        }
+    }
+}
+
+/// Waits for the release of the host's next step (or a stop), applying the membership changes
+/// that come before it.
+fn wait_release(
+    a: &AgentArgs,
+    host: &mut AgentHost,
+    control: &mut Subscriber,
+    wake: &mut Waiter,
+    ex: &Expect,
+    read_first: &mut bool,
+    rejected: &mut u64,
+) -> Result<Released> {
+    let k = host.step_index();
+    let deadline = Instant::now() + a.node.step_timeout();
+    loop {
+        if !std::mem::take(read_first) {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match wake.wait(left)? {
+                WaitOutcome::Notified => {}
+                WaitOutcome::TimedOut => bail!(
+                    "step {k} was not released within {:?} (coordinator gone?)",
+                    a.node.step_timeout()
+                ),
+                WaitOutcome::Interrupted => bail!("interrupted at step {k}"),
+            }
+        }
+        let mut released = Released::No;
+        // Membership changes of step k come before its release: stop at the release.
+        control.drain_until(|bytes| {
+            match ControlMsg::decode(bytes, ex).map(|m| host.on_command(m.header.step, &m.command)) {
+                Ok(Ok(r)) => released = r,
+                Ok(Err(_)) | Err(_) => *rejected += 1,
+            }
+            released != Released::No
+        })?;
+        if released != Released::No {
+            return Ok(released);
+        }
+    }
+}
+
+/// Reads the own states of the host's step (published by the plant before the coordinator
+/// released it) and the quiet set that comes with them.
+fn read_states(
+    a: &AgentArgs,
+    host: &AgentHost,
+    states: &mut Subscriber,
+    ex: &Expect,
+    own: &mut [Option<UavState>],
+    quiet: &mut Vec<u8>,
+    rejected: &mut u64,
+) -> Result<()> {
+    let k = host.step_index();
+    own.iter_mut().for_each(|o| *o = None);
+    // The plant may still be inside the send that already reached the coordinator (one
+    // sample goes to every subscriber in turn), so the state can trail the release by a
+    // few µs: poll briefly, sleeping, within the step deadline.
+    let wait_state = Instant::now() + a.node.step_timeout();
+    loop {
+        // One sample holds every hosted agent's state: stop at the first of step k.
+        states.drain_until(|bytes| match StatesMsg::head(bytes, ex) {
+            Ok((h, StatesKind::States, _)) if h.step == k => {
+                for (o, id) in own.iter_mut().zip(host.ids()) {
+                    match StatesMsg::state_of(bytes, ex, id) {
+                        Ok((_, st)) => *o = Some(st),
+                        Err(_) => *rejected += 1,
+                    }
+                }
+                // Checked by `head` already; an empty set (read everything) if not.
+                quiet.clear();
+                quiet.extend_from_slice(StatesMsg::quiet(bytes, ex).unwrap_or_default());
+                true
+            }
+            // The plant re-publishes a step's states when an agent rejoins: the copy of an
+            // earlier step is stale, not wrong. A Done sample carries no states.
+            Ok((h, StatesKind::States, _)) if h.step < k => false,
+            Ok((_, StatesKind::Done, _)) => false,
+            Ok(_) | Err(_) => {
+                *rejected += 1;
+                false
+            }
+        })?;
+        if own.iter().all(Option::is_some) || Instant::now() >= wait_state {
+            break;
+        }
+        // Yield first (the plant is the one to run), then back off to sleeping.
+        if wait_state - Instant::now() > a.node.step_timeout() - Duration::from_micros(200) {
+            std::thread::yield_now();
+        } else {
+            std::thread::sleep(Duration::from_micros(50));
+        }
+    }
+    if own.iter().any(Option::is_none) {
+        bail!(
+            "no state for step {k} from the plant within {:?}",
+            a.node.step_timeout()
+        )
+    }
+    Ok(())
+}
+
+/// Drains the broadcast services of hosted agent `slot`'s neighbours not in the `quiet` set of
+/// the step before into the host. A quiet neighbour's service holds nothing due, so it is not
+/// read: a sample it sends at step k is read at k + 1, when it is due (one-step delay, §9.1).
+fn take_broadcasts(host: &mut AgentHost, ports: &mut Ports, slot: usize, quiet: &[u8], ex: &Expect) -> Result<()> {
+    for (j, sub) in ports.inbound[slot].iter_mut().filter(|(j, _)| !is_quiet(quiet, *j)) {
+        let j = *j;
+        sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {
+            // A refusal is counted by the host.
+            Ok(m) => drop(host.receive(slot, j, &m.as_broadcast())),
+            Err(_) => host.reject(slot),
+        })?;
+    }
+    Ok(())
+}

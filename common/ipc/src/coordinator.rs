@@ -1,0 +1,322 @@
+//! `swarm-coordinator`: the iceoryx2 driver of the protocol's coordinator role
+//! (`dstc_protocol::CoordinatorRole`), the authority of lockstep time. The role releases each
+//! step and counts every broadcast it really receives; this driver waits for the plant's
+//! states, reads the broadcast services, paces in real time and writes `triggers.csv`.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use dstc_core::control::Broadcast;
+use dstc_node::{unix_s, NodeArgs};
+use dstc_protocol::coordinator::Wake as RoleWake;
+use dstc_protocol::msg::{AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
+use dstc_protocol::{CoordinatorOutput, CoordinatorRole, StatesSeen};
+use dstc_rundir::output::TriggerLog;
+use dstc_rundir::report::{coordinator_report_path, write_report, CoordinatorReport};
+use dstc_rundir::RunFiles;
+use dstc_transport::{Endpoint, Notifier, Publisher, Role, Subscriber, Topic, WaitOutcome, Waiter, Wake};
+
+/// The coordinator of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
+#[derive(Debug, Parser)]
+#[command(name = "swarm-coordinator", version)]
+pub struct CoordinatorArgs {
+    /// Pace the run at this multiple of real time (0: as fast as possible).
+    #[arg(long, default_value_t = 0.0)]
+    pub realtime: f64,
+    /// Pause at these step boundaries (comma-separated): print `PAUSE k` on stdout and wait
+    /// for `GO` on stdin. The launcher kills agents there.
+    #[arg(long, value_delimiter = ',')]
+    pub pause_at: Vec<u64>,
+    /// Restarted agents rejoin at these step boundaries (comma-separated `STEP:ID`): after the
+    /// pause there, wait for the new process's ports, announce `Joined`, and wait for the
+    /// plant's re-published states before the release.
+    #[arg(long, value_delimiter = ',', value_parser = parse_rejoin)]
+    pub rejoin_at: Vec<(u64, u32)>,
+    #[command(flatten)]
+    pub node: NodeArgs,
+}
+
+fn parse_rejoin(s: &str) -> Result<(u64, u32), String> {
+    let (k, id) = s.split_once(':').ok_or_else(|| format!("{s}: expected STEP:ID"))?;
+    Ok((
+        k.parse().map_err(|e| format!("{s}: step: {e}"))?,
+        id.parse().map_err(|e| format!("{s}: id: {e}"))?,
+    ))
+}
+
+/// The iceoryx2 side of the coordinator: the control topic, the wake-ups, `triggers.csv`.
+struct Ports {
+    control: Publisher,
+    agents: Notifier,
+    plant: Notifier,
+    log: TriggerLog,
+    run: u64,
+}
+
+impl CoordinatorOutput for Ports {
+    type Error = anyhow::Error;
+    fn command(&mut self, step: u64, command: Command) -> Result<()> {
+        let m = ControlMsg {
+            header: Header {
+                run: self.run,
+                step,
+                sender: COORDINATOR,
+            },
+            command,
+        };
+        let p = &mut self.control;
+        p.send_with(p.max_len(), |b| m.encode(b))?;
+        Ok(())
+    }
+    fn wake(&mut self, who: RoleWake) -> Result<()> {
+        match who {
+            RoleWake::Agents => self.agents.notify()?,
+            RoleWake::Plant => self.plant.notify()?,
+        };
+        Ok(())
+    }
+    fn counted(&mut self, b: &Broadcast) -> Result<()> {
+        self.log.broadcast(b).context("triggers.csv")
+    }
+}
+
+/// What the step loop reads and waits on.
+struct Io<'a> {
+    a: &'a CoordinatorArgs,
+    ex: Expect,
+    states: &'a mut Subscriber,
+    broadcasts: &'a mut [Subscriber],
+    wake: &'a mut Waiter,
+}
+
+/// Runs this role's process until the run ends.
+pub fn run(a: &CoordinatorArgs) -> Result<()> {
+    if !(a.realtime.is_finite() && a.realtime >= 0.0) {
+        bail!("--realtime must be ≥ 0 (got {})", a.realtime);
+    }
+    let r = a.node.resolve().context("scenario")?;
+    let s = &r.scenario;
+    let n = s.agents;
+    let ep = Endpoint::open(&a.node.transport(&r), Role::Coordinator)?;
+    let control = ep.publisher(Topic::Control)?;
+    let mut states = ep.subscriber(Topic::States)?;
+    let mut broadcasts = (1..=n as u32)
+        .map(|id| ep.subscriber(Topic::BroadcastFrom(id)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let agents = ep.notifier(Wake::Agents)?;
+    let plant = ep.notifier(Wake::Plant)?;
+    let mut wake = ep.waiter(Wake::Coordinator)?;
+    wake.set_policy(a.node.wait_policy());
+    let run = dstc_protocol::msg::run_tag(&a.node.run_id);
+    let log = TriggerLog::create(&RunFiles::new(&a.node.dir).triggers(), n, s.dt)?;
+    let mut ports = Ports {
+        control,
+        agents,
+        plant,
+        log,
+        run,
+    };
+    let mut role = CoordinatorRole::new(n, r.steps);
+    let mut rep = CoordinatorReport::default();
+    let mut io = Io {
+        a,
+        ex: Expect { run, agents: n as u32 },
+        states: &mut states,
+        broadcasts: &mut broadcasts,
+        wake: &mut wake,
+    };
+    wait_for_processes(&mut io, &ports, a.node.agent_processes(n))?;
+    role.start(&mut ports)?;
+    tracing::info!(agents = n, steps = r.steps, "all processes up; started");
+
+    let result = step_loop(&mut io, &r, &mut role, &mut ports, &mut rep);
+    rep.end_unix_s = unix_s();
+    // Whatever happened, tell everybody to stop (samples outlive us, so late readers see it).
+    let reason = result.is_err() as u8;
+    let _ = ports.command(rep.steps_done, Command::Stop { reason });
+    let _ = ports.agents.notify();
+    let _ = ports.plant.notify();
+    ports.log.finish()?;
+    rep.received = role.tally.received.clone();
+    rep.broadcast_samples = role.tally.broadcast_samples;
+    rep.states_received = role.tally.states_received;
+    rep.rejected = role.tally.rejected;
+    write_report(&coordinator_report_path(&a.node.dir), &rep)?;
+    result
+}
+
+/// Start-up barrier: every process opens its waiter last, so N listeners on the agents'
+/// wake-up and one on the plant's mean that every port of the run exists. With
+/// --agents-per-process K, one waiter per agent process.
+fn wait_for_processes(io: &mut Io<'_>, ports: &Ports, procs: usize) -> Result<()> {
+    let start = Instant::now();
+    loop {
+        let (na, np) = (ports.agents.counts().receivers, ports.plant.counts().receivers);
+        if na >= procs && np >= 1 {
+            return Ok(());
+        }
+        if start.elapsed() > io.a.node.startup_timeout() {
+            bail!(
+                "start-up: after {:?} only {na} of {procs} agent processes and {np} of 1 plant are up",
+                io.a.node.startup_timeout()
+            );
+        }
+        if io.wake.wait(Duration::from_millis(5))? == WaitOutcome::Interrupted {
+            bail!("interrupted during start-up");
+        }
+    }
+}
+
+fn step_loop(
+    io: &mut Io<'_>,
+    r: &dstc_core::scenario::Resolved,
+    role: &mut CoordinatorRole,
+    ports: &mut Ports,
+    rep: &mut CoordinatorReport,
+) -> Result<()> {
+    let dt = r.scenario.dt;
+    // The plant's states of step 0 come first.
+    wait_states(io, role, 0)?;
+    rep.step0_unix_s = unix_s();
+    let t0 = Instant::now();
+    while role.step_index() <= r.steps {
+        let k = role.step_index();
+        let _step = tracing::debug_span!("step", k).entered();
+        if io.a.realtime > 0.0 {
+            let due = t0 + Duration::from_secs_f64(k as f64 * dt / io.a.realtime);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+        }
+        // Membership changes take effect at this step boundary, before the release.
+        for d in role.boundary(ports)? {
+            tracing::warn!(agent = d, step = k, "agent left the swarm");
+        }
+        let mut rejoining: Vec<u32> = io.a.rejoin_at.iter().filter(|x| x.0 == k).map(|x| x.1).collect();
+        rejoining.sort_unstable();
+        if io.a.pause_at.contains(&k) || !rejoining.is_empty() {
+            pause(k, role.gone())?;
+        }
+        if !rejoining.is_empty() {
+            rejoin(io, role, ports, r.scenario.agents, &rejoining)?;
+        }
+        role.release(ports)?;
+        // Counted while the agents compute step k, off the critical path: every broadcast of
+        // step k − 1 was published before its sender's control, hence before the plant's
+        // states of k, which are here (with the quiet set of k − 1).
+        if k > 0 {
+            collect(io, role, ports, k - 1, false)?;
+        }
+        wait_states(io, role, k + 1)?;
+        rep.steps_done = role.step_done();
+        if role.done() {
+            break;
+        }
+    }
+    // The broadcasts of the last step run (the states after it are here): every service.
+    collect(io, role, ports, rep.steps_done, true)
+}
+
+/// Drains the broadcast service of every agent the role reads for `step` into it, then counts
+/// the step. A sample the quiet set wrongly left unread shows up as rejected at the next
+/// count and breaks the launcher's count check.
+fn collect(io: &mut Io<'_>, role: &mut CoordinatorRole, ports: &mut Ports, step: u64, all: bool) -> Result<()> {
+    role.begin_count(step);
+    for (i, sub) in io.broadcasts.iter_mut().enumerate() {
+        let id = i as u32 + 1;
+        if !role.reads(id, all) {
+            continue;
+        }
+        sub.drain(|bytes| match AgentMsg::decode(bytes, &io.ex) {
+            Ok(m) => role.on_broadcast(id, step, &m.as_broadcast()),
+            Err(_) => role.reject(),
+        })?;
+    }
+    role.count(ports)
+}
+
+/// Holds the run at the boundary of step `k`: tells the launcher on stdout (`PAUSE k`) and
+/// waits for its `GO` on stdin (the launcher kills agents there). EOF — the launcher is gone —
+/// ends the run.
+fn pause(k: u64, gone: &[u32]) -> Result<()> {
+    use std::io::{BufRead, Write};
+    let mut out = std::io::stdout().lock();
+    let gone: Vec<String> = gone.iter().map(|g| g.to_string()).collect();
+    // The launcher starts restarted agents from this membership (`--dead`).
+    writeln!(
+        out,
+        "PAUSE {k} DEAD {}",
+        if gone.is_empty() { "-".into() } else { gone.join(",") }
+    )?;
+    out.flush()?;
+    let mut line = String::new();
+    std::io::stdin().lock().read_line(&mut line)?;
+    if line.trim() != "GO" {
+        bail!("paused at step {k}: the launcher went away");
+    }
+    Ok(())
+}
+
+/// Takes restarted agents back at the boundary of the role's step: waits (bounded by the
+/// start-up timeout) until every live agent's waiter exists — the new processes open theirs
+/// last — then the role announces each rejoin, and the plant's re-published states of the
+/// step, which the new processes did not exist to receive, are awaited.
+fn rejoin(io: &mut Io<'_>, role: &mut CoordinatorRole, ports: &mut Ports, n: usize, ids: &[u32]) -> Result<()> {
+    let k = role.step_index();
+    if let Some(id) = ids.iter().find(|id| !role.gone().contains(id)) {
+        bail!("step {k}: agent {id} cannot rejoin: it has not left the swarm");
+    }
+    let live = n - role.gone().iter().filter(|g| !ids.contains(g)).count();
+    let start = Instant::now();
+    loop {
+        let na = ports.agents.counts().receivers;
+        if na >= live {
+            break;
+        }
+        if start.elapsed() > io.a.node.startup_timeout() {
+            bail!(
+                "step {k}: restarted agent(s) {ids:?} not up after {:?} ({na} of {live} agents)",
+                io.a.node.startup_timeout()
+            );
+        }
+        if io.wake.wait(Duration::from_millis(2))? == WaitOutcome::Interrupted {
+            bail!("interrupted while agents {ids:?} rejoin");
+        }
+    }
+    if let Err(e) = role.rejoin(ids, ports)? {
+        bail!("step {k}: {e}");
+    }
+    for &id in ids {
+        tracing::warn!(agent = id, step = k, "agent rejoined the swarm");
+    }
+    // The plant answers with the states of step k (bounded by the step timeout).
+    wait_states(io, role, k)
+}
+
+/// Waits until the plant published the states of `step` (or says it is done).
+fn wait_states(io: &mut Io<'_>, role: &mut CoordinatorRole, step: u64) -> Result<()> {
+    let deadline = Instant::now() + io.a.node.step_timeout();
+    loop {
+        let mut got = false;
+        io.states.drain(|bytes| match StatesMsg::head(bytes, &io.ex) {
+            Ok((h, kind, newly_dead)) => {
+                let quiet = StatesMsg::quiet(bytes, &io.ex).unwrap_or_default();
+                let seen = role.on_states(step, h.step, kind == StatesKind::Done, newly_dead.iter(), quiet);
+                got |= seen == StatesSeen::Step;
+            }
+            Err(_) => role.reject(),
+        })?;
+        if got || role.done() {
+            return Ok(());
+        }
+        match io.wake.wait(deadline.saturating_duration_since(Instant::now()))? {
+            WaitOutcome::Notified => {}
+            WaitOutcome::TimedOut => bail!(
+                "no states for step {step} from the plant within {:?}",
+                io.a.node.step_timeout()
+            ),
+            WaitOutcome::Interrupted => bail!("interrupted at step {step}"),
+        }
+    }
+}

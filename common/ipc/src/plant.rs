@@ -1,0 +1,337 @@
+//! `swarm-plant`: the iceoryx2 driver of the protocol's plant role (`dstc_protocol::PlantRole`),
+//! which integrates every UAV's 6-DOF model. Each step this driver feeds the role the
+//! coordinator's commands and the agents' controls, waits with bounded deadlines, and notices a
+//! missing control through iceoryx2's dead-node view; the orphaned UAV then flies under the
+//! failsafe. It writes `trajectory.csv` and `plant.json`.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use dstc_core::model::UavState;
+use dstc_node::{unix_s, NodeArgs};
+use dstc_protocol::msg::{Command, ControlMsg, ControlsMsg, Expect, StatesKind, StatesMsg};
+use dstc_protocol::{PlantOutput, PlantRole, Row, StepEnd, Suspicion};
+use dstc_rundir::report::{plant_report_path, write_report, DetectedFault, PlantReport};
+use dstc_rundir::{RunFiles, TrajectoryRecorder};
+use dstc_transport::{
+    dead_nodes, list_dead_nodes, Endpoint, Notifier, Publisher, Role, Subscriber, Topic, WaitOutcome, Waiter, Wake,
+};
+
+/// The plant process of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
+#[derive(Debug, Parser)]
+#[command(name = "swarm-plant", version)]
+pub struct PlantArgs {
+    /// How long after a step's release a missing control makes the plant look for dead nodes
+    /// (ms), at least: slow steps and fruitless checks widen the wait (`dstc_protocol::Suspicion`).
+    #[arg(long, default_value_t = 5)]
+    pub suspect_ms: u64,
+    /// Spool trajectory rows as raw bits and write trajectory.csv after the last step
+    /// (`swarm run --trajectory-writes`); without it, each row is formatted during the loop.
+    #[arg(long)]
+    pub defer_trajectory: bool,
+    #[command(flatten)]
+    pub node: NodeArgs,
+}
+
+/// Longest interval between two dead-node checks while a control is missing.
+const MAX_BACKOFF: Duration = Duration::from_millis(160);
+
+/// Which of `missing` (1-based ids) iceoryx2 reports dead; errors if the coordinator is.
+fn confirm_dead(run_id: &str, missing: &[u32]) -> Result<Vec<u32>> {
+    let dead = list_dead_nodes(run_id)?;
+    let prefix = format!("{run_id}/");
+    let mut out = vec![];
+    for name in &dead {
+        let role = name.strip_prefix(&prefix).unwrap_or(name);
+        if role == "coordinator" {
+            bail!("the coordinator died");
+        }
+        if let Some(id) = role.strip_prefix("agent-").and_then(|x| x.parse::<u32>().ok()) {
+            if missing.contains(&id) {
+                out.push(id);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The iceoryx2 side of the plant: the states it publishes and the trajectory it records.
+struct Ports {
+    states: Publisher,
+    rec: TrajectoryRecorder,
+    run: u64,
+    /// States went out since the coordinator was last woken.
+    published: bool,
+}
+
+impl PlantOutput for Ports {
+    type Error = anyhow::Error;
+    fn states(&mut self, step: u64, states: &[UavState], dead: &[u32], quiet: &[bool]) -> Result<()> {
+        let (p, run) = (&mut self.states, self.run);
+        p.send_with(p.max_len(), |b| {
+            StatesMsg::encode(run, step, StatesKind::States, states, dead, quiet, b)
+        })?;
+        self.published = true;
+        Ok(())
+    }
+    fn row(&mut self, k: u64, r: &Row<'_>, last: bool) -> Result<()> {
+        Ok(self.rec.record(k, r.states, r.tels, r.controls, r.alive, last)?)
+    }
+}
+
+impl Ports {
+    /// Wakes the coordinator if states went out.
+    fn flush(&mut self, coordinator: &Notifier) -> Result<()> {
+        if std::mem::take(&mut self.published) {
+            coordinator.notify()?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs this role's process until the run ends.
+pub fn run(a: &PlantArgs) -> Result<()> {
+    let r = a.node.resolve().context("scenario")?;
+    let n = r.scenario.agents;
+    let ep = Endpoint::open(&a.node.transport(&r), Role::Plant)?;
+    let mut control = ep.subscriber(Topic::Control)?;
+    let mut inbound = ep.subscriber(Topic::Controls)?;
+    let states = ep.publisher(Topic::States)?;
+    let coordinator = ep.notifier(Wake::Coordinator)?;
+    // Last port: the coordinator's start-up barrier counts it.
+    let mut wake = ep.waiter(Wake::Plant)?;
+    wake.set_policy(a.node.wait_policy());
+    let run = dstc_protocol::msg::run_tag(&a.node.run_id);
+    let ex = Expect { run, agents: n as u32 };
+    let files = RunFiles::new(&a.node.dir);
+    let rec = if a.defer_trajectory {
+        // Rows are spooled as raw bits and formatted after the last step (`TrajectorySpool`).
+        TrajectoryRecorder::spooled(&files, &r)?
+    } else {
+        TrajectoryRecorder::create(&files, &r)?
+    };
+    let mut ports = Ports {
+        states,
+        rec,
+        run,
+        published: false,
+    };
+    let mut rep = PlantReport::default();
+    let mut role = PlantRole::new(&r);
+    wait_start(a, &mut control, &mut wake, &ex, &mut rep)?;
+    role.start(&mut ports)?;
+    ports.flush(&coordinator)?;
+    // At most a quarter of the step deadline, so that a check still comes well before it.
+    let mut suspicion = Suspicion::new(Duration::from_millis(a.suspect_ms), a.node.step_timeout() / 4);
+    let mut io = Io {
+        a,
+        ex,
+        control: &mut control,
+        inbound: &mut inbound,
+        wake: &mut wake,
+        coordinator: &coordinator,
+    };
+    loop {
+        let k = role.step_index();
+        let _step = tracing::debug_span!("step", k).entered();
+        if !collect_step(&mut io, &mut role, &mut ports, &mut suspicion, &mut rep)? {
+            tracing::warn!(step = k, "stopped before the end");
+            rep.interrupted = true;
+            break;
+        }
+        match role.finish_step(&mut ports)? {
+            StepEnd::Next => ports.flush(&coordinator)?,
+            StepEnd::Done => break,
+            StepEnd::Diverged(d) => {
+                rep.divergence = Some(d);
+                break;
+            }
+        }
+    }
+    // Tell the coordinator the step loop is over (it waits for this before it finishes); a
+    // deferred trajectory is written after, off the clock of the loop (`timing.render_s`).
+    let max_len = ports.states.max_len();
+    ports.states.send_with(max_len, |b| {
+        StatesMsg::encode(run, r.steps, StatesKind::Done, &[], &[], &[], b)
+    })?;
+    coordinator.notify()?;
+    rep.trajectory = ports.rec.finish()?;
+    tracing::info!(
+        rows = rep.trajectory.rows,
+        took_s = rep.trajectory.render_s,
+        "trajectory.csv written"
+    );
+    rep.alive = role.alive().to_vec();
+    rep.controls_received = role.tally.controls_received;
+    rep.states_sent = role.tally.states_sent;
+    rep.rejected += role.tally.rejected;
+    rep.rejoined = role.tally.rejoined.clone();
+    write_report(&plant_report_path(&a.node.dir), &rep)?;
+    Ok(())
+}
+
+/// What the step loop reads and waits on.
+struct Io<'a> {
+    a: &'a PlantArgs,
+    ex: Expect,
+    control: &'a mut Subscriber,
+    inbound: &'a mut Subscriber,
+    wake: &'a mut Waiter,
+    coordinator: &'a Notifier,
+}
+
+/// Waits for the coordinator's start.
+fn wait_start(
+    a: &PlantArgs,
+    control: &mut Subscriber,
+    wake: &mut Waiter,
+    ex: &Expect,
+    rep: &mut PlantReport,
+) -> Result<()> {
+    let start = Instant::now();
+    loop {
+        let mut started = false;
+        control.drain(|bytes| match ControlMsg::decode(bytes, ex) {
+            Ok(m) => started |= matches!(m.command, Command::Start | Command::Stop { .. }),
+            Err(_) => rep.rejected += 1,
+        })?;
+        if started {
+            return Ok(());
+        }
+        match wake.wait(a.node.startup_timeout().saturating_sub(start.elapsed()))? {
+            WaitOutcome::Notified => {}
+            WaitOutcome::TimedOut => bail!("no start from the coordinator within {:?}", a.node.startup_timeout()),
+            WaitOutcome::Interrupted => bail!("interrupted during start-up"),
+        }
+    }
+}
+
+/// Takes the commands and controls of the role's step until every UAV has its control:
+/// a control still missing a suspicion window after the release makes the plant ask
+/// iceoryx2 which nodes are dead. Returns false if the run was stopped.
+fn collect_step(
+    io: &mut Io<'_>,
+    role: &mut PlantRole,
+    ports: &mut Ports,
+    suspicion: &mut Suspicion,
+    rep: &mut PlantReport,
+) -> Result<bool> {
+    let k = role.step_index();
+    let step_timeout = io.a.node.step_timeout();
+    let mut released: Option<Instant> = None;
+    let mut deadline = Instant::now() + step_timeout;
+    let mut next_check: Option<Instant> = None;
+    let suspect = suspicion.window();
+    let mut backoff = suspect;
+    let mut checked = false;
+    loop {
+        drain_commands(io, role, ports, rep, &mut released, &mut deadline)?;
+        ports.flush(io.coordinator)?;
+        io.inbound.drain(|bytes| match ControlsMsg::decode(bytes, &io.ex) {
+            // A refusal is counted by the role.
+            Ok(m) => drop(role.on_controls(&m)),
+            Err(_) => rep.rejected += 1,
+        })?;
+        if role.stopped() {
+            return Ok(false);
+        }
+        if role.complete() {
+            break;
+        }
+        let now = Instant::now();
+        let due = match (released, next_check) {
+            (Some(t), None) => t + suspect,
+            (_, Some(c)) => c,
+            (None, None) => deadline,
+        };
+        if released.is_some() && now >= due {
+            // Back off: a check lists every node of the run (O(N) files), and a slow but
+            // live agent (large N, loaded machine) must not turn the plant into a scanner.
+            backoff = (backoff * 2).min(MAX_BACKOFF);
+            next_check = Some(now + backoff);
+            checked = true;
+            if check_dead(io.a, role, rep, k)? == 0 {
+                suspicion.false_alarm();
+            }
+            if role.complete() {
+                break;
+            }
+        }
+        if now >= deadline {
+            let missing: Vec<u32> = role.missing().collect();
+            bail!("step {k}: no controls from agent(s) {missing:?} within {step_timeout:?}");
+        }
+        let until = match (released, next_check) {
+            (Some(t), None) => t + suspect,
+            (_, Some(c)) => c,
+            (None, None) => deadline,
+        };
+        let slice = until.saturating_duration_since(now).min(deadline - now);
+        if io.wake.wait(slice)? == WaitOutcome::Interrupted {
+            return Ok(false);
+        }
+    }
+    if let (Some(t), false) = (released, checked) {
+        suspicion.step_completed(t.elapsed());
+    }
+    Ok(true)
+}
+
+/// Drains the control topic into the role (its buffer holds a few steps, so it is drained
+/// every step); the release of the step starts the suspicion clock.
+fn drain_commands(
+    io: &mut Io<'_>,
+    role: &mut PlantRole,
+    ports: &mut Ports,
+    rep: &mut PlantReport,
+    released: &mut Option<Instant>,
+    deadline: &mut Instant,
+) -> Result<()> {
+    let mut failed = None;
+    io.control.drain(|bytes| match ControlMsg::decode(bytes, &io.ex) {
+        Ok(m) => match role.on_command(m.header.step, &m.command, ports) {
+            Ok(true) if released.is_none() => {
+                *released = Some(Instant::now());
+                *deadline = Instant::now() + io.a.node.step_timeout();
+            }
+            Ok(_) => {}
+            Err(e) => failed = Some(e),
+        },
+        Err(_) => rep.rejected += 1,
+    })?;
+    match failed {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// Asks iceoryx2 which of the agents still missing are dead, and tells the role. Returns how
+/// many were found dead; errors if the coordinator is.
+fn check_dead(a: &PlantArgs, role: &mut PlantRole, rep: &mut PlantReport, k: u64) -> Result<usize> {
+    let missing: Vec<u32> = role.missing().collect();
+    let t_check = Instant::now();
+    let confirmed = confirm_dead(&a.node.run_id, &missing)?;
+    tracing::debug!(
+        step = k,
+        ?missing,
+        ?confirmed,
+        took_us = t_check.elapsed().as_micros() as u64,
+        "dead-node check"
+    );
+    for &id in &confirmed {
+        role.confirm_dead(id);
+        rep.faults.push(DetectedFault {
+            agent: id,
+            detected_at_step: k,
+            detected_unix_s: unix_s(),
+        });
+        tracing::warn!(agent = id, step = k, "agent dead: its UAV flies under the failsafe");
+    }
+    if !confirmed.is_empty() {
+        // Now remove what the dead left (its subscribers would fill up and block every
+        // publisher within a few steps); slower, so after the detection.
+        dead_nodes(&a.node.run_id)?;
+    }
+    Ok(confirmed.len())
+}
