@@ -8,6 +8,7 @@
 #
 # Each DIR holds a full set of binaries (swarm, swarm-agent, swarm-plant, swarm-coordinator),
 # e.g. a copy of target/release/ before and after a change, or with one binary swapped.
+# AB_ARGS adds flags to every run, e.g. AB_ARGS="--agents-per-process 25" or "--in-process".
 set -euo pipefail
 if [ $# -lt 5 ]; then
     sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'
@@ -29,14 +30,15 @@ for r in $(seq "$rounds"); do
     for d in "$@"; do
         out="$scratch/run"
         rm -rf "$out"
-        if ! "$d/swarm" run --agents "$n" --topology "$topology" --t-end "$t_end" --quiet --out "$out" >/dev/null 2>&1; then
+        # shellcheck disable=SC2086 # AB_ARGS is a list of flags
+        if ! "$d/swarm" run --agents "$n" --topology "$topology" --t-end "$t_end" ${AB_ARGS:-} --quiet --out "$out" >/dev/null 2>&1; then
             echo "error: $d: run $r failed (see a manual run)" >&2
             exit 1
         fi
         read -r us cpu < <(python3 -c "
 import json, sys
 s = json.load(open(sys.argv[1]))
-cpu = sum(p['user_s'] + p['sys_s'] for p in s['processes'])
+cpu = sum(p['user_s'] + p['sys_s'] for p in s.get('processes') or [])
 print(round(s['timing']['us_per_step'], 1), round(1e6 * cpu / s['steps'], 1))" "$out/summary.json")
         echo "$d round $r: $us µs/step, $cpu µs of CPU/step"
         echo "$d $us $cpu" >>"$results"
