@@ -244,6 +244,36 @@ fn dead_plant_fails_the_run_quickly_and_cleanly() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// The states announce any number of deaths: five agents killed at the same step are all
+/// detected and survived across processes, as in process (four fixed slots failed the run).
+#[test]
+fn five_deaths_in_one_step_are_survived_in_both_modes() {
+    let d = scratch("faults", "five");
+    let (a, b) = (d.join("in"), d.join("mp"));
+    for (dir, extra) in [(&a, Some("--in-process")), (&b, None)] {
+        let mut args = vec!["run", "--agents", "10", "--topology", "ring", "--t-end", "3"];
+        for id in 1..=5 {
+            args.extend(["--kill", ["1@1", "2@1", "3@1", "4@1", "5@1"][id - 1]]);
+        }
+        args.extend(["--quiet", "--out", dir.to_str().unwrap()]);
+        args.extend(extra);
+        swarm_ok(&args);
+    }
+    let (si, sm) = (summary(&a), summary(&b));
+    assert_eq!(sm["status"], "completed", "{sm}");
+    assert_eq!(si["trajectory_sha256"], sm["trajectory_sha256"]);
+    let faults = sm["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 5, "{faults:?}");
+    let alive: Vec<bool> = sm["uavs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|u| u["alive"].as_bool().unwrap())
+        .collect();
+    assert_eq!(alive, [false, false, false, false, false, true, true, true, true, true]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn dropped_broadcasts_are_counted_identically_in_both_modes() {
     let d = scratch("faults", "drop");
