@@ -110,6 +110,7 @@ fn plant(c: &mut Criterion) {
     let p = s.airframe;
     let j = p.inertia();
     let j_inv = j.try_inverse().expect("J is invertible");
+    let body = dstc_core::model::RigidBody::new(p);
     // A mid-flight state and the controls the agent computes for it.
     let k = 1000;
     let state = rp.states[k];
@@ -124,7 +125,7 @@ fn plant(c: &mut Criterion) {
     // With the disturbances of the paper's disturbed UAV (2), evaluated at the four stages.
     let dist: Vec<_> = s.disturbances.iter().filter(|d| d.uav == 2).cloned().collect();
     g.bench_function("rk4_step", |b| {
-        b.iter(|| rk4_step(&p, &j, &j_inv, black_box(&state), black_box(&u), &dist, 19.0, s.dt))
+        b.iter(|| rk4_step(&body, black_box(&state), black_box(&u), &dist, 19.0, s.dt))
     });
     // The plant step of the whole paper swarm (3 UAVs, with the scenario's disturbances).
     let sw = Plant::new(&rp.r);

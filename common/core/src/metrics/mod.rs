@@ -61,6 +61,25 @@ pub struct ChannelMetrics {
     pub min_margin: f64,
 }
 
+/// One channel of one UAV at step `k`, as its agent's telemetry reports it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChannelSample {
+    pub k: u64,
+    /// `t_k` (s).
+    pub t: f64,
+    /// Inside the Table-3 window `[0, window_s)`.
+    pub in_window: bool,
+    /// The raw error `e`.
+    pub e: f64,
+    /// The boundaries `L < E < U` of the transformed error.
+    pub lower: f64,
+    pub big_e: f64,
+    pub upper: f64,
+    /// The trigger rule was evaluated, and it fired.
+    pub monitored: bool,
+    pub fired: bool,
+}
+
 impl ChannelAccumulator {
     pub fn new() -> Self {
         Self {
@@ -69,20 +88,20 @@ impl ChannelAccumulator {
         }
     }
 
-    /// Adds step `k` (time `t`, before integration) of one channel.
-    #[allow(clippy::too_many_arguments)]
-    pub fn add(
-        &mut self,
-        k: u64,
-        t: f64,
-        dt: f64,
-        in_window: bool,
-        e: f64,
-        (lower, big_e, upper): (f64, f64, f64),
-        monitored: bool,
-        fired: bool,
-        band: f64,
-    ) {
+    /// Adds one sample of the channel (step `k`, time `t`, before integration), integrated
+    /// over `dt`; `band` is the settling band as a fraction of the initial error.
+    pub fn add(&mut self, x: &ChannelSample, dt: f64, band: f64) {
+        let ChannelSample {
+            k,
+            t,
+            in_window,
+            e,
+            lower,
+            big_e,
+            upper,
+            monitored,
+            fired,
+        } = *x;
         let e0 = *self.e0.get_or_insert(e);
         self.ise += e * e * dt;
         self.itse += t * e * e * dt;
@@ -192,17 +211,18 @@ impl SwarmMetrics {
             return;
         };
         for (c, acc) in chs.iter_mut().enumerate() {
-            acc.add(
+            let x = ChannelSample {
                 k,
                 t,
-                self.dt,
                 in_window,
-                tel.e[c],
-                (tel.lower[c], tel.big_e[c], tel.upper[c]),
-                tel.monitored_mask & (1 << c) != 0,
-                tel.fired_mask & (1 << c) != 0,
-                self.band,
-            );
+                e: tel.e[c],
+                lower: tel.lower[c],
+                big_e: tel.big_e[c],
+                upper: tel.upper[c],
+                monitored: tel.monitored_mask & (1 << c) != 0,
+                fired: tel.fired_mask & (1 << c) != 0,
+            };
+            acc.add(&x, self.dt, self.band);
         }
     }
 
@@ -219,6 +239,21 @@ impl SwarmMetrics {
 mod tests {
     use super::*;
 
+    /// A sample inside the window that fires when it is monitored.
+    fn sample(k: u64, t: f64, e: f64, (lower, big_e, upper): (f64, f64, f64), fired: bool) -> ChannelSample {
+        ChannelSample {
+            k,
+            t,
+            in_window: true,
+            e,
+            lower,
+            big_e,
+            upper,
+            monitored: fired,
+            fired,
+        }
+    }
+
     #[test]
     fn integrals_of_a_known_signal() {
         let mut a = ChannelAccumulator::new();
@@ -226,17 +261,8 @@ mod tests {
         // e = 1 for 100 steps then 0 for 100: ISE = IAE = 1, Mp = 1, Ts = 1 s.
         for k in 0..200u64 {
             let e = if k < 100 { 1.0 } else { 0.0 };
-            a.add(
-                k,
-                k as f64 * dt,
-                dt,
-                true,
-                e,
-                (-2.0, 0.0, 2.0),
-                k % 50 == 0,
-                k % 50 == 0,
-                0.02,
-            );
+            let x = sample(k, k as f64 * dt, e, (-2.0, 0.0, 2.0), k % 50 == 0);
+            a.add(&x, dt, 0.02);
         }
         let m = a.finish(dt, 2.0, 200);
         assert!((m.ise - 1.0).abs() < 1e-12 && (m.iae - 1.0).abs() < 1e-12);
@@ -253,7 +279,7 @@ mod tests {
     #[test]
     fn violation_is_counted() {
         let mut a = ChannelAccumulator::new();
-        a.add(0, 0.0, 0.01, true, 1.0, (-1.0, 1.5, 1.0), true, true, 0.02);
+        a.add(&sample(0, 0.0, 1.0, (-1.0, 1.5, 1.0), true), 0.01, 0.02);
         assert_eq!(a.finish(0.01, 1.0, 1).violations, 1);
     }
 }

@@ -127,20 +127,34 @@ fn disturbance_at(dist: &[Disturbance], t: f64) -> (Vector3<f64>, Vector3<f64>) 
     (d_v, d_w)
 }
 
+/// A rigid airframe: its Table-1 parameters and its inertia tensor `J` (body frame, kg·m²)
+/// with `J⁻¹`, computed once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidBody {
+    pub params: FixedWingParams,
+    pub inertia: Matrix3<f64>,
+    pub inertia_inv: Matrix3<f64>,
+}
+
+impl RigidBody {
+    /// The body of `params`; a singular `J` (refused by scenario validation) inverts to the
+    /// identity rather than to NaN.
+    pub fn new(params: FixedWingParams) -> Self {
+        let inertia = params.inertia();
+        let inertia_inv = inertia.try_inverse().unwrap_or_else(Matrix3::identity);
+        Self {
+            params,
+            inertia,
+            inertia_inv,
+        }
+    }
+}
+
 /// One classical RK4 step over `[t, t + dt]` with the controls held (zero-order hold, §1.4) and
 /// the disturbances evaluated at the stage times `t, t + dt/2, t + dt/2, t + dt` (§10).
 /// `dist` must hold only the disturbances acting on this UAV.
-#[allow(clippy::too_many_arguments)]
-pub fn rk4_step(
-    p: &FixedWingParams,
-    j: &Matrix3<f64>,
-    j_inv: &Matrix3<f64>,
-    s: &UavState,
-    u: &Controls,
-    dist: &[Disturbance],
-    t: f64,
-    dt: f64,
-) -> UavState {
+pub fn rk4_step(body: &RigidBody, s: &UavState, u: &Controls, dist: &[Disturbance], t: f64, dt: f64) -> UavState {
+    let (p, j, j_inv) = (&body.params, &body.inertia, &body.inertia_inv);
     let h2 = 0.5 * dt;
     let (dv0, dw0) = disturbance_at(dist, t);
     let (dvm, dwm) = disturbance_at(dist, t + h2);
@@ -202,9 +216,7 @@ mod tests {
     /// RK4 is 4th order: halving dt shrinks the error ≈ 16× on a smooth manoeuvre.
     #[test]
     fn rk4_error_shrinks_sixteenfold_when_dt_halves() {
-        let p = FixedWingParams::default();
-        let j = p.inertia();
-        let j_inv = j.try_inverse().unwrap();
+        let body = RigidBody::new(FixedWingParams::default());
         let s0 = UavState {
             pos_ned_m: Vector3::new(0.0, 0.0, -100.0),
             vel_body_mps: Vector3::new(40.0, 0.5, 1.0),
@@ -219,7 +231,7 @@ mod tests {
         let run = |dt: f64, steps: usize| {
             let mut s = s0;
             for k in 0..steps {
-                s = rk4_step(&p, &j, &j_inv, &s, &u, &dist, 18.0 + k as f64 * dt, dt);
+                s = rk4_step(&body, &s, &u, &dist, 18.0 + k as f64 * dt, dt);
             }
             s
         };

@@ -9,6 +9,6 @@ mod state;
 
 pub use aero::{Aerodynamics, AirData};
 pub use disturbance::{Disturbance, DisturbanceLayer};
-pub use dynamics::{derivative, rk4_step, RollPitchTrig};
+pub use dynamics::{derivative, rk4_step, RigidBody, RollPitchTrig};
 pub use params::FixedWingParams;
 pub use state::{Controls, StateDerivative, UavState};

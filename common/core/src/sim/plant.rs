@@ -1,15 +1,11 @@
-use nalgebra::Matrix3;
-
-use crate::model::{rk4_step, Controls, Disturbance, FixedWingParams, UavState};
+use crate::model::{rk4_step, Controls, Disturbance, RigidBody, UavState};
 use crate::scenario::Resolved;
 
 /// The plant of the whole swarm: every UAV's 6-DOF state, integrated by RK4 over one step with
 /// the controls held (model.md §2, §13 step 6).
 #[derive(Clone, Debug)]
 pub struct Plant {
-    airframe: FixedWingParams,
-    inertia: Matrix3<f64>,
-    inertia_inv: Matrix3<f64>,
+    body: RigidBody,
     dt: f64,
     states: Vec<UavState>,
     /// The states at `t_{k+1}` of the UAVs advanced so far this step (see [`Plant::advance`]).
@@ -21,16 +17,12 @@ pub struct Plant {
 impl Plant {
     pub fn new(r: &Resolved) -> Self {
         let s = &r.scenario;
-        let inertia = s.airframe.inertia();
-        // Validation guarantees J is positive definite.
-        let inertia_inv = inertia.try_inverse().unwrap_or_else(Matrix3::identity);
         let disturbances = (1..=s.agents as u32)
             .map(|id| s.disturbances.iter().filter(|d| d.uav == id).cloned().collect())
             .collect();
         Self {
-            airframe: s.airframe,
-            inertia,
-            inertia_inv,
+            // Validation guarantees J is positive definite.
+            body: RigidBody::new(s.airframe),
             dt: s.dt,
             states: r.initial_states.clone(),
             next: r.initial_states.clone(),
@@ -52,7 +44,7 @@ impl Plant {
     ) -> (Controls, crate::control::Telemetry) {
         let s = &self.states[i];
         (
-            super::failsafe_controls(kind, &self.airframe, s, last),
+            super::failsafe_controls(kind, &self.body.params, s, last),
             super::orphan_telemetry(s, cmd),
         )
     }
@@ -71,9 +63,7 @@ impl Plant {
     /// plant process does that to take the RK4 steps off the end of the step.
     pub fn advance(&mut self, k: u64, i: usize, u: &Controls) {
         self.next[i] = rk4_step(
-            &self.airframe,
-            &self.inertia,
-            &self.inertia_inv,
+            &self.body,
             &self.states[i],
             u,
             &self.disturbances[i],
