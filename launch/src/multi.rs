@@ -13,7 +13,7 @@ use dstc_core::scenario::Resolved;
 use dstc_node as node;
 use dstc_rundir::compose_summary;
 use dstc_rundir::output::ProcessUsage;
-use dstc_rundir::output::{Summary, Timing};
+use dstc_rundir::output::{FaultKind, Mode, Status, Summary, Timing};
 use dstc_rundir::report::{self, AgentReport, CoordinatorReport, PlantReport};
 
 use crate::Failure;
@@ -638,7 +638,7 @@ fn summarize(
         sent,
         plant.as_ref().and_then(|p| p.divergence.clone()),
         timing,
-        "multi-process",
+        Mode::MultiProcess,
     );
     summary.wall_s = wall.elapsed().as_secs_f64();
     summary.messages.broadcasts_received_by_coordinator = coord.as_ref().map(|c| c.broadcasts_received());
@@ -658,19 +658,19 @@ fn summarize(
             let nth_of_agent = p.faults[..nth].iter().filter(|g| g.agent == f.agent).count();
             let killed = kills.killed.iter().filter(|(a, _, _)| *a == f.agent).nth(nth_of_agent);
             let (kind, at_step, since) = match killed {
-                Some((_, step, at)) => ("killed", *step, *at),
+                Some((_, step, at)) => (FaultKind::Killed, *step, *at),
                 None => {
                     let died = kills
                         .died
                         .iter()
                         .find(|(a, _)| *a == f.agent)
                         .map_or(f.detected_unix_s, |d| d.1);
-                    ("died", f.detected_at_step, died)
+                    (FaultKind::Died, f.detected_at_step, died)
                 }
             };
             summary.faults.push(dstc_core::sim::FaultRecord {
                 agent: f.agent,
-                kind: kind.into(),
+                kind,
                 at_step,
                 detected_at_step: f.detected_at_step,
                 detected_after_ms: ((f.detected_unix_s - since) * 1000.0).max(0.0),
@@ -686,18 +686,18 @@ fn summarize(
         summary.constraints_held = false;
     }
     if interrupted {
-        summary.status = "interrupted".into();
+        summary.status = Status::Interrupted;
     } else if let Some(f) = failure {
         let detail = f
             .split_whitespace()
             .next()
             .and_then(|name| last_error_line(&dir.join("logs"), name));
-        summary.status = "failed".into();
+        summary.status = Status::Failed;
         summary.failure = Some(match detail {
             Some(d) => format!("{f}: {d}"),
             None => f,
         });
-    } else if summary.status == "completed" {
+    } else if summary.status == Status::Completed {
         // The counts must agree: sent by the agents (less what was dropped on purpose),
         // received by the coordinator, rows of triggers.csv, and the triggers the agents
         // reported in their telemetry.
@@ -716,7 +716,7 @@ fn summarize(
         let agree =
             received == rows && live_reports_agree && (!clean || (sent == received + dropped && sent == telemetry));
         if !agree || traj.rows == 0 || (clean && agents.iter().any(|a| a.is_none())) {
-            summary.status = "failed".into();
+            summary.status = Status::Failed;
             summary.failure = Some(format!(
                 "message counts disagree: sent {sent}, dropped {dropped}, received by the coordinator {received}, triggers.csv rows {rows}, triggers in telemetry {telemetry}"
             ));

@@ -99,7 +99,7 @@ pub fn run_with_faults(
                 newly_dead.push(kill.agent);
                 res.faults.push(FaultRecord {
                     agent: kill.agent,
-                    kind: "killed".into(),
+                    kind: dstc_core::sim::FaultKind::Killed,
                     at_step: k,
                     detected_at_step: k,
                     detected_after_ms: 0.0,

@@ -1,7 +1,8 @@
 use std::path::{Path, PathBuf};
 
 use crate::output::{
-    Channels, Divergence, Messages, Summary, Timing, TrajectorySpool, TrajectoryWriter, TriggerLog, UavSummary,
+    Channels, Divergence, Messages, Mode, Status, Summary, Timing, TrajectorySpool, TrajectoryWriter, TriggerLog,
+    UavSummary,
 };
 use dstc_core::control::{Broadcast, Telemetry};
 use dstc_core::metrics::ChannelMetrics;
@@ -141,7 +142,7 @@ impl Recorder {
         outcome: &Outcome,
         wall_s: f64,
         loop_s: f64,
-        mode: &str,
+        mode: Mode,
     ) -> std::io::Result<Summary> {
         let sent = self.triggers.total();
         self.triggers.finish()?;
@@ -186,7 +187,7 @@ pub fn compose_summary(
     broadcasts_sent: u64,
     divergence: Option<Divergence>,
     timing: Timing,
-    mode: &str,
+    mode: Mode,
 ) -> Summary {
     let s = &r.scenario;
     let violations = report.uavs.iter().flatten().map(|m| m.violations).sum::<u64>();
@@ -198,8 +199,12 @@ pub fn compose_summary(
         .fold(f64::INFINITY, f64::min);
     let periodic = 4 * s.agents as u64 * r.steps;
     Summary {
-        mode: mode.into(),
-        status: if divergence.is_some() { "diverged" } else { "completed" }.into(),
+        mode,
+        status: if divergence.is_some() {
+            Status::Diverged
+        } else {
+            Status::Completed
+        },
         scenario: s.name.clone(),
         mechanism: s.mechanism.name().into(),
         agents: s.agents,
@@ -247,7 +252,7 @@ pub fn compose_summary(
 
 /// Builds the summary of a finished in-process run.
 pub fn summarize(r: &Resolved, rec: Recorder, res: &RunResult, wall_s: f64) -> std::io::Result<Summary> {
-    let mut s = rec.finish(r, &res.outcome, wall_s, res.loop_s, "in-process")?;
+    let mut s = rec.finish(r, &res.outcome, wall_s, res.loop_s, Mode::InProcess)?;
     s.messages.broadcasts_sent = res.broadcasts_sent;
     s.messages.broadcasts_dropped = Some(res.broadcasts_dropped);
     s.messages.reduction_pct = reduction(res.broadcasts_sent, s.messages.periodic_equivalent);

@@ -291,7 +291,7 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
     });
     let _ = std::fs::remove_dir_all(&dir);
     let (f, s) = summary?;
-    if s.status != "completed" {
+    if s.status != dstc_rundir::output::Status::Completed {
         return Err(Failure::Run(format!("{what}: status {}", s.status)));
     }
     let role_cpu = |pred: &dyn Fn(&str) -> bool| -> f64 {

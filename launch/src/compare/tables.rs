@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use dstc_core::metrics::ChannelMetrics;
 use dstc_core::trigger::MechanismKind;
-use dstc_rundir::output::Summary;
+use dstc_rundir::output::{Status, Summary};
 use serde::Serialize;
 
 use super::paper::{self, Table2Row, Table3Row};
@@ -247,9 +247,9 @@ pub fn run_row(r: &RunResult, focus: usize, reference: Option<&RunResult>) -> Ru
     let base = !r.tuned && r.set == Set::Paper;
     let p2 = paper::table2(r.mechanism).filter(|_| base);
     let p3 = paper::table3(r.mechanism).filter(|_| base);
-    let completed = s.status == "completed";
+    let completed = s.status == Status::Completed;
     let refm = reference
-        .filter(|x| x.summary.status == "completed" && completed)
+        .filter(|x| x.summary.status == Status::Completed && completed)
         .and_then(|x| chs(&x.summary, focus));
     let triggers_total: u64 = s
         .uavs
@@ -270,7 +270,7 @@ pub fn run_row(r: &RunResult, focus: usize, reference: Option<&RunResult>) -> Ru
         set: r.set,
         sigma1: r.sigma1,
         tuned: r.tuned,
-        status: s.status.clone(),
+        status: s.status.to_string(),
         diverged_at_s: s.divergence.as_ref().map(|d| d.t),
         dir: format!("runs/{}", r.name),
         wall_s: r.wall_s,

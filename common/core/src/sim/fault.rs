@@ -15,7 +15,7 @@ use crate::R2D;
 pub struct FaultRecord {
     pub agent: u32,
     /// "killed" (by `--kill`) or "died" (anything else: `kill -9` from outside, a crash).
-    pub kind: String,
+    pub kind: FaultKind,
     /// Step at which the agent stopped (for a flag kill: the step boundary it was killed at).
     pub at_step: u64,
     /// Step at which the plant noticed the missing control and confirmed the death.
@@ -25,6 +25,32 @@ pub struct FaultRecord {
     /// `--restart`: the step boundary at which a new agent process took the UAV back.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub rejoined_at_step: Option<u64>,
+}
+
+/// How an agent stopped, as `summary.json` spells it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FaultKind {
+    /// By `--kill`.
+    Killed,
+    /// Anything else: `kill -9` from outside, a crash.
+    Died,
+}
+
+impl FaultKind {
+    /// The name written in `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FaultKind::Killed => "killed",
+            FaultKind::Died => "died",
+        }
+    }
+}
+
+impl std::fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.as_str())
+    }
 }
 
 /// `--kill ID@T`: agent `agent` is killed at the boundary of step `step`.

@@ -6,7 +6,7 @@ mod fault;
 mod plant;
 mod sink;
 
-pub use fault::{failsafe_controls, orphan_telemetry, DropFilter, FaultRecord, Kill, Restart};
+pub use fault::{failsafe_controls, orphan_telemetry, DropFilter, FaultKind, FaultRecord, Kill, Restart};
 pub use plant::Plant;
 pub use sink::{NullSink, StepSink, Trace};
 
@@ -73,9 +73,12 @@ fn divergence(uav: u32, channel: usize, k: u64, dt: f64, reason: &str) -> Diverg
     Divergence {
         uav,
         channel: match channel {
-            0..=3 => CHANNELS[channel].to_string(),
-            4 => "control".to_string(),
-            _ => "state".to_string(),
+            0 => DivergenceChannel::Velocity,
+            1 => DivergenceChannel::Roll,
+            2 => DivergenceChannel::Pitch,
+            3 => DivergenceChannel::Yaw,
+            4 => DivergenceChannel::Control,
+            _ => DivergenceChannel::State,
         },
         step: k,
         t: k as f64 * dt,
@@ -100,8 +103,40 @@ pub struct RunResult {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Divergence {
     pub uav: u32,
-    pub channel: String,
+    pub channel: DivergenceChannel,
     pub step: u64,
     pub t: f64,
     pub reason: String,
+}
+
+/// Where a run diverged: one of the four channels ([`CHANNELS`]), the controls or the state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DivergenceChannel {
+    Velocity,
+    Roll,
+    Pitch,
+    Yaw,
+    Control,
+    State,
+}
+
+impl DivergenceChannel {
+    /// The name written in `summary.json` (a channel's is that of [`CHANNELS`]).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DivergenceChannel::Velocity => CHANNELS[0],
+            DivergenceChannel::Roll => CHANNELS[1],
+            DivergenceChannel::Pitch => CHANNELS[2],
+            DivergenceChannel::Yaw => CHANNELS[3],
+            DivergenceChannel::Control => "control",
+            DivergenceChannel::State => "state",
+        }
+    }
+}
+
+impl std::fmt::Display for DivergenceChannel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.as_str())
+    }
 }

@@ -3,7 +3,10 @@
 
 mod summary;
 
-pub use summary::{Channels, Divergence, Messages, ProcessUsage, RunPolicy, Summary, Timing, UavSummary};
+pub use summary::{
+    Channels, Divergence, DivergenceChannel, FaultKind, FaultRecord, Messages, Mode, ProcessUsage, RunPolicy, Status,
+    Summary, Timing, UavSummary,
+};
 
 use sha2::{Digest, Sha256};
 use std::fs::File;

@@ -1,15 +1,13 @@
 use serde::{Deserialize, Serialize};
 
 use dstc_core::metrics::ChannelMetrics;
-pub use dstc_core::sim::Divergence;
+pub use dstc_core::sim::{Divergence, DivergenceChannel, FaultKind, FaultRecord};
 
 /// `summary.json` of a run. Later features add fields, never rename them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
-    /// "in-process" or "multi-process".
-    pub mode: String,
-    /// "completed", "diverged", "failed" or "interrupted".
-    pub status: String,
+    pub mode: Mode,
+    pub status: Status,
     pub scenario: String,
     pub mechanism: String,
     pub agents: usize,
@@ -39,7 +37,7 @@ pub struct Summary {
     pub divergence: Option<Divergence>,
     /// Agent faults, in the order they were detected.
     #[serde(default)]
-    pub faults: Vec<dstc_core::sim::FaultRecord>,
+    pub faults: Vec<FaultRecord>,
     /// Multi-process runs: each child's resource use as wait4(2) reported it when reaped.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub processes: Vec<ProcessUsage>,
@@ -48,6 +46,59 @@ pub struct Summary {
     pub policy: Option<RunPolicy>,
     pub uavs: Vec<UavSummary>,
 }
+
+/// How a run was executed: `"in-process"` or `"multi-process"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    InProcess,
+    MultiProcess,
+}
+
+impl Mode {
+    /// The name written in `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::InProcess => "in-process",
+            Mode::MultiProcess => "multi-process",
+        }
+    }
+}
+
+/// How a run ended: `"completed"`, `"diverged"`, `"failed"` (a process failed or the message
+/// counts disagree; see `failure`) or `"interrupted"` (Ctrl-C).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Status {
+    Completed,
+    Diverged,
+    Failed,
+    Interrupted,
+}
+
+impl Status {
+    /// The name written in `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Completed => "completed",
+            Status::Diverged => "diverged",
+            Status::Failed => "failed",
+            Status::Interrupted => "interrupted",
+        }
+    }
+}
+
+/// Both print as they are written (padding and width honoured, for tables).
+macro_rules! display_as_str {
+    ($($t:ty),*) => {$(
+        impl std::fmt::Display for $t {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.pad(self.as_str())
+            }
+        }
+    )*};
+}
+display_as_str!(Mode, Status);
 
 /// The process policy of a multi-process run, as resolved from `--placement`, `--wait`,
 /// `--spin-us`, `--agents-per-process` and `--trajectory-writes`.
