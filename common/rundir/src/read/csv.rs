@@ -1,0 +1,160 @@
+//! What both CSV readers share: lines with their numbers, the header's columns by name, and
+//! field parsing with errors that name the file, the line and the column.
+
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use super::ReadError;
+
+/// Where a reader is: the file and the 1-based number of the line it holds.
+pub(super) struct At {
+    pub path: PathBuf,
+    pub line: u64,
+}
+
+impl At {
+    /// Field `text` of column `column` as a float.
+    pub fn float(&self, column: &str, text: &str) -> Result<f64, ReadError> {
+        text.parse().map_err(|source| ReadError::Number {
+            path: self.path.clone(),
+            line: self.line,
+            column: column.to_string(),
+            text: text.to_string(),
+            source,
+        })
+    }
+
+    /// Field `text` of column `column` as an unsigned integer.
+    pub fn int<T: FromStr<Err = std::num::ParseIntError>>(&self, column: &str, text: &str) -> Result<T, ReadError> {
+        text.parse().map_err(|source| ReadError::Integer {
+            path: self.path.clone(),
+            line: self.line,
+            column: column.to_string(),
+            text: text.to_string(),
+            source,
+        })
+    }
+}
+
+/// A CSV file line by line; empty lines are skipped, every line must end with a newline.
+pub(super) struct Lines<R> {
+    r: R,
+    buf: Vec<u8>,
+    at: At,
+}
+
+impl<R: BufRead> Lines<R> {
+    pub fn new(r: R, path: &Path) -> Self {
+        Self {
+            r,
+            buf: Vec::with_capacity(2048),
+            at: At {
+                path: path.to_path_buf(),
+                line: 0,
+            },
+        }
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.at.path
+    }
+
+    /// Number of the line last returned (0 before the first).
+    pub fn line(&self) -> u64 {
+        self.at.line
+    }
+
+    /// The next non-empty line without its line ending, and where it is; `None` at the end.
+    pub fn next(&mut self) -> Result<Option<(&str, &At)>, ReadError> {
+        loop {
+            self.buf.clear();
+            let n = self
+                .r
+                .read_until(b'\n', &mut self.buf)
+                .map_err(|source| ReadError::Read {
+                    path: self.at.path.clone(),
+                    line: self.at.line + 1,
+                    source,
+                })?;
+            if n == 0 {
+                return Ok(None);
+            }
+            self.at.line += 1;
+            if self.buf.pop() != Some(b'\n') {
+                return Err(ReadError::Truncated {
+                    path: self.at.path.clone(),
+                    line: self.at.line,
+                });
+            }
+            if self.buf.last() == Some(&b'\r') {
+                self.buf.pop();
+            }
+            if !self.buf.is_empty() {
+                break;
+            }
+        }
+        match std::str::from_utf8(&self.buf) {
+            Ok(s) => Ok(Some((s, &self.at))),
+            Err(source) => Err(ReadError::Utf8 {
+                path: self.at.path.clone(),
+                line: self.at.line,
+                source,
+            }),
+        }
+    }
+}
+
+/// The header of a CSV file mapped onto the columns a reader wants.
+pub(super) struct Header {
+    /// Per column of the file: the index of the wanted column it holds, if it is one.
+    slots: Vec<Option<usize>>,
+}
+
+impl Header {
+    /// Reads the header line of `lines`, which must name every column of `wanted` (the first
+    /// of duplicate names counts; other columns are ignored).
+    pub fn read<R: BufRead>(lines: &mut Lines<R>, wanted: &[impl AsRef<str>]) -> Result<Self, ReadError> {
+        let path = lines.path().to_path_buf();
+        let Some((line, _)) = lines.next()? else {
+            return Err(ReadError::Empty { path });
+        };
+        let names: Vec<&str> = line.split(',').collect();
+        let mut slots = vec![None; names.len()];
+        for (w, want) in wanted.iter().enumerate() {
+            let Some(i) = names.iter().position(|n| *n == want.as_ref()) else {
+                return Err(ReadError::MissingColumn {
+                    path,
+                    column: want.as_ref().to_string(),
+                });
+            };
+            slots[i] = Some(w);
+        }
+        Ok(Self { slots })
+    }
+
+    /// Calls `put(wanted column, field)` for each wanted field of `line`, in file order, after
+    /// checking the line has as many fields as the header.
+    pub fn fields<'l>(
+        &self,
+        line: &'l str,
+        at: &At,
+        mut put: impl FnMut(usize, &'l str) -> Result<(), ReadError>,
+    ) -> Result<(), ReadError> {
+        let found = line.bytes().filter(|&b| b == b',').count() + 1;
+        if found != self.slots.len() {
+            return Err(ReadError::FieldCount {
+                path: at.path.clone(),
+                line: at.line,
+                found,
+                expected: self.slots.len(),
+            });
+        }
+        for (text, slot) in line.split(',').zip(&self.slots) {
+            if let Some(w) = slot {
+                put(*w, text)?;
+            }
+        }
+        Ok(())
+    }
+}
