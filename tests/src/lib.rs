@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+use dstc_rundir::read::TrajectoryReader;
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 
@@ -20,9 +21,6 @@ pub const BINARIES: [&str; 4] = ["swarm", "swarm-agent", "swarm-plant", "swarm-c
 
 /// The longest any single run may take before the test kills it and fails.
 pub const RUN_DEADLINE: Duration = Duration::from_secs(300);
-
-/// The 12 state columns hashed into `trajectory_sha256`, in hash order.
-pub const STATE_COLUMNS: [&str; 12] = ["x", "y", "z", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r"];
 
 /// The four triggered channels of every UAV.
 pub const CHANNELS: [&str; 4] = ["velocity", "roll", "pitch", "yaw"];
@@ -503,9 +501,11 @@ pub fn finish_run(out: &Path, args: &[&str], status: ExitStatus) -> Run {
     }
 }
 
-/// Parses `<out>/summary.json`.
+/// Parses `<out>/summary.json`, after checking it reads as a typed summary (every field and
+/// enum as the launcher writes them).
 pub fn read_summary(out: &Path) -> Result<Value, String> {
     let p = out.join("summary.json");
+    dstc_rundir::read::summary(&p).map_err(|e| e.chain())?;
     let text = fs::read_to_string(&p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
     serde_json::from_str(&text).map_err(|e| format!("{} is not JSON: {e}", p.display()))
 }
@@ -547,34 +547,19 @@ pub fn per_uav_trigger_sum(summary: &Value) -> u64 {
 }
 
 /// SHA-256 (hex) of the 12 state columns of `trajectory.csv` as little-endian f64, row by row,
-/// and the number of data rows.
+/// and the number of data rows (read with `dstc_rundir::read`, which checks every row).
 pub fn trajectory_hash(path: &Path) -> (String, usize) {
-    let text = fs::read_to_string(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("trajectory.csv is empty").split(',').collect();
-    let idx: Vec<usize> = STATE_COLUMNS
-        .iter()
-        .map(|c| {
-            header
-                .iter()
-                .position(|h| h == c)
-                .unwrap_or_else(|| panic!("trajectory.csv has no column `{c}`"))
-        })
-        .collect();
+    let rows = TrajectoryReader::open(path).unwrap_or_else(|e| panic!("{}", e.chain()));
     let mut sha = Sha256::new();
-    let mut rows = 0;
-    for (n, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        for &i in &idx {
-            let v: f64 = f
-                .get(i)
-                .and_then(|s| s.parse().ok())
-                .unwrap_or_else(|| panic!("trajectory.csv row {} column {} is not a number", n + 1, header[i]));
-            sha.update(v.to_le_bytes());
+    let mut n = 0;
+    for row in rows {
+        let row = row.unwrap_or_else(|e| panic!("{}", e.chain()));
+        for x in row.state.to_array() {
+            sha.update(x.to_le_bytes());
         }
-        rows += 1;
+        n += 1;
     }
-    (sha.finalize().iter().map(|b| format!("{b:02x}")).collect(), rows)
+    (sha.finalize().iter().map(|b| format!("{b:02x}")).collect(), n)
 }
 
 /// The header and data rows of `triggers.csv`.

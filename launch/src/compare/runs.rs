@@ -10,6 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use dstc_rundir::output::Status;
 use indicatif::ProgressBar;
 
 use crate::Failure;
@@ -108,10 +109,7 @@ fn error_line(log: &Path, status: std::process::ExitStatus) -> String {
 }
 
 fn diverged(out: &Path) -> bool {
-    std::fs::read_to_string(out.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| v["status"] == "diverged")
+    dstc_rundir::read::summary(&out.join("summary.json")).is_ok_and(|s| s.status == Status::Diverged)
 }
 
 fn spawn(exe: &Path, job: &Job, logs: &Path) -> Result<Child, Failure> {

@@ -1,13 +1,12 @@
 //! What compare reads from a run's `trajectory.csv` beyond its summary: the synchronisation
 //! metric over the graph, and how far the self-adjusting boundaries opened (model.md §4.3).
 
-use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 
+use dstc_core::control::Telemetry;
 use dstc_core::perf::{ChannelParams, PerformanceBound, PerformanceFunction};
 use dstc_core::scenario::Resolved;
-use dstc_core::CHANNELS;
+use dstc_rundir::read::{ReadError, TrajectoryReader};
 use serde::Serialize;
 
 use crate::Failure;
@@ -117,52 +116,6 @@ pub struct TrajAnalysis {
     pub opening: Vec<[Opening; 4]>,
 }
 
-/// Columns compare needs, per channel: e, L, U.
-struct Columns {
-    step: usize,
-    uav: usize,
-    e: [usize; 4],
-    lower: [usize; 4],
-    upper: [usize; 4],
-}
-
-impl Columns {
-    fn from_header(h: &str) -> Result<Self, String> {
-        let names: Vec<&str> = h.trim_end().split(',').collect();
-        let find = |n: &str| {
-            names
-                .iter()
-                .position(|x| *x == n)
-                .ok_or_else(|| format!("no column {n}"))
-        };
-        let per = |q: &str| -> Result<[usize; 4], String> {
-            let mut out = [0; 4];
-            for (c, ch) in CHANNELS.iter().enumerate() {
-                out[c] = find(&format!("{q}_{ch}"))?;
-            }
-            Ok(out)
-        };
-        Ok(Self {
-            step: find("step")?,
-            uav: find("uav")?,
-            e: per("e")?,
-            lower: per("L")?,
-            upper: per("U")?,
-        })
-    }
-
-    fn width(&self) -> usize {
-        [self.step, self.uav]
-            .into_iter()
-            .chain(self.e)
-            .chain(self.lower)
-            .chain(self.upper)
-            .max()
-            .unwrap_or(0)
-            + 1
-    }
-}
-
 /// Nominal envelope of one channel whose first error is `e0` (§4.2).
 fn nominal(p: &ChannelParams, e0: f64) -> PerformanceBound {
     PerformanceBound {
@@ -177,34 +130,63 @@ fn nominal(p: &ChannelParams, e0: f64) -> PerformanceBound {
     }
 }
 
+/// The boundaries' openings of every UAV and channel, updated row by row.
+struct Openings {
+    /// Velocity, then attitude ×3.
+    params: [ChannelParams; 4],
+    /// Each channel's nominal envelope, fixed by its first error.
+    bounds: Vec<[Option<PerformanceBound>; 4]>,
+    opening: Vec<[Opening; 4]>,
+}
+
+impl Openings {
+    fn new(r: &Resolved) -> Self {
+        let (n, c) = (r.scenario.agents, &r.scenario.controller);
+        let params = [c.velocity, c.attitude, c.attitude, c.attitude];
+        let mut opening = vec![[Opening::default(); 4]; n];
+        for (o, p) in opening.iter_mut().flat_map(|u| u.iter_mut().zip(params.iter())) {
+            o.nominal_after_tf = [-p.p2 * p.eta_inf, p.p1 * p.eta_inf];
+        }
+        Self {
+            params,
+            bounds: vec![[None; 4]; n],
+            opening,
+        }
+    }
+
+    /// UAV `i + 1` at time `t`: raw errors `e`, boundaries `lower`, `upper`.
+    fn add(&mut self, i: usize, t: f64, tel: &Telemetry) {
+        for c in 0..4 {
+            let (e, lo, up) = (tel.e[c], tel.lower[c], tel.upper[c]);
+            // The transform's sign s₀ is that of the channel's first error (§4.2).
+            let env = self.bounds[i][c]
+                .get_or_insert_with(|| nominal(&self.params[c], e))
+                .eval(t);
+            let o = &mut self.opening[i][c];
+            if up - env.p1 > o.upper_max {
+                (o.upper_max, o.upper_at_s, o.upper_u, o.upper_p1) = (up - env.p1, t, up, env.p1);
+            }
+            if env.p2 - lo > o.lower_max {
+                (o.lower_max, o.lower_at_s, o.lower_l, o.lower_p2) = (env.p2 - lo, t, lo, env.p2);
+            }
+            if t >= self.params[c].t_f {
+                o.max_abs_e_after_tf = o.max_abs_e_after_tf.max(e.abs());
+            }
+        }
+    }
+}
+
 /// Reads `trajectory.csv` of a run of `r` once, streaming.
 pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
-    let bad = |line: u64, why: String| Failure::Run(format!("{}: line {line}: {why}", path.display()));
-    let file = File::open(path).map_err(|e| Failure::Run(format!("{}: {e}", path.display())))?;
-    let mut rd = BufReader::with_capacity(1 << 20, file);
-    let mut line = String::new();
-    rd.read_line(&mut line)
-        .map_err(|e| Failure::Run(format!("{}: {e}", path.display())))?;
-    let cols = Columns::from_header(&line).map_err(|e| bad(1, e))?;
-    let width = cols.width();
+    let failed = |e: ReadError| Failure::Run(e.chain());
+    let mut rows = TrajectoryReader::open(path).map_err(failed)?;
     let s = &r.scenario;
     let n = s.agents;
-    let params = [
-        s.controller.velocity,
-        s.controller.attitude,
-        s.controller.attitude,
-        s.controller.attitude,
-    ];
     let mut sync = SyncMetric::of(r);
     let mut es = vec![[0.0f64; 4]; n];
-    let mut bounds: Vec<[Option<PerformanceBound>; 4]> = vec![[None; 4]; n];
-    let mut opening = vec![[Opening::default(); 4]; n];
-    for (o, p) in opening.iter_mut().flat_map(|u| u.iter_mut().zip(params.iter())) {
-        o.nominal_after_tf = [-p.p2 * p.eta_inf, p.p1 * p.eta_inf];
-    }
+    let mut openings = Openings::new(r);
     let mut current: Option<u64> = None;
     let mut steps = 0u64;
-    let mut lineno = 1u64;
     let mut flush = |k: u64, es: &[[f64; 4]], steps: &mut u64| {
         // The metrics sample k = 0..steps−1 (§11.1); the final row is not integrated.
         if k < r.steps {
@@ -212,34 +194,14 @@ pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
             *steps += 1;
         }
     };
-    loop {
-        line.clear();
-        let got = rd.read_line(&mut line).map_err(|e| bad(lineno + 1, e.to_string()))?;
-        if got == 0 {
-            break;
-        }
-        lineno += 1;
-        let fields: Vec<&str> = line.trim_end().split(',').take(width).collect();
-        if fields.len() < width {
-            return Err(bad(
-                lineno,
-                format!("{} fields, expected at least {width}", fields.len()),
-            ));
-        }
-        let int = |i: usize| {
-            fields[i]
-                .parse::<u64>()
-                .map_err(|_| bad(lineno, format!("bad integer '{}'", fields[i])))
-        };
-        let num = |i: usize| {
-            fields[i]
-                .parse::<f64>()
-                .map_err(|_| bad(lineno, format!("bad number '{}'", fields[i])))
-        };
-        let k = int(cols.step)?;
-        let uav = int(cols.uav)? as usize;
+    while let Some(row) = rows.next_row().map_err(failed)? {
+        let (k, uav) = (row.step, row.uav as usize);
         if uav < 1 || uav > n {
-            return Err(bad(lineno, format!("UAV {uav} outside 1..={n}")));
+            let line = rows.line();
+            return Err(Failure::Run(format!(
+                "{}: line {line}: UAV {uav} outside 1..={n}",
+                path.display()
+            )));
         }
         if current != Some(k) {
             if let Some(prev) = current {
@@ -247,24 +209,8 @@ pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
             }
             current = Some(k);
         }
-        let t = k as f64 * s.dt;
-        let i = uav - 1;
-        for c in 0..4 {
-            let (e, lo, up) = (num(cols.e[c])?, num(cols.lower[c])?, num(cols.upper[c])?);
-            es[i][c] = e;
-            // The transform's sign s₀ is that of the channel's first error (§4.2).
-            let env = bounds[i][c].get_or_insert_with(|| nominal(&params[c], e)).eval(t);
-            let o = &mut opening[i][c];
-            if up - env.p1 > o.upper_max {
-                (o.upper_max, o.upper_at_s, o.upper_u, o.upper_p1) = (up - env.p1, t, up, env.p1);
-            }
-            if env.p2 - lo > o.lower_max {
-                (o.lower_max, o.lower_at_s, o.lower_l, o.lower_p2) = (env.p2 - lo, t, lo, env.p2);
-            }
-            if t >= params[c].t_f {
-                o.max_abs_e_after_tf = o.max_abs_e_after_tf.max(e.abs());
-            }
-        }
+        es[uav - 1] = row.telemetry.e;
+        openings.add(uav - 1, k as f64 * s.dt, &row.telemetry);
     }
     if let Some(prev) = current {
         flush(prev, &es, &mut steps);
@@ -272,7 +218,7 @@ pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
     Ok(TrajAnalysis {
         steps,
         sync: sync.totals(),
-        opening,
+        opening: openings.opening,
     })
 }
 
@@ -306,7 +252,8 @@ mod tests {
         assert_eq!(m.totals().full, [2.5, 0.0, 0.0, 5.0]);
     }
 
-    /// A hand-written trajectory: one UAV pair, three steps, the boundary opened at step 1.
+    /// A trajectory written as runs write it: one UAV pair, three steps, the boundary opened at
+    /// step 1.
     #[test]
     fn csv_analysis_finds_sync_and_opening() {
         let s = Scenario {
@@ -324,36 +271,28 @@ mod tests {
         let r = s.resolve().unwrap();
         let p = s.controller.attitude;
         let env = nominal(&p, -1.0).eval(0.5);
-        let header = dstc_rundir::output::trajectory_header();
-        let cols = Columns::from_header(&header).unwrap();
-        let width = header.split(',').count();
-        let row = |k: u64, uav: u32, e: f64, up_extra: f64| {
-            let mut f = vec!["0".to_string(); width];
-            f[cols.step] = k.to_string();
-            f[cols.uav] = uav.to_string();
-            for c in 0..4 {
-                f[cols.e[c]] = e.to_string();
-                let b = nominal(if c == 0 { &s.controller.velocity } else { &p }, -1.0).eval(k as f64 * 0.5);
-                f[cols.lower[c]] = b.p2.to_string();
-                f[cols.upper[c]] = (b.p1 + if c == 3 { up_extra } else { 0.0 }).to_string();
-            }
-            f.join(",")
-        };
-        let text = [
-            header.clone(),
-            row(0, 1, -1.0, 0.0),
-            row(0, 2, -1.0, 0.0),
-            row(1, 1, -1.0, 0.0),
-            row(1, 2, -0.5, 0.25),
-            row(2, 1, 0.0, 0.0),
-            row(2, 2, 0.0, 0.0),
-        ]
-        .join("\n")
-            + "\n";
         let dir = std::env::temp_dir().join(format!("swarm-compare-traj-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("trajectory.csv");
-        std::fs::write(&path, text).unwrap();
+        let mut w = dstc_rundir::output::TrajectoryWriter::create(&path, 0.5).unwrap();
+        let mut row = |k: u64, uav: u32, e: f64, up_extra: f64| {
+            let mut tel = Telemetry::default();
+            for c in 0..4 {
+                tel.e[c] = e;
+                let b = nominal(if c == 0 { &s.controller.velocity } else { &p }, -1.0).eval(k as f64 * 0.5);
+                tel.lower[c] = b.p2;
+                tel.upper[c] = b.p1 + if c == 3 { up_extra } else { 0.0 };
+            }
+            let state = dstc_core::model::UavState::from_array(&[0.0; 12]);
+            w.row(k, uav, &state, &tel, &Default::default()).unwrap();
+        };
+        row(0, 1, -1.0, 0.0);
+        row(0, 2, -1.0, 0.0);
+        row(1, 1, -1.0, 0.0);
+        row(1, 2, -0.5, 0.25);
+        row(2, 1, 0.0, 0.0);
+        row(2, 2, 0.0, 0.0);
+        w.finish().unwrap();
         let a = analyse(&path, &r).unwrap();
         let _ = std::fs::remove_dir_all(&dir);
         assert_eq!(a.steps, 2, "the final row is not a sample");

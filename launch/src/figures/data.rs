@@ -1,21 +1,24 @@
 //! A run directory loaded for plotting: `summary.json`, `scenario.toml` (optional) and the two
-//! CSV files, streamed and decimated so that N = 1000 runs fit in memory.
+//! CSV files (read with `dstc_rundir::read`), streamed and decimated so that N = 1000 runs fit
+//! in memory.
 //!
 //! Units after loading: angles (`phi`, `theta`, `psi`, `delta_*`) in **degrees** (the CSV has
 //! rad), everything else as in the CSV (m, m/s, deg for the attitude errors, deg/s, N).
 
+mod trajectory;
+
 use std::collections::HashMap;
-use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 
 use dstc_core::scenario::Scenario;
-use dstc_core::{CHANNELS, R2D};
+use dstc_core::R2D;
 use dstc_rundir::output::Summary;
+use dstc_rundir::read::{ReadError, TriggerReader};
 
-use super::decimate::{bucket_size, Band, BandDecimator, MinMax, Series};
-use super::lyapunov::{self, LyapunovSums};
+use super::decimate::{Band, Series};
+use super::lyapunov::LyapunovSums;
 use crate::Failure;
+use trajectory::read_trajectory;
 
 /// Points per decimated curve.
 pub const MAX_POINTS: usize = 2000;
@@ -87,7 +90,7 @@ pub const ENVELOPE_COLUMNS: &[&str] = &[
 pub type Point3 = (f64, f64, f64);
 /// First and last position of a UAV.
 pub type Endpoints = (Point3, Point3);
-/// Broadcasts per channel (index into [`CHANNELS`]): (t s, value sent).
+/// Broadcasts per channel (index into [`dstc_core::CHANNELS`]): (t s, value sent).
 pub type Broadcasts = [Vec<(f64, f64)>; 4];
 
 /// One UAV drawn individually.
@@ -178,6 +181,11 @@ fn input(path: &Path, why: impl std::fmt::Display) -> Failure {
     Failure::Input(format!("{}: {why}", path.display()))
 }
 
+/// A run file that cannot be read is bad input; the message names the file and the line.
+fn read_error(e: ReadError) -> Failure {
+    Failure::Input(e.chain())
+}
+
 /// Fails unless `dir` is a directory with the files of a run.
 pub fn check_run_dir(dir: &Path) -> Result<(), Failure> {
     if !dir.is_dir() {
@@ -197,8 +205,7 @@ pub fn load(dir: &Path) -> Result<Run, Failure> {
     check_run_dir(dir)?;
     let traj = dir.join("trajectory.csv");
     let summary_path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&summary_path).map_err(|e| input(&summary_path, e))?;
-    let summary: Summary = serde_json::from_str(&text).map_err(|e| input(&summary_path, e))?;
+    let summary = dstc_rundir::read::summary(&summary_path).map_err(read_error)?;
     let scenario = load_scenario(&dir.join("scenario.toml"));
     let n = summary.agents;
     if n == 0 {
@@ -301,295 +308,14 @@ fn windows(s: &Scenario) -> Vec<Window> {
         .collect()
 }
 
-/// What the trajectory pass produced.
-struct TrajectoryData {
-    uavs: Vec<Trace>,
-    envelope: Option<HashMap<&'static str, Band>>,
-    lyapunov: LyapunovSums<Series>,
-    endpoints: Vec<Endpoints>,
-    t_last: f64,
-}
-
-/// Column indices of the header, by name.
-struct Header {
-    index: HashMap<String, usize>,
-    len: usize,
-}
-
-impl Header {
-    fn parse(line: &str, path: &Path, required: &[&str]) -> Result<Self, Failure> {
-        let names: Vec<&str> = line.trim_end().split(',').collect();
-        let index: HashMap<String, usize> = names.iter().enumerate().map(|(i, n)| (n.to_string(), i)).collect();
-        if let Some(missing) = required.iter().find(|c| !index.contains_key(**c)) {
-            return Err(input(path, format!("header lacks column '{missing}'")));
-        }
-        Ok(Self {
-            index,
-            len: names.len(),
-        })
-    }
-    fn col(&self, name: &str) -> usize {
-        // Callers only ask for columns checked in `parse`.
-        self.index.get(name).copied().unwrap_or(usize::MAX)
-    }
-}
-
-/// One parsed CSV row, fields parsed on demand.
-struct Row<'a> {
-    fields: Vec<&'a str>,
-    path: &'a Path,
-    line: usize,
-}
-
-impl Row<'_> {
-    fn f(&self, i: usize) -> Result<f64, Failure> {
-        let s = self.fields.get(i).copied().unwrap_or("");
-        s.parse::<f64>()
-            .map_err(|_| input(self.path, format!("line {}: '{s}' is not a number", self.line)))
-    }
-    fn int(&self, i: usize) -> Result<u64, Failure> {
-        let s = self.fields.get(i).copied().unwrap_or("");
-        s.parse::<u64>()
-            .map_err(|_| input(self.path, format!("line {}: '{s}' is not a whole number", self.line)))
-    }
-}
-
-fn open(path: &Path) -> Result<BufReader<File>, Failure> {
-    let f = File::open(path).map_err(|e| input(path, e))?;
-    Ok(BufReader::with_capacity(1 << 20, f))
-}
-
-/// A CSV file read line by line: its header, then its rows (empty lines skipped).
-struct Csv<'p> {
-    r: BufReader<File>,
-    buf: String,
-    path: &'p Path,
-    /// 1-based number of the line in `buf`.
-    line: usize,
-}
-
-impl<'p> Csv<'p> {
-    /// Opens `path` and parses its header, which must have the `required` columns.
-    fn open(path: &'p Path, required: &[&str]) -> Result<(Self, Header), Failure> {
-        let mut c = Self {
-            r: open(path)?,
-            buf: String::new(),
-            path,
-            line: 1,
-        };
-        if !next_line(&mut c.r, &mut c.buf, path)? {
-            return Err(input(path, "empty file (no header)"));
-        }
-        let h = Header::parse(&c.buf, path, required)?;
-        Ok((c, h))
-    }
-
-    /// The next non-empty row, or None at the end of the file.
-    fn next_row(&mut self) -> Result<Option<Row<'_>>, Failure> {
-        loop {
-            if !next_line(&mut self.r, &mut self.buf, self.path)? {
-                return Ok(None);
-            }
-            self.line += 1;
-            if !self.buf.trim_end().is_empty() {
-                break;
-            }
-        }
-        Ok(Some(Row {
-            fields: self.buf.trim_end().split(',').collect(),
-            path: self.path,
-            line: self.line,
-        }))
-    }
-}
-
-/// Reads the next line into `buf`; false at the end of the file.
-fn next_line(r: &mut impl BufRead, buf: &mut String, path: &Path) -> Result<bool, Failure> {
-    buf.clear();
-    let n = r.read_line(buf).map_err(|e| input(path, e))?;
-    Ok(n > 0)
-}
-
-/// Per-step accumulators over all UAVs, flushed when the step changes.
-struct StepAcc {
-    t: f64,
-    lyap: LyapunovSums<f64>,
-    env: Vec<(f64, f64)>,
-}
-
-impl StepAcc {
-    fn new(t: f64, env_cols: usize) -> Self {
-        Self {
-            t,
-            lyap: LyapunovSums::default(),
-            env: vec![(f64::INFINITY, f64::NEG_INFINITY); env_cols],
-        }
-    }
-}
-
-fn read_trajectory(path: &Path, n: usize, steps: u64, shown: &[u32]) -> Result<TrajectoryData, Failure> {
-    let mut required: Vec<&str> = vec!["step", "t", "uav", "x", "y", "z"];
-    required.extend(SERIES_COLUMNS.iter().map(|c| c.0));
-    required.extend(lyapunov::COLUMNS);
-    let (mut csv, h) = Csv::open(path, &required)?;
-    let (c_step, c_t, c_uav, c_x, c_y, c_z) = (
-        h.col("step"),
-        h.col("t"),
-        h.col("uav"),
-        h.col("x"),
-        h.col("y"),
-        h.col("z"),
-    );
-    let series_idx: Vec<usize> = SERIES_COLUMNS.iter().map(|c| h.col(c.0)).collect();
-    let lyap_idx: Vec<usize> = lyapunov::COLUMNS.iter().map(|c| h.col(c)).collect();
-    let with_envelope = shown.len() < n;
-    let env_idx: Vec<usize> = ENVELOPE_COLUMNS.iter().map(|c| h.col(c)).collect();
-    let env_scale: Vec<f64> = ENVELOPE_COLUMNS.iter().map(|c| scale_of(c)).collect();
-
-    let per = bucket_size(steps as usize + 1, MAX_POINTS);
-    let path_stride = (steps as usize + 1).div_ceil(PATH_POINTS).max(1) as u64;
-    let mut slot = vec![usize::MAX; n];
-    for (k, &id) in shown.iter().enumerate() {
-        slot[id as usize - 1] = k;
-    }
-    let mut dec: Vec<Vec<MinMax>> = shown
-        .iter()
-        .map(|_| vec![MinMax::new(per); SERIES_COLUMNS.len()])
-        .collect();
-    let mut paths: Vec<Vec<Point3>> = vec![Vec::new(); shown.len()];
-    let mut last_pos: Vec<Option<(u64, Point3)>> = vec![None; shown.len()];
-    let mut endpoints: Vec<Option<Endpoints>> = vec![None; n];
-    let mut lyap = LyapunovSums::from_fn(|| MinMax::new(per));
-    let mut env = vec![BandDecimator::new(per); if with_envelope { ENVELOPE_COLUMNS.len() } else { 0 }];
-    let mut acc: Option<(u64, StepAcc)> = None;
-    let mut t_last = 0.0;
-
-    let flush = |acc: StepAcc, lyap: &mut LyapunovSums<MinMax>, env: &mut Vec<BandDecimator>| {
-        lyap.zip_mut(&acc.lyap, |d, v| d.push(acc.t, *v));
-        for (d, (lo, hi)) in env.iter_mut().zip(acc.env) {
-            d.push(acc.t, lo, hi);
-        }
-    };
-
-    while let Some(row) = csv.next_row()? {
-        let line_no = row.line;
-        if row.fields.len() != h.len {
-            return Err(input(
-                path,
-                format!("line {line_no}: {} fields, the header has {}", row.fields.len(), h.len),
-            ));
-        }
-        let step = row.int(c_step)?;
-        let uav = row.int(c_uav)?;
-        if uav == 0 || uav as usize > n {
-            return Err(input(path, format!("line {line_no}: UAV {uav} is not in 1..={n}")));
-        }
-        let t = row.f(c_t)?;
-        t_last = t;
-        if acc.as_ref().is_some_and(|(s, _)| *s != step) {
-            if let Some((_, a)) = acc.take() {
-                flush(a, &mut lyap, &mut env);
-            }
-        }
-        let (_, a) = acc.get_or_insert_with(|| (step, StepAcc::new(t, env.len())));
-
-        let mut vals = [0.0; lyapunov::COLUMNS.len()];
-        for (v, &i) in vals.iter_mut().zip(&lyap_idx) {
-            *v = row.f(i)?;
-        }
-        a.lyap.add(&lyapunov::terms(&vals));
-        for ((e, &i), s) in a.env.iter_mut().zip(&env_idx).zip(&env_scale) {
-            let v = row.f(i)? * s;
-            if v.is_finite() {
-                *e = (e.0.min(v), e.1.max(v));
-            }
-        }
-
-        let pos = (row.f(c_x)?, row.f(c_y)?, -row.f(c_z)?);
-        let ep = &mut endpoints[uav as usize - 1];
-        match ep {
-            None => *ep = Some((pos, pos)),
-            Some((_, end)) => *end = pos,
-        }
-
-        let k = slot[uav as usize - 1];
-        if k == usize::MAX {
-            continue;
-        }
-        for ((d, &i), (_, s)) in dec[k].iter_mut().zip(&series_idx).zip(SERIES_COLUMNS) {
-            d.push(t, row.f(i)? * s);
-        }
-        if step % path_stride == 0 {
-            paths[k].push(pos);
-        }
-        last_pos[k] = Some((step, pos));
-    }
-    if let Some((_, a)) = acc.take() {
-        flush(a, &mut lyap, &mut env);
-    }
-    if endpoints.iter().all(Option::is_none) {
-        return Err(input(path, "no data rows"));
-    }
-    for (p, last) in paths.iter_mut().zip(&last_pos) {
-        if let Some((step, pos)) = last {
-            if step % path_stride != 0 {
-                p.push(*pos);
-            }
-        }
-    }
-    let uavs = shown
-        .iter()
-        .zip(dec)
-        .zip(paths)
-        .map(|((&id, d), path)| Trace {
-            id,
-            series: SERIES_COLUMNS
-                .iter()
-                .map(|c| c.0)
-                .zip(d.into_iter().map(MinMax::finish))
-                .collect(),
-            path,
-            triggers: Default::default(),
-        })
-        .collect();
-    let envelope = with_envelope.then(|| {
-        ENVELOPE_COLUMNS
-            .iter()
-            .copied()
-            .zip(env.into_iter().map(BandDecimator::finish))
-            .collect()
-    });
-    let origin = (0.0, 0.0, 0.0);
-    Ok(TrajectoryData {
-        uavs,
-        envelope,
-        lyapunov: lyap.map(MinMax::finish),
-        endpoints: endpoints.into_iter().map(|e| e.unwrap_or((origin, origin))).collect(),
-        t_last,
-    })
-}
-
-fn scale_of(col: &str) -> f64 {
-    SERIES_COLUMNS.iter().find(|c| c.0 == col).map_or(1.0, |c| c.1)
-}
-
 /// Broadcasts of the shown UAVs, per channel, in file order.
 fn read_triggers(path: &Path, shown: &[u32]) -> Result<Vec<Broadcasts>, Failure> {
-    let (mut csv, h) = Csv::open(path, &["t", "uav", "channel", "value"])?;
-    let (c_t, c_uav, c_ch, c_v) = (h.col("t"), h.col("uav"), h.col("channel"), h.col("value"));
     let mut out: Vec<Broadcasts> = vec![Default::default(); shown.len()];
-    while let Some(row) = csv.next_row()? {
-        let line_no = row.line;
-        let uav = row.int(c_uav)? as u32;
-        let Ok(k) = shown.binary_search(&uav) else {
-            continue;
-        };
-        let name = row.fields.get(c_ch).copied().unwrap_or("");
-        let ch = CHANNELS
-            .iter()
-            .position(|c| *c == name)
-            .ok_or_else(|| input(path, format!("line {line_no}: unknown channel '{name}'")))?;
-        out[k][ch].push((row.f(c_t)?, row.f(c_v)?));
+    for row in TriggerReader::open(path).map_err(read_error)? {
+        let row = row.map_err(read_error)?;
+        if let Ok(k) = shown.binary_search(&row.uav) {
+            out[k][row.channel.index()].push((row.t, row.value));
+        }
     }
     Ok(out)
 }
@@ -630,6 +356,18 @@ mod tests {
 
     fn write(path: &Path, lines: &[String]) {
         std::fs::write(path, lines.join("\n") + "\n").unwrap();
+    }
+
+    /// Every column the figures read is one the writer writes.
+    #[test]
+    fn figures_columns_are_the_writers() {
+        let names = SERIES_COLUMNS
+            .iter()
+            .map(|c| c.0)
+            .chain(ENVELOPE_COLUMNS.iter().copied());
+        for c in names.chain(super::super::lyapunov::COLUMNS).chain(["x", "y", "z"]) {
+            assert!(dstc_rundir::read::field_index(c).is_some(), "{c}");
+        }
     }
 
     #[test]
