@@ -144,7 +144,7 @@ impl Roles {
                 self.plant.confirm_dead(kill.agent);
                 faults.push(FaultRecord {
                     agent: kill.agent,
-                    kind: "killed".into(),
+                    kind: dstc_core::sim::FaultKind::Killed,
                     at_step: k,
                     detected_at_step: k,
                     detected_after_ms: 0.0,
