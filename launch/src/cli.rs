@@ -2,7 +2,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 use dstc_core::scenario::TopologyKind;
-use dstc_core::trigger::MechanismKind;
+use dstc_core::trigger::MechanismName;
 
 /// Fly a swarm of 6-DOF fixed-wing UAVs under prescribed-time fuzzy formation control with a
 /// dynamic self-triggered communication mechanism, and count the messages it really sends.
@@ -88,7 +88,7 @@ pub struct RunArgs {
     pub scenario: Option<PathBuf>,
     /// Communication mechanism: dstcm, detcm, setcm, periodic, none.
     #[arg(long, value_name = "M")]
-    pub mechanism: Option<MechanismKind>,
+    pub mechanism: Option<MechanismName>,
     /// Number of UAVs.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub agents: Option<usize>,

@@ -24,8 +24,8 @@ pub fn resolve(a: &RunArgs) -> Result<Resolved, Failure> {
         Some(p) => Scenario::load(p).map_err(|e| Failure::Input(e.to_string()))?,
         None => Scenario::default(),
     };
-    if let Some(m) = a.mechanism {
-        s.mechanism = m;
+    if let Some(m) = &a.mechanism {
+        s.mechanism = m.clone();
     }
     if let Some(n) = a.agents {
         s.agents = n;

@@ -18,20 +18,14 @@ use dstc_core::fuzzy::It2Basis;
 use dstc_core::model::{derivative, rk4_step, Controls, UavState};
 use dstc_core::scenario::{Resolved, Scenario};
 use dstc_core::sim::{Plant, Trace};
-use dstc_core::trigger::{MechanismKind, Trigger, TriggerMechanism};
+use dstc_core::trigger::{Context, Registry};
 use dstc_protocol::msg::{self, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, Header, StatesKind, StatesMsg};
 use dstc_protocol::run_in_process;
 use dstc_rundir::output::TrajectoryWriter;
 use dstc_transport::{Endpoint, Role, Topic, TransportConfig};
 use nalgebra::Vector3;
 
-const MECHANISMS: [MechanismKind; 5] = [
-    MechanismKind::Dstcm,
-    MechanismKind::Detcm,
-    MechanismKind::Setcm,
-    MechanismKind::Periodic,
-    MechanismKind::None,
-];
+const MECHANISMS: [&str; 5] = ["dstcm", "detcm", "setcm", "periodic", "none"];
 
 /// Short runs: each benchmark is well under 10 µs, so 0.7 s of samples is plenty.
 fn config() -> Criterion {
@@ -41,9 +35,9 @@ fn config() -> Criterion {
         .sample_size(20)
 }
 
-fn paper(mechanism: MechanismKind) -> Resolved {
+fn paper(mechanism: &str) -> Resolved {
     Scenario {
-        mechanism,
+        mechanism: mechanism.parse().expect("a mechanism name"),
         ..Scenario::default()
     }
     .resolve()
@@ -61,7 +55,7 @@ struct Replay {
 }
 
 impl Replay {
-    fn record(mechanism: MechanismKind) -> Self {
+    fn record(mechanism: &str) -> Self {
         let r = paper(mechanism);
         let mut trace = Trace::new(&r);
         run_in_process(&r, &[], &mut trace, |_| {}).expect("the paper run completes");
@@ -94,7 +88,14 @@ impl Replay {
         let s = &self.r.scenario;
         let nb = &self.r.graph.neighbours[0];
         (
-            AgentController::new(1, s.controller, s.airframe, s.mechanism, s.dt, self.r.graph.lambda_max),
+            AgentController::new(
+                1,
+                s.controller,
+                s.airframe,
+                &self.r.mechanism,
+                s.dt,
+                self.r.graph.lambda_max,
+            ),
             NeighbourValues::new(nb),
             Inbox::new(
                 s.comm_delay_steps,
@@ -105,7 +106,7 @@ impl Replay {
 }
 
 fn plant(c: &mut Criterion) {
-    let rp = Replay::record(MechanismKind::Dstcm);
+    let rp = Replay::record("dstcm");
     let s = &rp.r.scenario;
     let p = s.airframe;
     let j = p.inertia();
@@ -147,7 +148,7 @@ fn agent(c: &mut Criterion) {
         let fresh = rp.controller();
         let (mut ctl, mut nbv, mut inbox) = fresh.clone();
         let mut k = 0usize;
-        g.bench_function(BenchmarkId::from_parameter(mech.name()), |b| {
+        g.bench_function(BenchmarkId::from_parameter(mech), |b| {
             b.iter(|| {
                 if k == rp.states.len() {
                     (ctl, nbv, inbox) = fresh.clone();
@@ -168,26 +169,31 @@ fn agent(c: &mut Criterion) {
 }
 
 fn triggers(c: &mut Criterion) {
-    let p = Scenario::default().controller.trigger;
-    let dt = 0.005;
+    let s = Scenario::default();
+    let dt = s.dt;
     // A decaying oscillation like a transformed error, precomputed so only the rule is timed.
     let xs: Vec<f64> = (0..6000)
         .map(|k| (-(k as f64) * dt).exp() * (7.0 * k as f64 * dt).sin())
         .collect();
     let mut g = c.benchmark_group("trigger_evaluate");
     for mech in MECHANISMS {
-        let fresh = Trigger::new(mech, p, dt);
-        let mut t = fresh;
+        let entry = Registry::builtin().get(mech).expect("a built-in");
+        let fresh = entry
+            .build(s.param_source(mech))
+            .expect("the paper's parameters")
+            .trigger(0, dt);
+        let mut t = fresh.clone();
         let mut k = 0usize;
-        g.bench_function(BenchmarkId::from_parameter(mech.name()), |b| {
+        g.bench_function(BenchmarkId::from_parameter(mech), |b| {
             b.iter(|| {
                 if k == xs.len() {
-                    t = fresh;
+                    t = fresh.clone();
                     k = 0;
                 }
                 let x = xs[k];
                 // M as in §9.6: a constant plus a term in |x|.
-                let o = t.evaluate(k as u64, black_box(x), &|| 2.0 + 0.5 * x.abs());
+                let bound = || 2.0 + 0.5 * x.abs();
+                let o = t.evaluate(Context::new(k as u64, k as f64 * dt, dt, 0, black_box(x), &bound));
                 k += 1;
                 o
             })
@@ -234,7 +240,7 @@ fn loopback(
 }
 
 fn messages(c: &mut Criterion) {
-    let rp = Replay::record(MechanismKind::Dstcm);
+    let rp = Replay::record("dstcm");
     let mut g = c.benchmark_group("msg_ipc");
 
     {
@@ -358,7 +364,7 @@ fn messages(c: &mut Criterion) {
 /// One row of `trajectory.csv` (≈ 50 shortest round-trip floats and the state hash), written
 /// through the writer's buffer to /dev/null: the plant's formatting cost per UAV and step.
 fn output(c: &mut Criterion) {
-    let rp = Replay::record(MechanismKind::Dstcm);
+    let rp = Replay::record("dstcm");
     let mut w = TrajectoryWriter::create(std::path::Path::new("/dev/null"), rp.r.scenario.dt).expect("/dev/null");
     let (state, u) = (rp.states[1000], Controls::default());
     let mut k = 0u64;
@@ -377,7 +383,7 @@ fn output(c: &mut Criterion) {
 /// Each call: inbox release, sense, act, and the control message encoded into a buffer.
 fn agent_cold(c: &mut Criterion) {
     const AGENTS: usize = 64;
-    let rp = Replay::record(MechanismKind::Dstcm);
+    let rp = Replay::record("dstcm");
     let dt = rp.r.scenario.dt;
     let fresh = rp.controller();
     let mut agents: Vec<Box<(AgentController, NeighbourValues, Inbox)>> =

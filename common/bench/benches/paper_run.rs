@@ -5,20 +5,19 @@ use criterion::{criterion_group, criterion_main, Criterion};
 
 use dstc_core::scenario::Scenario;
 use dstc_core::sim::NullSink;
-use dstc_core::trigger::MechanismKind;
 use dstc_protocol::run_in_process;
 
 fn paper_run(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_run_30s");
     g.sample_size(20);
-    for mech in [MechanismKind::Dstcm, MechanismKind::Periodic] {
+    for mech in ["dstcm", "periodic"] {
         let r = Scenario {
-            mechanism: mech,
+            mechanism: mech.parse().expect("a mechanism name"),
             ..Scenario::default()
         }
         .resolve()
         .expect("paper scenario");
-        g.bench_function(mech.name(), |b| {
+        g.bench_function(mech, |b| {
             b.iter(|| run_in_process(&r, &[], &mut NullSink, |_| {}).expect("run"));
         });
     }

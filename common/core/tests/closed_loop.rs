@@ -2,13 +2,13 @@
 
 use dstc_core::scenario::{Resolved, Scenario};
 use dstc_core::sim::{Outcome, Trace};
-use dstc_core::trigger::MechanismKind;
+use dstc_core::trigger::Registry;
 use dstc_core::CHANNELS;
 use dstc_protocol::run_in_process;
 
-fn paper(mechanism: MechanismKind) -> Resolved {
+fn paper(mechanism: &str) -> Resolved {
     Scenario {
-        mechanism,
+        mechanism: mechanism.parse().expect("a mechanism name"),
         ..Scenario::default()
     }
     .resolve()
@@ -27,7 +27,7 @@ const T_F: [f64; 4] = [7.0, 5.0, 5.0, 5.0];
 
 #[test]
 fn every_mechanism_keeps_the_constraints_and_the_prescribed_time() {
-    for mech in MechanismKind::ALL {
+    for mech in Registry::builtin().names() {
         let r = paper(mech);
         let trace = run(&r);
         assert_eq!(trace.rows.len() as u64, (r.steps + 1) * 3);
@@ -55,7 +55,7 @@ fn every_mechanism_keeps_the_constraints_and_the_prescribed_time() {
                 let what = format!("{mech}: UAV {} {}", i + 1, CHANNELS[c]);
                 assert_eq!(x.violations, 0, "{what}");
                 match mech {
-                    MechanismKind::Dstcm => {
+                    "dstcm" => {
                         assert!((15..=300).contains(&x.triggers), "{what}: {} triggers", x.triggers);
                         assert_eq!(
                             x.monitoring, x.triggers,
@@ -63,17 +63,19 @@ fn every_mechanism_keeps_the_constraints_and_the_prescribed_time() {
                         );
                         assert!(x.min_interval_s.unwrap() >= r.scenario.dt, "{what}");
                     }
-                    MechanismKind::Periodic => assert_eq!((x.triggers, x.monitoring), (r.steps, r.steps), "{what}"),
-                    MechanismKind::Setcm | MechanismKind::Detcm => {
+                    "periodic" => assert_eq!((x.triggers, x.monitoring), (r.steps, r.steps), "{what}"),
+                    "setcm" | "detcm" => {
                         assert_eq!(x.monitoring, r.steps, "{what}");
                         // Spec §9.4 finding: with σ₁ = 0.001 they fire only at t = 0.
                         assert_eq!(x.triggers, 1, "{what}");
                     }
-                    MechanismKind::None => assert_eq!((x.triggers, x.monitoring), (0, 0), "{what}"),
+                    "none" => assert_eq!((x.triggers, x.monitoring), (0, 0), "{what}"),
+                    // Any other registered mechanism: the constraint and prescribed-time checks above.
+                    _ => {}
                 }
             }
         }
-        if mech == MechanismKind::None {
+        if mech == "none" {
             assert!(trace.broadcasts.is_empty());
         }
     }
@@ -81,8 +83,8 @@ fn every_mechanism_keeps_the_constraints_and_the_prescribed_time() {
 
 #[test]
 fn dstcm_is_as_accurate_as_periodic() {
-    let d = run(&paper(MechanismKind::Dstcm)).metrics.finish();
-    let p = run(&paper(MechanismKind::Periodic)).metrics.finish();
+    let d = run(&paper("dstcm")).metrics.finish();
+    let p = run(&paper("periodic")).metrics.finish();
     for i in 0..3 {
         for c in 0..4 {
             let ratio = d[i][c].rmse / p[i][c].rmse;
@@ -102,7 +104,7 @@ fn dstcm_is_as_accurate_as_periodic() {
 /// ISE, Mp equal to the initial error (Table 2).
 #[test]
 fn lands_near_the_spec_reference() {
-    let m = run(&paper(MechanismKind::Dstcm)).metrics.finish();
+    let m = run(&paper("dstcm")).metrics.finish();
     let uav2 = &m[1];
     let events = [59.0, 67.0, 69.0, 66.0];
     let rmse = [0.886, 1.060, 1.096, 1.232];
@@ -141,7 +143,7 @@ fn lands_near_the_spec_reference() {
 
 #[test]
 fn two_runs_are_bit_identical() {
-    let r = paper(MechanismKind::Dstcm);
+    let r = paper("dstcm");
     let (a, b) = (run(&r), run(&r));
     assert_eq!(a.rows.len(), b.rows.len());
     for (x, y) in a.rows.iter().zip(b.rows.iter()) {
@@ -159,7 +161,7 @@ fn two_runs_are_bit_identical() {
 /// §9.1/§12: the idealised zero delay changes the metrics only in the 4th–5th digit.
 #[test]
 fn zero_delivery_delay_changes_little() {
-    let one = run(&paper(MechanismKind::Dstcm)).metrics.finish();
+    let one = run(&paper("dstcm")).metrics.finish();
     let zero = run(&Scenario {
         comm_delay_steps: 0,
         ..Scenario::default()

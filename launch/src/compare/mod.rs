@@ -20,7 +20,7 @@ use std::time::Instant;
 
 use clap::Args;
 use dstc_core::scenario::Scenario;
-use dstc_core::trigger::MechanismKind;
+use dstc_core::trigger::{MechanismName, Registry};
 use dstc_rundir::output::Summary;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -52,12 +52,12 @@ const DEFAULT_TOLERANCE_PCT: f64 = 1.0;
 const DEFAULT_DISTURBANCE_SCALE: f64 = 8.0;
 const DEFAULT_JOBS: usize = 1;
 /// The mechanisms tuned for the fair baseline.
-const TUNED: [MechanismKind; 2] = [MechanismKind::Detcm, MechanismKind::Setcm];
+const TUNED: [&str; 2] = ["detcm", "setcm"];
 
 /// One run of the plan.
 struct Plan {
     name: String,
-    mechanism: MechanismKind,
+    mechanism: &'static str,
     set: Set,
     sigma1: f64,
     tuned: bool,
@@ -121,9 +121,9 @@ fn command_line(a: &CompareArgs, out: &Path) -> String {
     c + &format!(" --out {}", out.display())
 }
 
-fn with(base: &Scenario, m: MechanismKind, sigma1: Option<f64>) -> Scenario {
+fn with(base: &Scenario, m: &'static str, sigma1: Option<f64>) -> Scenario {
     let mut s = base.clone();
-    s.mechanism = m;
+    s.mechanism = MechanismName::from_static(m);
     if let Some(x) = sigma1 {
         s.controller.trigger.sigma1 = x;
     }
@@ -188,7 +188,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     // 1. The fair baseline, in-process: DSTCM's accuracy is the target.
     pb.set_message("tuning σ₁ in-process");
     let t_tune = Instant::now();
-    let reference = tune::evaluate(&with(&base, MechanismKind::Dstcm, None))?;
+    let reference = tune::evaluate(&with(&base, "dstcm", None))?;
     if let Some(t) = reference.diverged_at_s {
         return Err(Failure::Run(format!(
             "DSTCM diverges on scenario {} at t = {t:.3} s; there is no accuracy to match",
@@ -236,7 +236,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
             let mut args: Vec<OsString> = [
                 "run",
                 "--mechanism",
-                p.mechanism.name(),
+                p.mechanism,
                 "--quiet",
                 "--step-timeout-ms",
                 "10000",
@@ -280,10 +280,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         .iter()
         .zip(&done)
         .find(|(p, d)| {
-            p.set == Set::Disturbance
-                && !p.tuned
-                && p.mechanism == MechanismKind::Dstcm
-                && d.ended == runs::Ended::Completed
+            p.set == Set::Disturbance && !p.tuned && p.mechanism == "dstcm" && d.ended == runs::Ended::Completed
         })
         .map(|(p, _)| {
             (
@@ -366,7 +363,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         .map(|(m, t)| {
             let row = get(&format!("{m}-tuned"))?;
             Ok(Baseline {
-                mechanism: m.name().into(),
+                mechanism: m.to_string(),
                 run: row.name.clone(),
                 sigma1: t.sigma1,
                 reached: t.reached,
@@ -388,7 +385,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         channels: dstc_core::CHANNELS,
         horizon_s: base.t_end,
         window_s: base.metrics.window_s,
-        mechanisms: MechanismKind::ALL.iter().map(|m| m.name().to_string()).collect(),
+        mechanisms: Registry::builtin().names().map(String::from).collect(),
         order: plans.iter().map(|p| p.name.clone()).collect(),
         runs: rows,
         accuracy: tables::Accuracy {
@@ -428,10 +425,10 @@ fn plan_runs(
     sdir: &Path,
 ) -> Result<(Vec<Plan>, Option<tables::Disturbance>), Failure> {
     let sigma0 = base.controller.trigger.sigma1;
-    let mut plans: Vec<Plan> = MechanismKind::ALL
-        .iter()
-        .map(|&m| Plan {
-            name: m.name().into(),
+    let mut plans: Vec<Plan> = Registry::builtin()
+        .names()
+        .map(|m| Plan {
+            name: m.into(),
             mechanism: m,
             set: Set::Paper,
             sigma1: sigma0,
@@ -459,7 +456,7 @@ fn plan_runs(
         let stem = format!("disturbance-x{k}");
         let file = write_scenario(sdir, &stem, &xs, &format!("the disturbances scaled by {k}"))?;
         let first = plans.len();
-        for m in MechanismKind::ALL {
+        for m in Registry::builtin().names() {
             plans.push(Plan {
                 name: format!("{stem}-{m}"),
                 mechanism: m,
@@ -575,7 +572,7 @@ mod tests {
     fn written_scenarios_load_back_exactly() {
         let d = std::env::temp_dir().join(format!("swarm-compare-scn-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
-        let s = with(&Scenario::default(), MechanismKind::Detcm, Some(25_500.0));
+        let s = with(&Scenario::default(), "detcm", Some(25_500.0));
         let p = write_scenario(&d, "detcm-tuned", &s, "test").unwrap();
         assert_eq!(Scenario::load(&p).unwrap(), s);
         let _ = std::fs::remove_dir_all(&d);

@@ -1,7 +1,6 @@
 //! The paper's own numbers (Lu, Yuan & Wang 2025, Tables 2 and 3; UAV 2; channels V, φ, θ, ψ),
 //! printed beside ours. The paper has no periodic or `none` rows and no trigger counts.
 
-use dstc_core::trigger::MechanismKind;
 use serde::Serialize;
 
 /// One channel of Table 2: ISE, ITSE, IAE, ITAE, Mp, Ts (s) — m/s or deg.
@@ -63,27 +62,27 @@ const SETCM_T2: [Table2Row; 4] = [
 ];
 
 /// Table 2 of the paper for `m`, channel order V, φ, θ, ψ.
-pub fn table2(m: MechanismKind) -> Option<&'static [Table2Row; 4]> {
+pub fn table2(m: &str) -> Option<&'static [Table2Row; 4]> {
     match m {
-        MechanismKind::Dstcm => Some(&DSTCM_T2),
-        MechanismKind::Detcm => Some(&DETCM_T2),
-        MechanismKind::Setcm => Some(&SETCM_T2),
-        MechanismKind::Periodic | MechanismKind::None => None,
+        "dstcm" => Some(&DSTCM_T2),
+        "detcm" => Some(&DETCM_T2),
+        "setcm" => Some(&SETCM_T2),
+        _ => None,
     }
 }
 
 /// Table 3 of the paper for `m`, channel order V, roll, pitch, yaw.
-pub fn table3(m: MechanismKind) -> Option<[Table3Row; 4]> {
+pub fn table3(m: &str) -> Option<[Table3Row; 4]> {
     let (mon, red, avg, rmse): ([u64; 4], Option<[f64; 4]>, [f64; 4], [f64; 4]) = match m {
-        MechanismKind::Dstcm => (
+        "dstcm" => (
             [59, 76, 77, 73],
             Some([98.82, 98.48, 98.46, 98.54]),
             [0.424, 0.329, 0.325, 0.342],
             [0.8708, 0.9461, 0.9968, 1.1422],
         ),
-        MechanismKind::Detcm => ([5000; 4], None, [0.005; 4], [0.8702, 0.9440, 0.9937, 1.1409]),
-        MechanismKind::Setcm => ([5000; 4], None, [0.005; 4], [0.8694, 0.9434, 0.9929, 1.1396]),
-        MechanismKind::Periodic | MechanismKind::None => return None,
+        "detcm" => ([5000; 4], None, [0.005; 4], [0.8702, 0.9440, 0.9937, 1.1409]),
+        "setcm" => ([5000; 4], None, [0.005; 4], [0.8694, 0.9434, 0.9929, 1.1396]),
+        _ => return None,
     };
     Some(std::array::from_fn(|c| Table3Row {
         monitoring: Some(mon[c]),
@@ -101,7 +100,7 @@ mod tests {
     /// average interval, 1 − monitoring/5000 = the reduction. Catches a mistyped digit.
     #[test]
     fn paper_tables_are_self_consistent() {
-        for m in [MechanismKind::Dstcm, MechanismKind::Detcm, MechanismKind::Setcm] {
+        for m in ["dstcm", "detcm", "setcm"] {
             let (t2, t3) = (table2(m).unwrap(), table3(m).unwrap());
             for c in 0..4 {
                 let ise = t3[c].rmse * t3[c].rmse * 30.0;
@@ -117,6 +116,6 @@ mod tests {
                 }
             }
         }
-        assert!(table2(MechanismKind::Periodic).is_none() && table3(MechanismKind::None).is_none());
+        assert!(table2("periodic").is_none() && table3("none").is_none());
     }
 }

@@ -2,8 +2,6 @@
 
 use std::fmt::Write;
 
-use dstc_core::trigger::MechanismKind;
-
 use super::paper;
 use super::tables::{RunRow, Set, Tables};
 use super::tune;
@@ -648,7 +646,7 @@ fn differences(o: &mut String, t: &Tables) {
     let ise = list((0..4).map(|c| format!("{:.2}", d.table2.get(c).ours.ise)));
     let itae = list((0..4).map(|c| format!("{:.2}", d.table2.get(c).ours.itae)));
     let gap = list((0..4).map(|c| f2(de.table2.get(c).ours.itae - d.table2.get(c).ours.itae)));
-    let paper_gap = match (paper::table2(MechanismKind::Detcm), paper::table2(MechanismKind::Dstcm)) {
+    let paper_gap = match (paper::table2("detcm"), paper::table2("dstcm")) {
         (Some(a), Some(b)) => list((0..4).map(|c| f2(a[c].itae - b[c].itae))),
         _ => String::new(),
     };

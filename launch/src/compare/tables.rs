@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use dstc_core::metrics::ChannelMetrics;
-use dstc_core::trigger::MechanismKind;
+use dstc_core::trigger::Registry;
 use dstc_rundir::output::Summary;
 use serde::Serialize;
 
@@ -26,7 +26,7 @@ pub enum Set {
 #[derive(Clone, Debug)]
 pub struct RunResult {
     pub name: String,
-    pub mechanism: MechanismKind,
+    pub mechanism: &'static str,
     pub set: Set,
     pub sigma1: f64,
     pub tuned: bool,
@@ -187,12 +187,12 @@ impl PaperTables {
             table2: BTreeMap::new(),
             table3: BTreeMap::new(),
         };
-        for m in MechanismKind::ALL {
+        for m in Registry::builtin().names() {
             if let Some(r) = paper::table2(m) {
-                t.table2.insert(m.name().into(), PerChannel::from_fn(|c| r[c]));
+                t.table2.insert(m.into(), PerChannel::from_fn(|c| r[c]));
             }
             if let Some(r) = paper::table3(m) {
-                t.table3.insert(m.name().into(), PerChannel::from_fn(|c| r[c]));
+                t.table3.insert(m.into(), PerChannel::from_fn(|c| r[c]));
             }
         }
         t
@@ -266,7 +266,7 @@ pub fn run_row(r: &RunResult, focus: usize, reference: Option<&RunResult>) -> Ru
     let n = r.traj.opening.len();
     RunRow {
         name: r.name.clone(),
-        mechanism: r.mechanism.name().into(),
+        mechanism: r.mechanism.into(),
         set: r.set,
         sigma1: r.sigma1,
         tuned: r.tuned,
@@ -337,14 +337,15 @@ mod tests {
     use super::*;
     use crate::compare::traj::SyncTotals;
     use dstc_core::scenario::Scenario;
+    use dstc_core::trigger::MechanismName;
     use dstc_protocol::run_in_process;
     use dstc_rundir::{summarize, Recorder, RunFiles};
 
-    fn summary_of(m: MechanismKind) -> Summary {
-        let dir = std::env::temp_dir().join(format!("swarm-compare-tables-{}-{}", m.name(), std::process::id()));
+    fn summary_of(m: &'static str) -> Summary {
+        let dir = std::env::temp_dir().join(format!("swarm-compare-tables-{m}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let r = Scenario {
-            mechanism: m,
+            mechanism: MechanismName::from_static(m),
             t_end: 2.0,
             ..Scenario::default()
         }
@@ -358,7 +359,7 @@ mod tests {
         s
     }
 
-    fn result(name: &str, m: MechanismKind, tuned: bool) -> RunResult {
+    fn result(name: &str, m: &'static str, tuned: bool) -> RunResult {
         RunResult {
             name: name.into(),
             mechanism: m,
@@ -381,7 +382,7 @@ mod tests {
 
     #[test]
     fn rows_copy_uav2_and_the_papers_values() {
-        let d = result("dstcm", MechanismKind::Dstcm, false);
+        let d = result("dstcm", "dstcm", false);
         let row = run_row(&d, 1, Some(&d));
         let u2 = &d.summary.uavs[1].channels;
         assert_eq!(row.table2.yaw.ours.itae, u2.yaw.itae);
@@ -394,17 +395,17 @@ mod tests {
         assert_eq!(row.accuracy_ratio, Some(1.0));
         assert!(row.messages.counts_agree, "{:?}", row.messages);
         // A tuned variant is not the paper's configuration: no paper values beside it.
-        let t = result("detcm-tuned", MechanismKind::Detcm, true);
+        let t = result("detcm-tuned", "detcm", true);
         let trow = run_row(&t, 1, Some(&d));
         assert!(trow.table2.velocity.paper.is_none() && trow.table3.velocity.paper.is_none());
-        let p = run_row(&result("periodic", MechanismKind::Periodic, false), 1, Some(&d));
+        let p = run_row(&result("periodic", "periodic", false), 1, Some(&d));
         assert!(p.table2.velocity.paper.is_none());
         assert_eq!(p.table3.roll.monitoring, 400, "2 s: every step monitored");
     }
 
     #[test]
     fn communication_ratios() {
-        let d = run_row(&result("dstcm", MechanismKind::Dstcm, false), 1, None);
+        let d = run_row(&result("dstcm", "dstcm", false), 1, None);
         let mut n = d.clone();
         n.sync_after_tf = [1.0; 4];
         n.accuracy_ratio = Some(1.02);

@@ -13,7 +13,7 @@ use dstc_core::metrics::{ChannelMetrics, SwarmMetrics};
 use dstc_core::model::{Controls, UavState};
 use dstc_core::scenario::Scenario;
 use dstc_core::sim::{Outcome, StepSink};
-use dstc_core::trigger::MechanismKind;
+use dstc_core::trigger::MechanismName;
 use dstc_protocol::run_in_process;
 use serde::Serialize;
 
@@ -189,13 +189,13 @@ impl Target<'_> {
 /// first grid point after which every grid point passes (robust to the non-monotone region
 /// of small σ₁, where a few late events can make things worse), refined by bisection, then
 /// rounded up to three significant digits if that still passes.
-pub fn tune(base: &Scenario, mechanism: MechanismKind, target: &Target, stop: &AtomicBool) -> Result<Tuning, Failure> {
+pub fn tune(base: &Scenario, mechanism: &'static str, target: &Target, stop: &AtomicBool) -> Result<Tuning, Failure> {
     let at = |sigma1: f64| -> Result<Point, Failure> {
         if stop.load(Ordering::SeqCst) {
             return Err(Failure::Interrupted("interrupted while tuning".into()));
         }
         let mut s = base.clone();
-        s.mechanism = mechanism;
+        s.mechanism = MechanismName::from_static(mechanism);
         s.controller.trigger.sigma1 = sigma1;
         Ok(target.point(sigma1, &evaluate(&s)?))
     };
@@ -238,7 +238,7 @@ pub fn tune(base: &Scenario, mechanism: MechanismKind, target: &Target, stop: &A
         }
     };
     Ok(Tuning {
-        mechanism: mechanism.name().into(),
+        mechanism: mechanism.into(),
         sigma1: chosen.sigma1,
         reached,
         chosen,
@@ -298,7 +298,7 @@ mod tests {
     fn tuning_detcm_on_the_paper_scenario() {
         let base = Scenario::default();
         let reference = evaluate(&Scenario {
-            mechanism: MechanismKind::Dstcm,
+            mechanism: MechanismName::from_static("dstcm"),
             ..base.clone()
         })
         .unwrap();
@@ -307,7 +307,7 @@ mod tests {
             focus: 1,
             tolerance: 0.01,
         };
-        let t = tune(&base, MechanismKind::Detcm, &target, &AtomicBool::new(false)).unwrap();
+        let t = tune(&base, "detcm", &target, &AtomicBool::new(false)).unwrap();
         assert!(t.reached && t.chosen.passes, "{t:?}");
         assert_eq!(
             t.sweep[0].broadcasts_sent, 12,
@@ -320,7 +320,7 @@ mod tests {
         assert!(t.sigma1 > t.sweep[i - 1].sigma1);
         // Re-running the chosen σ₁ gives the same point: the search is deterministic.
         let mut s = base.clone();
-        s.mechanism = MechanismKind::Detcm;
+        s.mechanism = MechanismName::from_static("detcm");
         s.controller.trigger.sigma1 = t.sigma1;
         assert_eq!(target.point(t.sigma1, &evaluate(&s).unwrap()), t.chosen);
     }

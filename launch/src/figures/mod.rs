@@ -95,7 +95,7 @@ pub fn report_command(run_dir: &Path, out: Option<&Path>) -> Result<(), Failure>
 mod tests {
     use super::*;
     use dstc_core::scenario::Scenario;
-    use dstc_core::trigger::MechanismKind;
+    use dstc_core::trigger::MechanismName;
     use dstc_rundir::{Recorder, RunFiles};
 
     fn scratch(tag: &str) -> PathBuf {
@@ -106,9 +106,9 @@ mod tests {
     }
 
     /// A short in-process run written like `swarm run --in-process` writes it.
-    fn make_run(dir: &Path, mechanism: MechanismKind, t_end: f64) {
+    fn make_run(dir: &Path, mechanism: &'static str, t_end: f64) {
         let s = Scenario {
-            mechanism,
+            mechanism: MechanismName::from_static(mechanism),
             t_end,
             ..Scenario::default()
         };
@@ -130,17 +130,14 @@ mod tests {
     #[test]
     fn figures_render_compare_writes_every_figure_twice() {
         let d = scratch("compare");
-        let runs: Vec<(String, PathBuf)> = [
-            (MechanismKind::Dstcm, "dstcm"),
-            (MechanismKind::Detcm, "detcm (σ₁ tuned)"),
-        ]
-        .iter()
-        .map(|(m, label)| {
-            let dir = d.join(m.name());
-            make_run(&dir, *m, 6.0);
-            (label.to_string(), dir)
-        })
-        .collect();
+        let runs: Vec<(String, PathBuf)> = [("dstcm", "dstcm"), ("detcm", "detcm (σ₁ tuned)")]
+            .iter()
+            .map(|(m, label)| {
+                let dir = d.join(m);
+                make_run(&dir, m, 6.0);
+                (label.to_string(), dir)
+            })
+            .collect();
         let out = d.join("figures");
         let files = render_compare(&runs, &out).unwrap();
         let pngs: Vec<&PathBuf> = files

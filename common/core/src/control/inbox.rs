@@ -1,5 +1,7 @@
 use serde::{Deserialize, Serialize};
 
+use crate::trigger::Neighbours;
+
 /// One agent's broadcast of one step: the values of the channels whose trigger fired
 /// (bit c of `mask` set ⇒ `values[c]` is `υ̂_V` for c = 0, `ê_ω,c` in deg/s for c = 1..3).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -86,6 +88,11 @@ impl NeighbourValues {
         self.ids.insert(at, id);
         self.weights.insert(at, graph[g].1);
         self.held.insert(at, [0.0; 4]);
+    }
+
+    /// Channel `c`'s held values with their weights, as a trigger's context shows them.
+    pub fn channel(&self, c: usize) -> Neighbours<'_> {
+        Neighbours::new(&self.weights, &self.held, c)
     }
 
     /// Consensus terms `Σ_j a_ij (own_c − x̂_j,c)` for the four channels (§6.3, §7.2).

@@ -5,108 +5,20 @@
 
 mod commands;
 mod inbox;
+mod params;
 
 pub use commands::{CommandProfile, Commands};
 pub use inbox::{Broadcast, Inbox, NeighbourValues};
+pub use params::{ConsensusOwn, ControllerParams, Gains, SingularTerm};
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::fuzzy::{It2Basis, It2System};
+use crate::fuzzy::It2System;
 use crate::model::{Aerodynamics, Controls, FixedWingParams, RollPitchTrig, UavState};
-use crate::perf::{ChannelOutput, ChannelParams, ErrorTransform};
-use crate::trigger::{MechanismKind, Trigger, TriggerMechanism, TriggerOutcome, TriggerParams};
+use crate::perf::{ChannelOutput, ErrorTransform};
+use crate::trigger::{Context, Mechanism, Trigger, TriggerOutcome};
 use crate::{D2R, R2D};
-
-/// Controller gains of §7.6.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Gains {
-    /// `λ_V`: velocity consensus coupling.
-    pub lambda_v: f64,
-    /// `k_V`: velocity feedback.
-    pub k_v: f64,
-    /// `l_{V1}, l_{V2}`: robust-term widths.
-    pub l_v1: f64,
-    pub l_v2: f64,
-    /// `o_V`: leak of the velocity adaptive law (1/s).
-    pub o_v: f64,
-    /// `λ_ω`: rate consensus coupling (same on all three axes).
-    pub lambda_omega: f64,
-    /// `K₁`: attitude feedback — chosen, D8.
-    pub k1: f64,
-    /// `K₂`: rate feedback.
-    pub k2: f64,
-    pub l_omega1: f64,
-    pub l_omega2: f64,
-    /// `o_ω`: leak of the rate adaptive law (1/s).
-    pub o_omega: f64,
-}
-
-impl Default for Gains {
-    fn default() -> Self {
-        Self {
-            lambda_v: 10.0,
-            k_v: 20.0,
-            l_v1: 1.0,
-            l_v2: 1.0,
-            o_v: 5.0,
-            lambda_omega: 20.0,
-            k1: 10.0,
-            k2: 20.0,
-            l_omega1: 1.0,
-            l_omega2: 1.0,
-            o_omega: 1.0,
-        }
-    }
-}
-
-/// Which own value enters the consensus terms (§6.5c, D6).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ConsensusOwn {
-    /// The agent's own current value (default; stable).
-    Current,
-    /// The agent's own last broadcast value (the paper's literal form; diverges under DSTCM).
-    Sampled,
-}
-
-/// The singular `υ⁻¹` term of (P38) (§6.5a, D5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SingularTerm {
-    /// Omitted (default).
-    Omit,
-    /// Regularised `c_s υ/((υ² + ε_s²)F)`, `c_s = 0.5`, `ε_s = 0.2`.
-    Reg,
-}
-
-/// Everything one agent's controller needs besides its neighbours (model.md §5.5, §7.6, §8, §9).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControllerParams {
-    pub velocity: ChannelParams,
-    pub attitude: ChannelParams,
-    pub gains: Gains,
-    pub fuzzy: It2Basis,
-    pub trigger: TriggerParams,
-    pub consensus_own: ConsensusOwn,
-    pub singular: SingularTerm,
-}
-
-impl Default for ControllerParams {
-    fn default() -> Self {
-        Self {
-            velocity: ChannelParams::paper_velocity(),
-            attitude: ChannelParams::paper_attitude(),
-            gains: Gains::default(),
-            fuzzy: It2Basis::default(),
-            trigger: TriggerParams::default(),
-            consensus_own: ConsensusOwn::Current,
-            singular: SingularTerm::Omit,
-        }
-    }
-}
 
 /// What one agent step reports besides its controls: the quantities of `trajectory.csv` and
 /// the metrics (§11), fixed-size so it can travel in a control message.
@@ -176,6 +88,9 @@ pub struct AgentController {
     lambda_max: f64,
     transforms: Option<[ErrorTransform; 4]>,
     triggers: [Trigger; 4],
+    mechanism: &'static str,
+    /// False when the mechanism never communicates: the consensus terms are zero.
+    consensus: bool,
     phi_hat_v: f64,
     phi_hat_omega: f64,
     omega_d_prev: Option<Vector3<f64>>,
@@ -183,18 +98,41 @@ pub struct AgentController {
     origin_t: f64,
 }
 
+/// What the four triggers of one step see besides the controller's own state.
+struct Sensing<'a> {
+    k: u64,
+    t: f64,
+    ch: &'a [ChannelOutput; 4],
+    e_omega: Vector3<f64>,
+    omega_d: Vector3<f64>,
+    sigma_v: f64,
+    s_omega: [f64; 3],
+    nb: Option<&'a NeighbourValues>,
+}
+
+impl<'a> Sensing<'a> {
+    /// The context of channel `c`'s trigger for the signal value `value`.
+    #[inline]
+    fn context<'b>(&'b self, c: usize, value: f64, dt: f64, bound: &'b dyn Fn() -> f64) -> Context<'b> {
+        let mut cx = Context::new(self.k, self.t, dt, c, value, bound);
+        cx.transform = &self.ch[c];
+        cx.neighbours = self.nb.map(|nb| nb.channel(c));
+        cx
+    }
+}
+
 impl AgentController {
-    /// A controller for UAV `id` (1-based) whose transforms start at the first `sense` call.
-    /// `lambda_max` is `λ_max(𝓛)` of the communication graph (§9.6).
+    /// A controller for UAV `id` (1-based) whose transforms start at the first `sense` call,
+    /// one trigger per signal made by `mechanism`. `lambda_max` is `λ_max(𝓛)` of the
+    /// communication graph (§9.6).
     pub fn new(
         id: u32,
         params: ControllerParams,
         airframe: FixedWingParams,
-        mechanism: MechanismKind,
+        mechanism: &Mechanism,
         dt: f64,
         lambda_max: f64,
     ) -> Self {
-        let trig = Trigger::new(mechanism, params.trigger, dt);
         Self {
             id,
             params,
@@ -204,7 +142,9 @@ impl AgentController {
             dt,
             lambda_max,
             transforms: None,
-            triggers: [trig; 4],
+            triggers: std::array::from_fn(|c| mechanism.trigger(c, dt)),
+            mechanism: mechanism.name(),
+            consensus: mechanism.meta().consensus,
             phi_hat_v: 0.0,
             phi_hat_omega: 0.0,
             omega_d_prev: None,
@@ -217,51 +157,50 @@ impl AgentController {
         self.id
     }
 
-    pub fn mechanism(&self) -> MechanismKind {
-        self.triggers[0].kind()
+    /// The registry name of the mechanism.
+    pub fn mechanism(&self) -> &'static str {
+        self.mechanism
     }
 
     /// Steps 2–3 of §13 at step `k`, time `t`: air data, the four channel transforms (advancing
     /// their boundaries), the virtual rate `ω_d`, the rate error, and the triggers. Returns the
-    /// broadcast of this step (possibly empty) or the violated channel.
+    /// broadcast of this step (possibly empty) or the violated channel. The triggers see no
+    /// neighbour values ([`Context::neighbours`] is `None`); [`Self::sense_with`] gives them.
     pub fn sense(&mut self, k: u64, t: f64, s: &UavState, cmd: &Commands) -> Result<Broadcast, Violation> {
-        let p = &self.params;
-        let g = &p.gains;
+        self.sense_inner(k, t, s, cmd, None)
+    }
+
+    /// [`Self::sense`] with the neighbour values held now, for mechanisms that read them.
+    pub fn sense_with(
+        &mut self,
+        k: u64,
+        t: f64,
+        s: &UavState,
+        cmd: &Commands,
+        nb: &NeighbourValues,
+    ) -> Result<Broadcast, Violation> {
+        self.sense_inner(k, t, s, cmd, Some(nb))
+    }
+
+    fn sense_inner(
+        &mut self,
+        k: u64,
+        t: f64,
+        s: &UavState,
+        cmd: &Commands,
+        nb: Option<&NeighbourValues>,
+    ) -> Result<Broadcast, Violation> {
         let dt = self.dt;
         let aero = Aerodynamics::of(&self.airframe, s);
         let v_air = aero.air.airspeed_mps;
-        let att_deg = s.euler_rad * R2D;
-        let e_raw = [
-            v_air - cmd.v_ref_mps,
-            att_deg.x - cmd.att_ref_deg[0],
-            att_deg.y - cmd.att_ref_deg[1],
-            att_deg.z - cmd.att_ref_deg[2],
-        ];
-        if self.transforms.is_none() {
-            self.origin_t = t;
-            self.transforms = Some([
-                ErrorTransform::new(p.velocity, e_raw[0], t),
-                ErrorTransform::new(p.attitude, e_raw[1], t),
-                ErrorTransform::new(p.attitude, e_raw[2], t),
-                ErrorTransform::new(p.attitude, e_raw[3], t),
-            ]);
-        }
-        let Some(tr) = self.transforms.as_mut() else {
-            unreachable!("initialised above")
-        };
-        let mut ch = [ChannelOutput::default(); 4];
-        for c in 0..4 {
-            ch[c] = tr[c].step(e_raw[c], t, dt);
-        }
-        if let Some(c) = (0..4).find(|&c| !ch[c].holds()) {
-            return Err(Violation { channel: c as u8 });
-        }
+        let ch = self.transform(t, s, cmd, v_air)?;
+        let k1 = self.params.gains.k1;
 
         // Virtual rate (P71): φ̇* = φ̇_r + hṠ + F⁻¹(−K₁υ − ς), ω_d = R₂(φ) φ̇* (deg/s).
         let mut att_dot_star = Vector3::zeros();
         for l in 0..3 {
             let o = &ch[l + 1];
-            att_dot_star[l] = cmd.att_ref_rate_dps[l] + o.h_s_dot + (-g.k1 * o.upsilon - o.varsigma) / o.gain_f;
+            att_dot_star[l] = cmd.att_ref_rate_dps[l] + o.h_s_dot + (-k1 * o.upsilon - o.varsigma) / o.gain_f;
         }
         let trig = RollPitchTrig::of(&s.euler_rad);
         let omega_d = trig.r2_euler_to_rates() * att_dot_star;
@@ -271,66 +210,25 @@ impl AgentController {
             None => Vector3::zeros(),
         };
         self.omega_d_prev = Some(omega_d);
+        let (sigma_v, s_omega) = self.bases(s, v_air, &ch, &e_omega);
 
-        // Fuzzy bases (§8): Σ_V over the three body axes, S_ωlᵀS_ωl per rate channel.
-        let fz = &self.fuzzy;
-        let v = &s.vel_body_mps;
-        let ups_v = ch[0].upsilon;
-        let sigma_v = if v_air > 0.0 {
-            // The first input is the same on the three axes: its memberships once.
-            let m_ups = fz.memberships(ups_v / 2.0);
-            (0..3)
-                .map(|a| v[a] * v[a] * fz.norm_sq_with(&m_ups, v[a] / v_air))
-                .sum::<f64>()
-                / (v_air * v_air)
-        } else {
-            0.0
-        };
-        let mut s_omega = [0.0; 3];
-        for l in 0..3 {
-            s_omega[l] = fz.norm_sq(ch[l + 1].upsilon, e_omega[l] / 5.0);
-        }
-
-        // Communication (§9): one trigger per signal; M_k from the current Φ̂ (§13 step 3).
-        let lm = self.lambda_max;
-        let tp = &p.trigger;
-        let mut outcomes = [TriggerOutcome::default(); 4];
-        let (f_v, phi_v) = (ch[0].gain_f, self.phi_hat_v);
-        outcomes[0] = self.triggers[0].evaluate(k, ups_v, &|| {
-            tp.m1_velocity
-                + (lm * g.lambda_v
-                    + g.k_v
-                    + f_v * f_v / (2.0 * g.l_v2 * g.l_v2)
-                    + f_v * f_v * phi_v * sigma_v / (2.0 * g.l_v1 * g.l_v1))
-                    * ups_v.abs()
+        let outcomes = self.communicate(&Sensing {
+            k,
+            t,
+            ch: &ch,
+            e_omega,
+            omega_d,
+            sigma_v,
+            s_omega,
+            nb,
         });
-        for l in 0..3 {
-            let (x, f_l, ups_l, wd, s_l, phi_w) = (
-                e_omega[l],
-                ch[l + 1].gain_f,
-                ch[l + 1].upsilon,
-                omega_d[l],
-                s_omega[l],
-                self.phi_hat_omega,
-            );
-            outcomes[l + 1] = self.triggers[l + 1].evaluate(k, x, &|| {
-                tp.m1_omega
-                    + (g.k2
-                        + lm * g.lambda_omega
-                        + 1.0 / (2.0 * g.l_omega2 * g.l_omega2)
-                        + phi_w * s_l / (2.0 * g.l_omega1 * g.l_omega1))
-                        * x.abs()
-                    + f_l * ups_l.abs()
-                    + tp.c_omega_d * wd.abs()
-            });
-        }
         let mut b = Broadcast {
             uav: self.id,
             step: k,
             mask: 0,
             values: [0.0; 4],
         };
-        let values = [ups_v, e_omega[0], e_omega[1], e_omega[2]];
+        let values = [ch[0].upsilon, e_omega[0], e_omega[1], e_omega[2]];
         for c in 0..4 {
             if outcomes[c].fired {
                 b.mask |= 1 << c;
@@ -355,6 +253,100 @@ impl AgentController {
         Ok(b)
     }
 
+    /// The four channel transforms at time `t` (started at the first call), advanced by one
+    /// step, or the first channel whose constraint broke.
+    fn transform(&mut self, t: f64, s: &UavState, cmd: &Commands, v_air: f64) -> Result<[ChannelOutput; 4], Violation> {
+        let p = &self.params;
+        let att_deg = s.euler_rad * R2D;
+        let e_raw = [
+            v_air - cmd.v_ref_mps,
+            att_deg.x - cmd.att_ref_deg[0],
+            att_deg.y - cmd.att_ref_deg[1],
+            att_deg.z - cmd.att_ref_deg[2],
+        ];
+        if self.transforms.is_none() {
+            self.origin_t = t;
+            self.transforms = Some([
+                ErrorTransform::new(p.velocity, e_raw[0], t),
+                ErrorTransform::new(p.attitude, e_raw[1], t),
+                ErrorTransform::new(p.attitude, e_raw[2], t),
+                ErrorTransform::new(p.attitude, e_raw[3], t),
+            ]);
+        }
+        let Some(tr) = self.transforms.as_mut() else {
+            unreachable!("initialised above")
+        };
+        let mut ch = [ChannelOutput::default(); 4];
+        for c in 0..4 {
+            ch[c] = tr[c].step(e_raw[c], t, self.dt);
+        }
+        match (0..4).find(|&c| !ch[c].holds()) {
+            Some(c) => Err(Violation { channel: c as u8 }),
+            None => Ok(ch),
+        }
+    }
+
+    /// Fuzzy bases (§8): `Σ_V` over the three body axes, and `S_ωlᵀS_ωl` per rate channel.
+    fn bases(&self, s: &UavState, v_air: f64, ch: &[ChannelOutput; 4], e_omega: &Vector3<f64>) -> (f64, [f64; 3]) {
+        let fz = &self.fuzzy;
+        let v = &s.vel_body_mps;
+        let ups_v = ch[0].upsilon;
+        let sigma_v = if v_air > 0.0 {
+            // The first input is the same on the three axes: its memberships once.
+            let m_ups = fz.memberships(ups_v / 2.0);
+            (0..3)
+                .map(|a| v[a] * v[a] * fz.norm_sq_with(&m_ups, v[a] / v_air))
+                .sum::<f64>()
+                / (v_air * v_air)
+        } else {
+            0.0
+        };
+        let mut s_omega = [0.0; 3];
+        for l in 0..3 {
+            s_omega[l] = fz.norm_sq(ch[l + 1].upsilon, e_omega[l] / 5.0);
+        }
+        (sigma_v, s_omega)
+    }
+
+    /// Communication (§9): one trigger per signal; `M_k` from the current `Φ̂` (§13 step 3).
+    fn communicate(&mut self, x: &Sensing<'_>) -> [TriggerOutcome; 4] {
+        let (g, tp) = (&self.params.gains, &self.params.trigger);
+        let (lm, dt) = (self.lambda_max, self.dt);
+        let mut outcomes = [TriggerOutcome::default(); 4];
+        let (f_v, phi_v, ups_v, sigma_v) = (x.ch[0].gain_f, self.phi_hat_v, x.ch[0].upsilon, x.sigma_v);
+        let bound_v = || {
+            tp.m1_velocity
+                + (lm * g.lambda_v
+                    + g.k_v
+                    + f_v * f_v / (2.0 * g.l_v2 * g.l_v2)
+                    + f_v * f_v * phi_v * sigma_v / (2.0 * g.l_v1 * g.l_v1))
+                    * ups_v.abs()
+        };
+        outcomes[0] = self.triggers[0].evaluate(x.context(0, ups_v, dt, &bound_v));
+        for l in 0..3 {
+            let (e, f_l, ups_l, wd, s_l, phi_w) = (
+                x.e_omega[l],
+                x.ch[l + 1].gain_f,
+                x.ch[l + 1].upsilon,
+                x.omega_d[l],
+                x.s_omega[l],
+                self.phi_hat_omega,
+            );
+            let bound = || {
+                tp.m1_omega
+                    + (g.k2
+                        + lm * g.lambda_omega
+                        + 1.0 / (2.0 * g.l_omega2 * g.l_omega2)
+                        + phi_w * s_l / (2.0 * g.l_omega1 * g.l_omega1))
+                        * e.abs()
+                    + f_l * ups_l.abs()
+                    + tp.c_omega_d * wd.abs()
+            };
+            outcomes[l + 1] = self.triggers[l + 1].evaluate(x.context(l + 1, e, dt, &bound));
+        }
+        outcomes
+    }
+
     /// Step 4 of §13: thrust (P38) and surfaces (P70) from this step's sensed values and the
     /// neighbour values held in `nb` (what arrived by the end of the previous step), then the
     /// Euler step of both adaptive laws (P39, P72). Call once after each successful `sense`.
@@ -369,7 +361,7 @@ impl AgentController {
         let ch = &se.ch;
         let af = &self.airframe;
         let v_air = s.airspeed_mps();
-        let comm = self.mechanism() != MechanismKind::None;
+        let comm = self.consensus;
 
         // Consensus terms with the own current (or sampled) value and neighbours' held values.
         let own = match p.consensus_own {
@@ -460,7 +452,7 @@ impl AgentController {
         cmd: &Commands,
         nb: &NeighbourValues,
     ) -> Result<(Broadcast, Controls, Telemetry), Violation> {
-        let b = self.sense(k, t, s, cmd)?;
+        let b = self.sense_with(k, t, s, cmd, nb)?;
         let (u, tel) = self.act(nb);
         Ok((b, u, tel))
     }

@@ -3,11 +3,12 @@
 //! graph and initial states.
 
 mod initial;
+mod mechanism;
 mod print;
 mod topology;
 
 pub use initial::InitialCondition;
-pub use print::commented_toml;
+pub use print::{commented_toml, commented_toml_with};
 pub use topology::{Graph, Topology, TopologyKind};
 
 use serde::{Deserialize, Serialize};
@@ -23,7 +24,7 @@ pub const MAX_DELAY_STEPS: u64 = 10_000;
 use crate::control::{CommandProfile, ControllerParams};
 use crate::model::{Disturbance, FixedWingParams, UavState};
 use crate::perf::ChannelParams;
-use crate::trigger::MechanismKind;
+use crate::trigger::{Dstcm, Mechanism, MechanismError, MechanismName, Registry, TriggerMechanism};
 
 /// Error of loading or validating a scenario; every message names the offending field.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -32,6 +33,12 @@ pub enum ScenarioError {
     Parse { path: String, message: String },
     #[error("invalid {field}: {reason}")]
     Invalid { field: String, reason: String },
+    #[error("invalid {field}: {source}")]
+    Mechanism {
+        field: String,
+        #[source]
+        source: Box<MechanismError>,
+    },
 }
 
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
@@ -84,8 +91,11 @@ pub struct Scenario {
     pub t_end: f64,
     /// Seed of everything random (random graphs, generated initial conditions).
     pub seed: u64,
-    /// Communication mechanism.
-    pub mechanism: MechanismKind,
+    /// Communication mechanism: a name in the registry the scenario is resolved against.
+    pub mechanism: MechanismName,
+    /// Parameter tables of the mechanisms that have their own, `[mechanisms.<name>]`.
+    #[serde(skip_serializing_if = "toml::Table::is_empty")]
+    pub mechanisms: toml::Table,
     /// Delivery delay of a broadcast (steps; §9.1). Multi-process runs need ≥ 1.
     pub comm_delay_steps: u64,
     /// Probability that a broadcast value is lost at its sender (message-fault experiments).
@@ -111,7 +121,8 @@ impl Default for Scenario {
             dt: 0.005,
             t_end: 30.0,
             seed: 0,
-            mechanism: MechanismKind::Dstcm,
+            mechanism: MechanismName::from_static(Dstcm::NAME),
+            mechanisms: toml::Table::new(),
             comm_delay_steps: 1,
             comm_drop_prob: 0.0,
             failsafe: Failsafe::Hold,
@@ -134,6 +145,8 @@ pub struct Resolved {
     pub initial_states: Vec<UavState>,
     /// Number of steps `round(t_end / dt)`.
     pub steps: u64,
+    /// `scenario.mechanism` with its parameters, from the registry it was resolved against.
+    pub mechanism: Mechanism,
 }
 
 impl Scenario {
@@ -167,11 +180,18 @@ impl Scenario {
         toml::to_string(self).map_err(|e| invalid("scenario", e.to_string()))
     }
 
-    /// Validates every field and builds the graph and the initial states.
+    /// Validates every field and builds the graph, the initial states and the mechanism, which
+    /// must be one of [`Registry::builtin`].
     ///
     /// `agents` is bounded by [`MAX_AGENTS`]; a multi-process run is further bounded by the
     /// machine's memory (the launcher checks it).
     pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
+        self.resolve_with(Registry::builtin())
+    }
+
+    /// [`Scenario::resolve`] against `registry`: `mechanism` and every `[mechanisms.<name>]`
+    /// table must name a mechanism registered there.
+    pub fn resolve_with(&self, registry: &Registry) -> Result<Resolved, ScenarioError> {
         let n = self.agents;
         if !(1..=MAX_AGENTS).contains(&n) {
             return Err(invalid("agents", format!("must be in 1..={MAX_AGENTS} (got {n})")));
@@ -313,6 +333,7 @@ impl Scenario {
             ],
             positive_finite,
         )?;
+        let mechanism = self.mechanism_in(registry)?;
         let graph = self.topology.build(n, self.seed)?;
         let initial_states = match &self.initial {
             Some(list) => {
@@ -338,6 +359,7 @@ impl Scenario {
             graph,
             initial_states,
             steps: steps as u64,
+            mechanism,
         })
     }
 }

@@ -3,6 +3,7 @@
 use std::fmt::Write;
 
 use super::{InitialCondition, Scenario};
+use crate::trigger::{ParamTable, Registry};
 
 /// Unit and docs/model.md section of every key, by dotted path (array-of-table entries use `[]`).
 const DOCS: &[(&str, &str)] = &[
@@ -11,7 +12,6 @@ const DOCS: &[(&str, &str)] = &[
     ("dt", "s — fixed step Δt, ZOH controls, RK4 plant (§1.4)"),
     ("t_end", "s — horizon; Table 2 uses 30 s (§11.3)"),
     ("seed", "seeds random graphs and generated initial conditions"),
-    ("mechanism", "dstcm | detcm | setcm | periodic | none (§9)"),
     ("comm_delay_steps", "steps — a broadcast of step k is used from step k + delay (§9.1); multi-process needs ≥ 1; at most 10000 and the run's steps"),
     ("comm_drop_prob", "probability that a broadcast value is lost at its sender, seeded by `seed` (fault experiments)"),
     ("failsafe", "hold | neutral — plant inputs of a UAV whose agent died: last controls held, or neutral surfaces with drag-balancing thrust"),
@@ -82,7 +82,6 @@ const DOCS: &[(&str, &str)] = &[
     ("controller.fuzzy.centres", "centres of the three sets"),
     ("controller.fuzzy.sigma_lower", "width of the lower membership function"),
     ("controller.fuzzy.sigma_upper", "width of the upper membership function"),
-    ("controller.trigger", "communication mechanisms (§9)"),
     ("controller.trigger.sigma1", "σ₁ — weight of ξ² in the event rule (paper 0.001: SETCM/DETCM fire only at t = 0, §9.4)"),
     ("controller.trigger.sigma2", "σ₂ of Θ(x̂) = σ₂(σ₃ + σ₄|x̂|)"),
     ("controller.trigger.sigma3", "σ₃"),
@@ -107,7 +106,28 @@ const DOCS: &[(&str, &str)] = &[
     ("metrics.settle_band", "T_s band, relative to |e(0)| (§11.1)"),
 ];
 
-fn doc(path: &str) -> Option<&'static str> {
+/// `a | b | …` of the registered mechanisms.
+fn mechanism_doc(reg: &Registry) -> String {
+    let names: Vec<&str> = reg.names().collect();
+    format!("{} (§9); tables of their own in [mechanisms.<name>]", names.join(" | "))
+}
+
+fn doc(path: &str, reg: &Registry) -> Option<String> {
+    if path == "mechanism" {
+        return Some(mechanism_doc(reg));
+    }
+    if path == "controller.trigger" {
+        let shared: Vec<&str> = reg
+            .entries()
+            .iter()
+            .filter(|e| e.table() == ParamTable::Shared)
+            .map(|e| e.name())
+            .collect();
+        return Some(format!(
+            "parameters of {} (§9), and of the derivative bound M_k any rule may ask for",
+            shared.join(", ")
+        ));
+    }
     let leaf = path.rsplit('.').next().unwrap_or(path);
     DOCS.iter()
         .find(|(k, _)| *k == path)
@@ -117,12 +137,18 @@ fn doc(path: &str) -> Option<&'static str> {
                     && (path.starts_with("controller.velocity") || path.starts_with("controller.attitude"))
             })
         })
-        .map(|(_, d)| *d)
+        .map(|(_, d)| d.to_string())
 }
 
-/// The default scenario as TOML with a comment on every key (unit and model.md §). Parsing the
-/// text back gives the default scenario.
+/// The default scenario as TOML with a comment on every key (unit and model.md §), the
+/// mechanisms of [`Registry::builtin`]. Parsing the text back gives the default scenario.
 pub fn commented_toml() -> String {
+    commented_toml_with(Registry::builtin())
+}
+
+/// [`commented_toml`] listing the mechanisms of `reg`, with the default table of each that has
+/// a table of its own, commented out.
+pub fn commented_toml_with(reg: &Registry) -> String {
     let value = toml::Value::try_from(Scenario::default()).unwrap_or(toml::Value::Table(Default::default()));
     let mut out = String::from(
         "# dstc-swarm scenario — the paper scenario of docs/model.md §10 with every parameter.\n\
@@ -130,8 +156,9 @@ pub fn commented_toml() -> String {
          # § numbers refer to docs/model.md in the dstc-swarm repository; (Pn) to the paper's equations.\n\n",
     );
     if let toml::Value::Table(t) = value {
-        emit(&mut out, "", &t);
+        emit(&mut out, "", &t, reg);
     }
+    own_tables(&mut out, reg);
     out.push_str(
         "\n# Initial conditions (§10). Omitted ⇒ the paper's for agents = 3, seeded and generated otherwise\n",
     );
@@ -147,7 +174,32 @@ pub fn commented_toml() -> String {
     out
 }
 
-fn emit(out: &mut String, prefix: &str, t: &toml::Table) {
+/// Each mechanism's own table with its defaults, commented out (the default scenario has none).
+fn own_tables(out: &mut String, reg: &Registry) {
+    for e in reg.entries().iter().filter(|e| e.table() == ParamTable::Own) {
+        let Ok(t) = e.defaults() else { continue };
+        if t.is_empty() {
+            continue;
+        }
+        let m = e.meta();
+        let _ = writeln!(
+            out,
+            "\n# {} — {}; used with mechanism = \"{}\"",
+            m.display,
+            m.summary,
+            e.name()
+        );
+        let _ = writeln!(out, "# [{}]", e.table_path());
+        for (k, v) in &t {
+            let _ = match m.params.iter().find(|(key, _)| key == k) {
+                Some((_, d)) => writeln!(out, "# {k} = {v}  # {d}"),
+                None => writeln!(out, "# {k} = {v}"),
+            };
+        }
+    }
+}
+
+fn emit(out: &mut String, prefix: &str, t: &toml::Table, reg: &Registry) {
     let path_of = |k: &str| {
         if prefix.is_empty() {
             k.to_string()
@@ -160,7 +212,7 @@ fn emit(out: &mut String, prefix: &str, t: &toml::Table) {
             continue;
         }
         let p = path_of(k);
-        match doc(&p) {
+        match doc(&p, reg) {
             Some(d) => {
                 let _ = writeln!(out, "{k} = {v}  # {d}");
             }
@@ -174,21 +226,21 @@ fn emit(out: &mut String, prefix: &str, t: &toml::Table) {
         match v {
             toml::Value::Table(sub) => {
                 out.push('\n');
-                if let Some(d) = doc(&p) {
+                if let Some(d) = doc(&p, reg) {
                     let _ = writeln!(out, "# {d}");
                 }
                 let _ = writeln!(out, "[{p}]");
-                emit(out, &p, sub);
+                emit(out, &p, sub, reg);
             }
             toml::Value::Array(items) if is_table_like(v) => {
                 out.push('\n');
-                if let Some(d) = doc(&p) {
+                if let Some(d) = doc(&p, reg) {
                     let _ = writeln!(out, "# {d}");
                 }
                 for item in items {
                     if let toml::Value::Table(sub) = item {
                         let _ = writeln!(out, "[[{p}]]");
-                        emit(out, &format!("{p}[]"), sub);
+                        emit(out, &format!("{p}[]"), sub, reg);
                     }
                 }
             }

@@ -38,7 +38,7 @@ impl AgentSlot {
         let s = &r.scenario;
         let nb = &r.graph.neighbours[id as usize - 1];
         Self {
-            controller: AgentController::new(id, s.controller, s.airframe, s.mechanism, s.dt, r.graph.lambda_max),
+            controller: AgentController::new(id, s.controller, s.airframe, &r.mechanism, s.dt, r.graph.lambda_max),
             neighbours: NeighbourValues::new(nb),
             inbox: Inbox::new(
                 s.comm_delay_steps,

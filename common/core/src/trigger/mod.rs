@@ -1,103 +1,29 @@
-//! The communication mechanisms of model.md §9 (P25–P30, P52) behind one trait, one instance per
-//! triggered signal (`υ_V`, `e_ωp`, `e_ωq`, `e_ωr` of each UAV).
+//! The communication mechanisms of model.md §9 (P25–P30, P52) as plug-ins.
+//!
+//! A mechanism is a type implementing [`TriggerMechanism`]: its name and metadata, its parameter
+//! table (a serde struct of its own), a constructor for one triggered signal, and the rule that
+//! decides at each step whether that signal is broadcast, seeing everything in a [`Context`].
+//! One instance runs per triggered signal (`υ_V`, `e_ωp`, `e_ωq`, `e_ωr` of each UAV), so
+//! per-channel state lives in the instance.
+//!
+//! Mechanisms are found by name in a [`Registry`]; [`Registry::builtin`] holds the paper's
+//! (`dstcm`, `detcm`, `setcm`, `periodic`, `none`) and is what the binaries use. A scenario is
+//! resolved against a registry into a [`Mechanism`], which makes the per-signal [`Trigger`]s.
+//! The walk-through is docs/mechanisms.md.
 
+mod context;
+mod instance;
+mod paper;
+mod registry;
+
+pub use context::{Context, Neighbours};
+pub use instance::{DynMechanism, Mechanism, Trigger};
+pub use paper::{Detcm, Dstcm, Periodic, Setcm, Silent, TriggerParams};
+pub use registry::{Entry, MechanismError, MechanismName, ParamSource, Registry, RegistryError};
+
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use std::str::FromStr;
-
-use crate::math;
-
-/// Parameters shared by every triggered signal (model.md §9.1, §9.6).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TriggerParams {
-    /// `σ₁`: weight of `ξ²` in the event rule.
-    pub sigma1: f64,
-    /// `σ₂, σ₃, σ₄` of the threshold `Θ(x̂) = σ₂(σ₃ + σ₄|x̂|)`.
-    pub sigma2: f64,
-    pub sigma3: f64,
-    pub sigma4: f64,
-    /// `ϖ`: decay rate of the dynamic variable `ζ` (1/s).
-    pub varpi: f64,
-    /// `ζ(0)` — chosen, D11.
-    pub zeta0: f64,
-    /// `M_{1V}`: constant part of the velocity derivative bound (1/s) — tuned, D12.
-    pub m1_velocity: f64,
-    /// `M_{1ω}`: constant part of the rate-error derivative bound (deg/s²) — tuned, D12.
-    pub m1_omega: f64,
-    /// `c_{ωd}`: weight of `|ω_d|` in the rate-error bound (1/s) — tuned, D12.
-    pub c_omega_d: f64,
-}
-
-impl Default for TriggerParams {
-    fn default() -> Self {
-        Self {
-            sigma1: 0.001,
-            sigma2: 1.0,
-            sigma3: 1.0,
-            sigma4: 1.0,
-            varpi: 1.0,
-            zeta0: 1.0,
-            m1_velocity: 74.0,
-            m1_omega: 75.0,
-            c_omega_d: 30.0,
-        }
-    }
-}
-
-impl TriggerParams {
-    /// Threshold `Θ(x̂) = σ₂(σ₃ + σ₄|x̂|)`.
-    #[inline]
-    pub fn theta(&self, held: f64) -> f64 {
-        self.sigma2 * (self.sigma3 + self.sigma4 * held.abs())
-    }
-}
-
-/// Which mechanism decides the broadcast instants.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum MechanismKind {
-    /// Dynamic self-triggered (§9.5): the paper's DSTCM.
-    Dstcm,
-    /// Dynamic event-triggered (§9.4).
-    Detcm,
-    /// Static event-triggered (§9.3).
-    Setcm,
-    /// Time-triggered at every step (§9.2).
-    Periodic,
-    /// Never broadcasts; the consensus terms are zero (control experiment).
-    None,
-}
-
-impl MechanismKind {
-    pub const ALL: [MechanismKind; 5] = [Self::Dstcm, Self::Detcm, Self::Setcm, Self::Periodic, Self::None];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Dstcm => "dstcm",
-            Self::Detcm => "detcm",
-            Self::Setcm => "setcm",
-            Self::Periodic => "periodic",
-            Self::None => "none",
-        }
-    }
-}
-
-impl fmt::Display for MechanismKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for MechanismKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| format!("unknown mechanism '{s}' (expected one of dstcm, detcm, setcm, periodic, none)"))
-    }
-}
 
 /// What one evaluation of a trigger did at a step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -108,191 +34,103 @@ pub struct TriggerOutcome {
     pub fired: bool,
 }
 
-/// A communication mechanism for one scalar signal `x` with held value `x̂` (model.md §9).
-pub trait TriggerMechanism {
-    /// Evaluates the mechanism at step `k` for the current value `x`. `bound` yields the
-    /// derivative bound `M_k` (§9.6); only self-triggered rules call it, and only at their
-    /// trigger instants. On a fire the held value becomes `x`.
-    fn evaluate(&mut self, k: u64, x: f64, bound: &dyn Fn() -> f64) -> TriggerOutcome;
-    /// The value last broadcast, `x̂` (0 before the first broadcast).
-    fn held(&self) -> f64;
+impl TriggerOutcome {
+    /// Monitored, and fired if `fired`.
+    pub const fn monitored(fired: bool) -> Self {
+        Self { monitored: true, fired }
+    }
 }
 
-/// One signal's trigger, any mechanism; plain data, no heap.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Trigger {
-    kind: MechanismKind,
-    p: TriggerParams,
-    dt: f64,
-    held: f64,
-    /// DETCM: `ζ`; DSTCM: the lower bound `ζ̲_k` of (P52).
-    zeta: f64,
-    /// No evaluation yet: the first one always fires (every mechanism fires at its origin).
-    first: bool,
-    /// DSTCM: step of the last trigger and of the next one.
-    last_k: u64,
-    next_k: u64,
+/// Where a mechanism's parameters are read from in a scenario.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParamTable {
+    /// Its own table `[mechanisms.<name>]` (absent ⇒ the parameter struct's defaults).
+    Own,
+    /// The shared `[controller.trigger]` table of the paper's event and self-triggered rules.
+    Shared,
 }
 
-impl Trigger {
-    pub fn new(kind: MechanismKind, p: TriggerParams, dt: f64) -> Self {
+/// The parameter a mechanism lets `swarm compare` tune to match DSTCM's accuracy (as σ₁ for
+/// DETCM and SETCM): a key of its parameter table whose value is a float.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Weight {
+    /// The key in the mechanism's parameter table.
+    pub key: &'static str,
+    /// How reports write it (e.g. `σ₁`).
+    pub symbol: &'static str,
+}
+
+/// What reports, figures and the scenario printer show of a mechanism.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Meta {
+    /// Display name (e.g. `DSTCM`).
+    pub display: &'static str,
+    /// One line: what the rule does (and its model.md section).
+    pub summary: &'static str,
+    /// Figure colour, RGB.
+    pub colour: [u8; 3],
+    /// The tunable weight, if the rule declares one.
+    pub weight: Option<Weight>,
+    /// False for a mechanism that never communicates: the consensus terms are then zero
+    /// instead of using neighbour values that never arrive.
+    pub consensus: bool,
+    /// One line per key of the parameter table (unit and meaning), for `swarm scenario print`.
+    pub params: &'static [(&'static str, &'static str)],
+}
+
+/// A parameter struct that has no keys (an empty table, or none).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoParams {}
+
+/// A parameter that a mechanism's [`TriggerMechanism::check`] rejects.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct InvalidParam {
+    /// The key in the mechanism's parameter table.
+    pub key: String,
+    pub reason: String,
+}
+
+impl InvalidParam {
+    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Self {
         Self {
-            kind,
-            p,
-            dt,
-            held: 0.0,
-            zeta: p.zeta0,
-            first: true,
-            last_k: 0,
-            next_k: 0,
+            key: key.into(),
+            reason: reason.into(),
         }
-    }
-
-    pub fn kind(&self) -> MechanismKind {
-        self.kind
-    }
-
-    /// DSTCM: the step of the next scheduled evaluation.
-    pub fn next_step(&self) -> u64 {
-        self.next_k
     }
 }
 
-impl TriggerMechanism for Trigger {
-    #[inline]
-    fn evaluate(&mut self, k: u64, x: f64, bound: &dyn Fn() -> f64) -> TriggerOutcome {
-        let p = self.p;
-        match self.kind {
-            MechanismKind::None => TriggerOutcome::default(),
-            MechanismKind::Periodic => {
-                self.held = x;
-                self.first = false;
-                TriggerOutcome {
-                    monitored: true,
-                    fired: true,
-                }
-            }
-            MechanismKind::Setcm => {
-                let xi = self.held - x;
-                let fired = self.first || p.sigma1 * xi * xi >= p.theta(self.held);
-                if fired {
-                    self.held = x;
-                }
-                self.first = false;
-                TriggerOutcome { monitored: true, fired }
-            }
-            MechanismKind::Detcm => {
-                let xi = self.held - x;
-                let fired = self.first || p.sigma1 * xi * xi >= self.zeta + p.theta(self.held);
-                if fired {
-                    self.held = x;
-                }
-                self.first = false;
-                let xi = self.held - x;
-                self.zeta += self.dt * (-p.varpi * self.zeta - p.sigma1 * xi * xi + p.theta(self.held));
-                TriggerOutcome { monitored: true, fired }
-            }
-            MechanismKind::Dstcm => {
-                if !self.first && k < self.next_k {
-                    return TriggerOutcome::default();
-                }
-                self.held = x;
-                if !self.first {
-                    let elapsed = (k - self.last_k) as f64 * self.dt;
-                    self.zeta *= math::exp(-(p.varpi + 1.0) * elapsed);
-                }
-                self.first = false;
-                let m = bound();
-                let t_k = (p.sigma2 / p.sigma1 * (p.sigma3 + p.sigma4 * x.abs()) + self.zeta / p.sigma1).sqrt() / m;
-                let n = if t_k.is_finite() && t_k > 0.0 {
-                    ((t_k / self.dt).floor() as u64).max(1)
-                } else {
-                    1
-                };
-                self.last_k = k;
-                self.next_k = k + n;
-                TriggerOutcome {
-                    monitored: true,
-                    fired: true,
-                }
-            }
-        }
+/// A communication mechanism for one scalar signal `x` (model.md §9): one instance per
+/// triggered signal, made by [`TriggerMechanism::new`] from the parameter table.
+///
+/// The driver keeps the held value `x̂` (the last broadcast, [`Context::held`]): when
+/// [`TriggerMechanism::evaluate`] reports a fire, `x̂` becomes `x` and `x` is broadcast.
+pub trait TriggerMechanism: Clone + fmt::Debug + Send + Sync + 'static {
+    /// The registry name: what `mechanism = "…"` and `--mechanism` take. Lowercase ASCII
+    /// letters, digits, `-` and `_`.
+    const NAME: &'static str;
+    const META: Meta;
+    /// Where the parameters are read from; a new mechanism has its own table.
+    const TABLE: ParamTable = ParamTable::Own;
+    /// The parameter table. Use `#[serde(deny_unknown_fields, default)]` so a misspelt key is
+    /// an error and every key may be omitted.
+    type Params: Serialize + DeserializeOwned + Default + Clone + fmt::Debug + Send + Sync + 'static;
+
+    /// Checks parameters beyond their types (signs, ranges); run when a scenario resolves.
+    fn check(_params: &Self::Params) -> Result<(), InvalidParam> {
+        Ok(())
     }
 
-    fn held(&self) -> f64 {
-        self.held
-    }
-}
+    /// The instance for channel `channel` (index into [`crate::CHANNELS`]) at step `dt`.
+    fn new(params: &Self::Params, channel: usize, dt: f64) -> Self;
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+    /// Decides at one step whether the signal is broadcast.
+    fn evaluate(&mut self, cx: &Context<'_>) -> TriggerOutcome;
 
-    /// Runs a trigger on the signal `xs` with the bound `M = m + m_slope·|x|` (the shape of §9.6).
-    fn run_with(kind: MechanismKind, xs: impl Fn(u64) -> f64, m: f64, m_slope: f64, steps: u64) -> (Vec<u64>, u64) {
-        let mut t = Trigger::new(kind, TriggerParams::default(), 0.005);
-        let mut fires = vec![];
-        let mut monitored = 0;
-        for k in 0..steps {
-            let x = xs(k);
-            let o = t.evaluate(k, x, &|| m + m_slope * x.abs());
-            monitored += o.monitored as u64;
-            if o.fired {
-                fires.push(k);
-            }
-        }
-        (fires, monitored)
-    }
-
-    fn run(kind: MechanismKind, xs: impl Fn(u64) -> f64, m: f64, steps: u64) -> (Vec<u64>, u64) {
-        run_with(kind, xs, m, 0.0, steps)
-    }
-
-    #[test]
-    fn dstcm_intervals_at_least_dt_and_shorter_for_large_values() {
-        let (small, mon) = run_with(MechanismKind::Dstcm, |_| 0.01, 74.0, 50.0, 5000);
-        assert_eq!(small.len() as u64, mon, "monitoring = triggers");
-        assert!(small.windows(2).all(|w| w[1] > w[0]));
-        let (large, _) = run_with(MechanismKind::Dstcm, |_| 20.0, 74.0, 50.0, 5000);
-        assert!(large.len() > small.len(), "{} vs {}", large.len(), small.len());
-        // Steady state with x̂ = 0.01: T → √1010 / 74.5 ≈ 0.4266 s → 85 steps.
-        let gap = small[small.len() - 1] - small[small.len() - 2];
-        assert_eq!(gap, 85);
-        let (flat, _) = run(MechanismKind::Dstcm, |_| 0.0, 74.0, 5000);
-        assert_eq!(flat[flat.len() - 1] - flat[flat.len() - 2], 85, "√1000 / 74 = 0.4273 s");
-        // A huge bound still gives one step, never zero (no Zeno).
-        let (every, _) = run(MechanismKind::Dstcm, |_| 0.0, 1e12, 10);
-        assert_eq!(every, (0..10).collect::<Vec<_>>());
-    }
-
-    #[test]
-    fn event_triggered_with_paper_sigma_fire_only_at_start() {
-        for kind in [MechanismKind::Setcm, MechanismKind::Detcm] {
-            let (fires, mon) = run(kind, |k| (k as f64 * 0.01).sin() * 5.0, 0.0, 5000);
-            assert_eq!(fires, vec![0], "{kind}");
-            assert_eq!(mon, 5000);
-        }
-    }
-
-    #[test]
-    fn setcm_fires_on_large_jumps() {
-        let (fires, _) = run(MechanismKind::Setcm, |k| if k >= 10 { 100.0 } else { 0.0 }, 0.0, 20);
-        assert_eq!(fires, vec![0, 10]);
-    }
-
-    #[test]
-    fn periodic_and_none() {
-        let (p, pm) = run(MechanismKind::Periodic, |_| 1.0, 0.0, 100);
-        assert_eq!((p.len(), pm), (100, 100));
-        let (n, nm) = run(MechanismKind::None, |_| 1.0, 0.0, 100);
-        assert_eq!((n.len(), nm), (0, 0));
-    }
-
-    #[test]
-    fn parse_names() {
-        for m in MechanismKind::ALL {
-            assert_eq!(m.name().parse::<MechanismKind>(), Ok(m));
-        }
-        assert!("fast".parse::<MechanismKind>().is_err());
+    /// The per-signal trigger running this instance. The built-ins override it with a
+    /// statically dispatched variant; other mechanisms keep the boxed default.
+    #[doc(hidden)]
+    fn into_trigger(self) -> Trigger {
+        Trigger::boxed(Box::new(self))
     }
 }

@@ -1,0 +1,178 @@
+//! A mechanism defined here, outside the library, registered at run time and flown in-process:
+//! the relative-threshold rule of docs/mechanisms.md.
+
+use dstc_core::scenario::{Resolved, Scenario, ScenarioError};
+use dstc_core::sim::{Outcome, Trace};
+use dstc_core::trigger::{Context, Entry, InvalidParam, Meta, Registry, TriggerMechanism, TriggerOutcome, Weight};
+use dstc_protocol::run_in_process;
+use serde::{Deserialize, Serialize};
+
+/// Fires when the signal has moved from its last broadcast by more than a fraction `ρ` of it
+/// plus a floor `ε`: `|x − x̂| > ρ·|x̂| + ε`. Always fires at its first evaluation.
+#[derive(Clone, Debug)]
+struct RelThreshold {
+    p: RelThresholdParams,
+    first: bool,
+}
+
+/// `[mechanisms.relthreshold]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RelThresholdParams {
+    /// `ρ`: relative threshold.
+    rho: f64,
+    /// `ε`: absolute floor (m/s for υ_V, deg/s for e_ω).
+    eps: f64,
+}
+
+impl Default for RelThresholdParams {
+    fn default() -> Self {
+        Self { rho: 0.1, eps: 0.05 }
+    }
+}
+
+impl TriggerMechanism for RelThreshold {
+    const NAME: &'static str = "relthreshold";
+    const META: Meta = Meta {
+        display: "REL",
+        summary: "relative threshold |x − x̂| > ρ|x̂| + ε",
+        colour: [230, 120, 0],
+        weight: Some(Weight {
+            key: "rho",
+            symbol: "ρ",
+        }),
+        consensus: true,
+        params: &[("rho", "ρ ≥ 0, relative threshold"), ("eps", "ε > 0, absolute floor")],
+    };
+    type Params = RelThresholdParams;
+
+    fn check(p: &RelThresholdParams) -> Result<(), InvalidParam> {
+        if !(p.rho.is_finite() && p.rho >= 0.0) {
+            return Err(InvalidParam::new("rho", format!("must be ≥ 0 (got {})", p.rho)));
+        }
+        if !(p.eps.is_finite() && p.eps > 0.0) {
+            return Err(InvalidParam::new("eps", format!("must be > 0 (got {})", p.eps)));
+        }
+        Ok(())
+    }
+
+    fn new(p: &RelThresholdParams, _channel: usize, _dt: f64) -> Self {
+        Self {
+            p: p.clone(),
+            first: true,
+        }
+    }
+
+    fn evaluate(&mut self, cx: &Context<'_>) -> TriggerOutcome {
+        let fired = self.first || (cx.x - cx.held).abs() > self.p.rho * cx.held.abs() + self.p.eps;
+        self.first = false;
+        TriggerOutcome::monitored(fired)
+    }
+}
+
+fn registry() -> Registry {
+    Registry::builtin()
+        .clone()
+        .with(Entry::of::<RelThreshold>())
+        .expect("a new name")
+}
+
+fn scenario(table: &str) -> Scenario {
+    let text = format!("mechanism = \"relthreshold\"\nt_end = 8.0\n{table}");
+    Scenario::from_toml(&text, "relthreshold.toml").expect("the scenario parses")
+}
+
+/// Per channel, the triggers and monitorings summed over the UAVs.
+fn counts(r: &Resolved) -> ([u64; 4], [u64; 4], usize) {
+    let mut trace = Trace::new(r);
+    let res = run_in_process(r, &[], &mut trace, |_| {}).expect("in-memory run");
+    assert_eq!(res.outcome, Outcome::Completed);
+    let m = trace.metrics.finish();
+    let (mut fired, mut monitored) = ([0; 4], [0; 4]);
+    for uav in &m {
+        for c in 0..4 {
+            fired[c] += uav[c].triggers;
+            monitored[c] += uav[c].monitoring;
+        }
+    }
+    assert_eq!(
+        fired.iter().sum::<u64>(),
+        res.broadcasts_sent,
+        "every trigger is a broadcast value"
+    );
+    (fired, monitored, trace.broadcasts.len())
+}
+
+#[test]
+fn a_mechanism_registered_in_test_code_runs_in_process() {
+    let reg = registry();
+    let r = scenario("[mechanisms.relthreshold]\nrho = 0.1\neps = 0.05\n")
+        .resolve_with(&reg)
+        .expect("resolves against the extended registry");
+    assert_eq!(r.mechanism.name(), "relthreshold");
+    let (fired, monitored, samples) = counts(&r);
+    for c in 0..4 {
+        assert_eq!(monitored[c], 3 * r.steps, "monitored at every step");
+        assert!(
+            fired[c] > 3 && fired[c] < monitored[c],
+            "channel {c}: {} fires",
+            fired[c]
+        );
+    }
+    assert!(samples > 0);
+
+    // A larger ρ fires less often.
+    let loose = scenario("[mechanisms.relthreshold]\nrho = 1.0\neps = 0.05\n")
+        .resolve_with(&reg)
+        .unwrap();
+    let (fewer, _, _) = counts(&loose);
+    assert!(
+        fewer.iter().sum::<u64>() < fired.iter().sum::<u64>(),
+        "{fewer:?} vs {fired:?}"
+    );
+    // The table may be omitted: the parameter struct's defaults are those of the first run.
+    let defaults = scenario("").resolve_with(&reg).unwrap();
+    assert_eq!(counts(&defaults).0, fired);
+}
+
+#[test]
+fn its_table_is_checked_and_the_builtin_registry_does_not_know_it() {
+    let reg = registry();
+    let field = |table: &str| match scenario(table).resolve_with(&reg) {
+        Err(ScenarioError::Mechanism { field, .. }) => field,
+        other => panic!("{table:?}: {other:?}"),
+    };
+    assert_eq!(
+        field("[mechanisms.relthreshold]\nrho = -1.0\n"),
+        "mechanisms.relthreshold.rho"
+    );
+    assert_eq!(
+        field("[mechanisms.relthreshold]\nrhoo = 1.0\n"),
+        "mechanisms.relthreshold"
+    );
+    let e = scenario("").resolve().unwrap_err().to_string();
+    assert!(e.contains("no mechanism 'relthreshold' is registered"), "{e}");
+}
+
+#[test]
+fn its_weight_is_what_compare_would_tune() {
+    let reg = registry();
+    let entry = reg.get("relthreshold").unwrap();
+    assert_eq!(
+        reg.tunable().map(|e| e.name()).collect::<Vec<_>>(),
+        ["detcm", "setcm", "relthreshold"]
+    );
+    let mut s = scenario("");
+    assert_eq!(s.weight(entry).unwrap(), Some(0.1), "the default");
+    s.set_weight(entry, 0.5).unwrap();
+    assert_eq!(s.weight(entry).unwrap(), Some(0.5));
+    assert_eq!(s.mechanisms["relthreshold"]["rho"].as_float(), Some(0.5));
+    // What `swarm scenario print` shows for it, commented out.
+    let printed = dstc_core::scenario::commented_toml_with(&reg);
+    assert!(
+        printed.contains("# [mechanisms.relthreshold]\n# rho = 0.1  # ρ ≥ 0"),
+        "{printed}"
+    );
+    assert!(printed.contains("relthreshold (§9)"));
+    assert_eq!(Scenario::from_toml(&printed, "printed").unwrap(), Scenario::default());
+}
