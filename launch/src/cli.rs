@@ -2,7 +2,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 use dstc_core::scenario::TopologyKind;
-use dstc_core::trigger::MechanismName;
+use dstc_core::trigger::{MechanismName, Registry};
 
 /// Fly a swarm of 6-DOF fixed-wing UAVs under prescribed-time fuzzy formation control with a
 /// dynamic self-triggered communication mechanism, and count the messages it really sends.
@@ -86,8 +86,8 @@ pub struct RunArgs {
     /// Scenario TOML file overriding any subset of the paper scenario.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
-    /// Communication mechanism: dstcm, detcm, setcm, periodic, none.
-    #[arg(long, value_name = "M")]
+    // Its help lists the registered mechanisms.
+    #[arg(long, value_name = "M", help = mechanism_help())]
     pub mechanism: Option<MechanismName>,
     /// Number of UAVs.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
@@ -114,6 +114,12 @@ pub struct RunArgs {
     /// Render the run's figures into <run dir>/figures/ at the end (as `swarm report`).
     #[arg(long)]
     pub plots: bool,
+}
+
+/// `--mechanism`'s help: the names in the registry.
+fn mechanism_help() -> String {
+    let names: Vec<&str> = Registry::builtin().names().collect();
+    format!("Communication mechanism: {}", names.join(", "))
 }
 
 #[derive(Debug, Args)]

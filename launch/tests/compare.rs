@@ -162,11 +162,14 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
         assert_eq!(chosen["broadcasts_sent"], row["messages"]["broadcasts_sent"], "{run}");
         assert_eq!(chosen["sync_after_tf"], row["sync_after_tf"], "{run}");
         assert_eq!(chosen["accuracy_ratio"], row["accuracy_ratio"], "{run}");
+        // The tuned weight (σ₁ for both) is where `parameter` says, with the tuned value.
+        assert_eq!(b["parameter"], "controller.trigger.sigma1", "{run}");
+        assert_eq!(t["tuning"][mech]["parameter"], b["parameter"], "{run}");
         let scn = std::fs::read_to_string(out.join(format!("runs/{run}/scenario.toml"))).unwrap();
-        let sigma1: f64 = toml::from_str::<toml::Value>(&scn).unwrap()["controller"]["trigger"]["sigma1"]
-            .as_float()
-            .unwrap();
-        assert_eq!(sigma1, f(&b["sigma1"]), "{run} ran the tuned σ₁");
+        let doc = toml::from_str::<toml::Value>(&scn).unwrap();
+        let path = b["parameter"].as_str().unwrap();
+        let weight = path.split('.').fold(&doc, |v, k| &v[k]).as_float().unwrap();
+        assert_eq!(weight, f(&b["sigma1"]), "{run} ran the tuned σ₁");
         assert!(out.join(format!("scenarios/{run}.toml")).exists());
     }
     // With the paper's σ₁ the event-triggered ones fire only at t = 0 (model.md §9.4).

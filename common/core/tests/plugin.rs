@@ -167,6 +167,9 @@ fn its_weight_is_what_compare_would_tune() {
     s.set_weight(entry, 0.5).unwrap();
     assert_eq!(s.weight(entry).unwrap(), Some(0.5));
     assert_eq!(s.mechanisms["relthreshold"]["rho"].as_float(), Some(0.5));
+    // What the launcher writes for the agent processes reads back exactly.
+    let text = s.to_toml().unwrap();
+    assert_eq!(Scenario::from_toml(&text, "written").unwrap(), s, "{text}");
     // What `swarm scenario print` shows for it, commented out.
     let printed = dstc_core::scenario::commented_toml_with(&reg);
     assert!(

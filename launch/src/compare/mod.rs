@@ -1,9 +1,10 @@
-//! `swarm compare`: every mechanism run across processes on one scenario, a fair baseline
-//! (DETCM/SETCM tuned to DSTCM's accuracy), the value of communication, a stronger
-//! disturbance, and the paper's Tables 2–3 beside ours — report.md, tables.json, figures/.
-//! See docs/compare.md.
+//! `swarm compare`: every registered mechanism run across processes on one scenario, a fair
+//! baseline (each mechanism with a tunable weight — DETCM/SETCM: σ₁ — tuned to DSTCM's
+//! accuracy), the value of communication, a stronger disturbance, and the paper's Tables 2–3
+//! beside ours — report.md, tables.json, figures/. See docs/compare.md.
 
 mod paper;
+mod plan;
 mod report_md;
 mod runs;
 mod tables;
@@ -20,12 +21,13 @@ use std::time::Instant;
 
 use clap::Args;
 use dstc_core::scenario::Scenario;
-use dstc_core::trigger::{MechanismName, Registry};
+use dstc_core::trigger::{Entry, Registry};
 use dstc_rundir::output::Summary;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::outdir;
 use crate::Failure;
+use plan::Plan;
 use tables::{Baseline, RunResult, RunRow, Set, Tables};
 
 #[derive(Debug, Args)]
@@ -51,18 +53,8 @@ pub struct CompareArgs {
 const DEFAULT_TOLERANCE_PCT: f64 = 1.0;
 const DEFAULT_DISTURBANCE_SCALE: f64 = 8.0;
 const DEFAULT_JOBS: usize = 1;
-/// The mechanisms tuned for the fair baseline.
-const TUNED: [&str; 2] = ["detcm", "setcm"];
-
-/// One run of the plan.
-struct Plan {
-    name: String,
-    mechanism: &'static str,
-    set: Set,
-    sigma1: f64,
-    tuned: bool,
-    scenario_file: Option<PathBuf>,
-}
+/// The mechanism whose accuracy the tuned baselines match.
+const REFERENCE: &str = "dstcm";
 
 pub fn run(a: &CompareArgs) -> Result<(), Failure> {
     let pb = if std::io::stderr().is_terminal() {
@@ -121,32 +113,6 @@ fn command_line(a: &CompareArgs, out: &Path) -> String {
     c + &format!(" --out {}", out.display())
 }
 
-fn with(base: &Scenario, m: &'static str, sigma1: Option<f64>) -> Scenario {
-    let mut s = base.clone();
-    s.mechanism = MechanismName::from_static(m);
-    if let Some(x) = sigma1 {
-        s.controller.trigger.sigma1 = x;
-    }
-    s
-}
-
-/// The scenario with every disturbance scaled by `k`.
-fn disturbed(base: &Scenario, k: f64) -> Scenario {
-    let mut s = base.clone();
-    s.name = format!("{}-disturbance-x{k}", base.name);
-    for d in &mut s.disturbances {
-        d.scale *= k;
-    }
-    s
-}
-
-fn write_scenario(dir: &Path, file: &str, s: &Scenario, why: &str) -> Result<PathBuf, Failure> {
-    let text = s.to_toml().map_err(|e| Failure::Run(e.to_string()))?;
-    let p = dir.join(format!("{file}.toml"));
-    std::fs::write(&p, format!("# Written by swarm compare: {why}\n{text}"))?;
-    Ok(p)
-}
-
 /// Runs the comparison into a staged directory; returns the stdout table and the directory.
 fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failure> {
     let wall = Instant::now();
@@ -186,9 +152,11 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     let interrupted = || Failure::Interrupted("interrupted; no comparison written".into());
 
     // 1. The fair baseline, in-process: DSTCM's accuracy is the target.
-    pb.set_message("tuning σ₁ in-process");
+    let reg = Registry::builtin();
+    let lookup = |m: &str| reg.lookup(m).map_err(|e| Failure::Input(e.to_string()));
+    pb.set_message("tuning the weights in-process");
     let t_tune = Instant::now();
-    let reference = tune::evaluate(&with(&base, "dstcm", None))?;
+    let reference = tune::evaluate(&tune::with(&base, lookup(REFERENCE)?, None)?)?;
     if let Some(t) = reference.diverged_at_s {
         return Err(Failure::Run(format!(
             "DSTCM diverges on scenario {} at t = {t:.3} s; there is no accuracy to match",
@@ -201,9 +169,9 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         tolerance: a.tolerance_pct / 100.0,
     };
     let tunings: Vec<tune::Tuning> = std::thread::scope(|sc| {
-        let hs: Vec<_> = TUNED
-            .iter()
-            .map(|&m| {
+        let hs: Vec<_> = reg
+            .tunable()
+            .map(|m: &Entry| {
                 let (base, goal, stop) = (&base, &goal, &*stop);
                 sc.spawn(move || tune::tune(base, m, goal, stop))
             })
@@ -226,7 +194,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     for d in [&sdir, &rdir, &logs] {
         std::fs::create_dir_all(d)?;
     }
-    let (plans, disturbance) = plan_runs(&base, base_file.as_deref(), &tunings, a.disturbance_scale, &sdir)?;
+    let (plans, disturbance) = plan::plan_runs(reg, &base, base_file.as_deref(), &tunings, a.disturbance_scale, &sdir)?;
     let jobs: Vec<runs::Job> = plans
         .iter()
         .map(|p| {
@@ -280,7 +248,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         .iter()
         .zip(&done)
         .find(|(p, d)| {
-            p.set == Set::Disturbance && !p.tuned && p.mechanism == "dstcm" && d.ended == runs::Ended::Completed
+            p.set == Set::Disturbance && !p.tuned && p.mechanism == REFERENCE && d.ended == runs::Ended::Completed
         })
         .map(|(p, _)| {
             (
@@ -357,15 +325,16 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     }
     let get = |n: &str| -> Result<&RunRow, Failure> { rows.get(n).ok_or_else(|| Failure::Run(format!("no {n} run"))) };
     let dstcm = get("dstcm")?;
-    let baseline = TUNED
+    let baseline = tunings
         .iter()
-        .zip(&tunings)
-        .map(|(m, t)| {
-            let row = get(&format!("{m}-tuned"))?;
+        .map(|t| {
+            let row = get(&format!("{}-tuned", t.mechanism))?;
             Ok(Baseline {
-                mechanism: m.to_string(),
+                mechanism: t.mechanism.clone(),
                 run: row.name.clone(),
-                sigma1: t.sigma1,
+                parameter: t.parameter.clone(),
+                symbol: t.symbol.clone(),
+                weight: t.weight,
                 reached: t.reached,
                 broadcasts_sent: row.messages.broadcasts_sent,
                 dstcm_broadcasts_sent: dstcm.messages.broadcasts_sent,
@@ -385,7 +354,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         channels: dstc_core::CHANNELS,
         horizon_s: base.t_end,
         window_s: base.metrics.window_s,
-        mechanisms: Registry::builtin().names().map(String::from).collect(),
+        mechanisms: reg.names().map(String::from).collect(),
         order: plans.iter().map(|p| p.name.clone()).collect(),
         runs: rows,
         accuracy: tables::Accuracy {
@@ -413,80 +382,6 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     let text = report_md::stdout_table(&t);
     let dir = staged.commit()?;
     Ok((text, dir))
-}
-
-/// Every run of the comparison, in report order: the five mechanisms, the tuned baselines
-/// (their scenario files written into `sdir`), and the same under the stronger disturbance.
-fn plan_runs(
-    base: &Scenario,
-    base_file: Option<&Path>,
-    tunings: &[tune::Tuning],
-    scale: f64,
-    sdir: &Path,
-) -> Result<(Vec<Plan>, Option<tables::Disturbance>), Failure> {
-    let sigma0 = base.controller.trigger.sigma1;
-    let mut plans: Vec<Plan> = Registry::builtin()
-        .names()
-        .map(|m| Plan {
-            name: m.into(),
-            mechanism: m,
-            set: Set::Paper,
-            sigma1: sigma0,
-            tuned: false,
-            scenario_file: base_file.map(Path::to_path_buf),
-        })
-        .collect();
-    for (&m, t) in TUNED.iter().zip(tunings) {
-        let mut s = with(base, m, Some(t.sigma1));
-        s.name = format!("{}-{m}-tuned", base.name);
-        let why = format!("{m} with the σ₁ at which it is as accurate as DSTCM");
-        plans.push(Plan {
-            name: format!("{m}-tuned"),
-            mechanism: m,
-            set: Set::Paper,
-            sigma1: t.sigma1,
-            tuned: true,
-            scenario_file: Some(write_scenario(sdir, &format!("{m}-tuned"), &s, &why)?),
-        });
-    }
-    let mut disturbance = None;
-    if scale > 0.0 && !base.disturbances.is_empty() {
-        let k = scale;
-        let xs = disturbed(base, k);
-        let stem = format!("disturbance-x{k}");
-        let file = write_scenario(sdir, &stem, &xs, &format!("the disturbances scaled by {k}"))?;
-        let first = plans.len();
-        for m in Registry::builtin().names() {
-            plans.push(Plan {
-                name: format!("{stem}-{m}"),
-                mechanism: m,
-                set: Set::Disturbance,
-                sigma1: sigma0,
-                tuned: false,
-                scenario_file: Some(file.clone()),
-            });
-        }
-        for (&m, t) in TUNED.iter().zip(tunings) {
-            let mut s = with(&xs, m, Some(t.sigma1));
-            s.name = format!("{}-{m}-tuned", xs.name);
-            let name = format!("{stem}-{m}-tuned");
-            let why = format!("{m} tuned on the undisturbed scenario, disturbances ×{k}");
-            plans.push(Plan {
-                name: name.clone(),
-                mechanism: m,
-                set: Set::Disturbance,
-                sigma1: t.sigma1,
-                tuned: true,
-                scenario_file: Some(write_scenario(sdir, &name, &s, &why)?),
-            });
-        }
-        disturbance = Some(tables::Disturbance {
-            scale: k,
-            scenario: stem,
-            runs: plans[first..].iter().map(|p| p.name.clone()).collect(),
-        });
-    }
-    Ok((plans, disturbance))
 }
 
 /// Reads a finished run's summary and trajectory.
@@ -551,30 +446,4 @@ fn pngs(dir: &Path, rel: &str) -> Result<Vec<String>, Failure> {
     }
     out.sort();
     Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The stronger disturbance built in code is the shipped scenarios/disturbance-x8.toml.
-    #[test]
-    fn disturbance_x8_is_the_shipped_scenario() {
-        let shipped = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/disturbance-x8.toml"))
-            .expect("scenarios/disturbance-x8.toml loads");
-        let mut built = disturbed(&Scenario::default(), 8.0);
-        assert_eq!(built.name, "paper-disturbance-x8");
-        built.name = shipped.name.clone();
-        assert_eq!(built, shipped);
-    }
-
-    #[test]
-    fn written_scenarios_load_back_exactly() {
-        let d = std::env::temp_dir().join(format!("swarm-compare-scn-{}", std::process::id()));
-        std::fs::create_dir_all(&d).unwrap();
-        let s = with(&Scenario::default(), "detcm", Some(25_500.0));
-        let p = write_scenario(&d, "detcm-tuned", &s, "test").unwrap();
-        assert_eq!(Scenario::load(&p).unwrap(), s);
-        let _ = std::fs::remove_dir_all(&d);
-    }
 }

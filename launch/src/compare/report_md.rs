@@ -137,19 +137,20 @@ fn headline(o: &mut String, t: &Tables) {
     for b in &t.baseline {
         let _ = writeln!(
             o,
-            "- At equal accuracy (UAV {}'s ITAE within {} % of DSTCM's), {} needs σ₁ = {} and sends {} \
+            "- At equal accuracy (UAV {}'s ITAE within {} % of DSTCM's), {} needs {} = {} and sends {} \
              broadcasts — {:.2}× DSTCM's{}, while monitoring at every step (the count depends on \
              the tolerance: see the fair baseline below).",
             t.focus_uav,
             t.accuracy.tolerance_pct,
             b.mechanism.to_uppercase(),
-            sci(b.sigma1),
+            b.symbol,
+            sci(b.weight),
             b.broadcasts_sent,
             b.messages_ratio,
             if b.reached {
                 ""
             } else {
-                " (target not reached: the most accurate σ₁ of the sweep)"
+                " (target not reached: the most accurate value of the sweep)"
             }
         );
     }
@@ -338,7 +339,13 @@ fn baseline(o: &mut String, t: &Tables) {
          |ξ| ≥ √(Θ/σ₁) ≥ 31.6, which υ_V and e_ω never reach), so their neighbours fly the whole run \
          on the initial values, and their \"message count\" is no baseline. Compare therefore searches, \
          for each, the σ₁ at which it is **as accurate as DSTCM**, with in-process runs (bit-identical \
-         to the multi-process ones), and then runs that σ₁ across processes like the rest.\n"
+         to the multi-process ones), and then runs that σ₁ across processes like the rest. Every \
+         mechanism that declares a tunable weight is searched the same way over its weight; here: {}.\n",
+        t.baseline
+            .iter()
+            .map(|b| format!("{} ({})", b.mechanism, b.symbol))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     let _ = writeln!(
         o,
@@ -353,17 +360,18 @@ fn baseline(o: &mut String, t: &Tables) {
     );
     let _ = writeln!(
         o,
-        "| mechanism | run | σ₁ | broadcasts | × DSTCM | accuracy ratio | UAV {} monitorings in {} s (DSTCM) | reached |",
+        "| mechanism | run | weight | broadcasts | × DSTCM | accuracy ratio | UAV {} monitorings in {} s (DSTCM) | reached |",
         t.focus_uav, t.window_s
     );
     let _ = writeln!(o, "|---|---|---|---|---|---|---|---|");
     for b in &t.baseline {
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {:.2} | {} | {} ({}) | {} |",
+            "| {} | {} | {} = {} | {} | {:.2} | {} | {} ({}) | {} |",
             b.mechanism,
             b.run,
-            sci(b.sigma1),
+            b.symbol,
+            sci(b.weight),
             b.broadcasts_sent,
             b.messages_ratio,
             opt(b.accuracy_ratio, 4),
@@ -380,17 +388,26 @@ fn baseline(o: &mut String, t: &Tables) {
             "\nThe sweep (in-process; ratio ∞ = diverged; RMSE spread = largest |RMSE/RMSE_DSTCM − 1| \
              over the channels):\n"
         );
-        let mut head = String::from("| σ₁ |");
+        // One grid column per distinct tuned parameter (σ₁ for DETCM and SETCM alike).
+        let own = |n: &String| t.tuning[n].parameter != first.parameter;
+        let mut head = format!("| {} |", first.symbol);
         let mut rule = String::from("|---|");
         for n in &names {
+            if own(n) {
+                let _ = write!(head, " {n} {} |", t.tuning[*n].symbol);
+                rule.push_str("---|");
+            }
             let _ = write!(head, " {n} sent | {n} accuracy | {n} RMSE spread % |");
             rule.push_str("---|---|---|");
         }
         let _ = writeln!(o, "{head}\n{rule}");
         for (i, p) in first.sweep.iter().enumerate() {
-            let mut line = format!("| {} |", sci(p.sigma1));
+            let mut line = format!("| {} |", sci(p.weight));
             for n in &names {
                 if let Some(q) = t.tuning[*n].sweep.get(i) {
+                    if own(n) {
+                        let _ = write!(line, " {} |", sci(q.weight));
+                    }
                     let _ = write!(
                         line,
                         " {} | {}{} | {:.3} |",
@@ -425,8 +442,9 @@ fn baseline(o: &mut String, t: &Tables) {
                     let ok = |p: &tune::Point| p.completed && p.accuracy_ratio <= 1.0 + tol / 100.0;
                     match tune::first_stable(&x.sweep, ok) {
                         Some(i) => format!(
-                            "{n} σ₁ = {}, {} broadcasts ({:.2}× DSTCM)",
-                            sci(x.sweep[i].sigma1),
+                            "{n} {} = {}, {} broadcasts ({:.2}× DSTCM)",
+                            x.symbol,
+                            sci(x.sweep[i].weight),
                             x.sweep[i].broadcasts_sent,
                             x.sweep[i].broadcasts_sent as f64 / dstcm_sent.max(1) as f64
                         ),
@@ -716,9 +734,10 @@ pub fn stdout_table(t: &Tables) -> String {
     for b in &t.baseline {
         let _ = writeln!(
             o,
-            "equal accuracy: {} at σ₁ = {} sends {} broadcasts, {:.2}× DSTCM's {}",
+            "equal accuracy: {} at {} = {} sends {} broadcasts, {:.2}× DSTCM's {}",
             b.mechanism,
-            sci(b.sigma1),
+            b.symbol,
+            sci(b.weight),
             b.broadcasts_sent,
             b.messages_ratio,
             b.dstcm_broadcasts_sent

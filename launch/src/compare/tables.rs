@@ -28,6 +28,7 @@ pub struct RunResult {
     pub name: String,
     pub mechanism: &'static str,
     pub set: Set,
+    /// σ₁ of the run's scenario (`controller.trigger.sigma1`).
     pub sigma1: f64,
     pub tuned: bool,
     pub summary: Summary,
@@ -101,6 +102,7 @@ pub struct RunRow {
     pub name: String,
     pub mechanism: String,
     pub set: Set,
+    /// σ₁ of the run's scenario (`controller.trigger.sigma1`).
     pub sigma1: f64,
     pub tuned: bool,
     pub status: String,
@@ -136,12 +138,18 @@ pub struct Accuracy {
     pub tolerance_pct: f64,
 }
 
-/// DETCM or SETCM at the σ₁ that matches DSTCM's accuracy.
+/// A mechanism with a tunable weight (DETCM, SETCM: σ₁) at the value that matches DSTCM's
+/// accuracy.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Baseline {
     pub mechanism: String,
     pub run: String,
-    pub sigma1: f64,
+    /// The tuned parameter's dotted scenario path and how the report writes it.
+    pub parameter: String,
+    pub symbol: String,
+    /// Its value (`sigma1` in tables.json, whatever the weight).
+    #[serde(rename = "sigma1")]
+    pub weight: f64,
     pub reached: bool,
     pub broadcasts_sent: u64,
     pub dstcm_broadcasts_sent: u64,
@@ -208,7 +216,7 @@ pub struct Tables {
     pub channels: [&'static str; 4],
     pub horizon_s: f64,
     pub window_s: f64,
-    /// The five mechanisms, each with a run of the same name.
+    /// Every registered mechanism, each with a run of the same name.
     pub mechanisms: Vec<String>,
     /// Run names in report order.
     pub order: Vec<String>,

@@ -1,5 +1,6 @@
-//! The fair baseline: the σ₁ at which DETCM (or SETCM) is as accurate as DSTCM, found with
-//! in-process runs (a 30 s paper run is ~20 ms of compute, no files).
+//! The fair baseline: the value of a mechanism's declared tunable weight (σ₁ for DETCM and
+//! SETCM) at which it is as accurate as DSTCM, found with in-process runs (a 30 s paper run is
+//! ~20 ms of compute, no files).
 //!
 //! Accuracy = UAV 2's ITAE, channel by channel relative to DSTCM's, averaged over the four
 //! channels ([`accuracy_ratio`]). ITAE is the Table-2 column in which the mechanisms differ
@@ -13,7 +14,7 @@ use dstc_core::metrics::{ChannelMetrics, SwarmMetrics};
 use dstc_core::model::{Controls, UavState};
 use dstc_core::scenario::Scenario;
 use dstc_core::sim::{Outcome, StepSink};
-use dstc_core::trigger::MechanismName;
+use dstc_core::trigger::{Entry, MechanismName};
 use dstc_protocol::run_in_process;
 use serde::Serialize;
 
@@ -121,10 +122,12 @@ fn channels(m: &[ChannelMetrics; 4]) -> [&ChannelMetrics; 4] {
     [&m[0], &m[1], &m[2], &m[3]]
 }
 
-/// One evaluated σ₁.
+/// One evaluated weight.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Point {
-    pub sigma1: f64,
+    /// The weight's value (`sigma1` in tables.json, whatever the weight).
+    #[serde(rename = "sigma1")]
+    pub weight: f64,
     pub broadcasts_sent: u64,
     /// [`accuracy_ratio`] against DSTCM; ∞ for a diverged run.
     pub accuracy_ratio: f64,
@@ -138,20 +141,25 @@ pub struct Point {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Tuning {
     pub mechanism: String,
-    /// The σ₁ chosen for the tuned run.
-    pub sigma1: f64,
-    /// False when no σ₁ of the sweep reached the target; the most accurate point is used then.
+    /// The tuned parameter's dotted scenario path, e.g. `controller.trigger.sigma1`.
+    pub parameter: String,
+    /// How the report writes it, e.g. `σ₁`.
+    pub symbol: String,
+    /// The value chosen for the tuned run (`sigma1` in tables.json, whatever the weight).
+    #[serde(rename = "sigma1")]
+    pub weight: f64,
+    /// False when no value of the sweep reached the target; the most accurate point is used then.
     pub reached: bool,
     pub chosen: Point,
-    /// The log grid `σ₁(scenario) · 10^(j/2)`, j = 0..=GRID_DECADES·2.
+    /// The log grid `w(scenario) · 10^(j/2)`, j = 0..=GRID_DECADES·2.
     pub sweep: Vec<Point>,
     /// Bisection steps between the last failing and the first passing grid point.
     pub refinements: Vec<Point>,
 }
 
-/// How far the grid reaches above the scenario's σ₁ (decades).
+/// How far the grid reaches above the scenario's weight (decades).
 const GRID_DECADES: i32 = 10;
-/// Bisection steps in log σ₁ (half a decade / 2⁶ ≈ 1.8 %).
+/// Bisection steps in log w (half a decade / 2⁶ ≈ 1.8 %).
 const BISECTIONS: usize = 6;
 
 /// The target a tuning must meet.
@@ -164,7 +172,7 @@ pub struct Target<'a> {
 }
 
 impl Target<'_> {
-    fn point(&self, sigma1: f64, e: &Eval) -> Point {
+    fn point(&self, weight: f64, e: &Eval) -> Point {
         let completed = e.diverged_at_s.is_none();
         let m = channels(&e.metrics[self.focus]);
         let reference = channels(self.reference);
@@ -174,7 +182,7 @@ impl Target<'_> {
             f64::INFINITY
         };
         Point {
-            sigma1,
+            weight,
             broadcasts_sent: e.broadcasts_sent,
             accuracy_ratio: ratio,
             rmse_spread: rmse_spread(&m, &reference),
@@ -185,21 +193,36 @@ impl Target<'_> {
     }
 }
 
-/// Finds the smallest σ₁ from which on `mechanism` stays as accurate as the target: the
-/// first grid point after which every grid point passes (robust to the non-monotone region
-/// of small σ₁, where a few late events can make things worse), refined by bisection, then
-/// rounded up to three significant digits if that still passes.
-pub fn tune(base: &Scenario, mechanism: &'static str, target: &Target, stop: &AtomicBool) -> Result<Tuning, Failure> {
-    let at = |sigma1: f64| -> Result<Point, Failure> {
+/// `base` flying `m`, its tunable weight set to `weight` if given.
+pub fn with(base: &Scenario, m: &Entry, weight: Option<f64>) -> Result<Scenario, Failure> {
+    let mut s = base.clone();
+    s.mechanism = MechanismName::from_static(m.name());
+    if let Some(w) = weight {
+        s.set_weight(m, w).map_err(|e| Failure::Input(e.to_string()))?;
+    }
+    Ok(s)
+}
+
+/// The value of `m`'s tunable weight in `s`.
+pub fn weight_of(s: &Scenario, m: &Entry) -> Result<f64, Failure> {
+    s.weight(m)
+        .map_err(|e| Failure::Input(e.to_string()))?
+        .ok_or_else(|| Failure::Input(format!("{} declares no tunable weight", m.name())))
+}
+
+/// Finds the smallest value of `mechanism`'s declared weight from which on it stays as
+/// accurate as the target: the first grid point after which every grid point passes (robust
+/// to the non-monotone region of small weights, where a few late events can make things
+/// worse), refined by bisection, then rounded up to three significant digits if that still
+/// passes.
+pub fn tune(base: &Scenario, mechanism: &Entry, target: &Target, stop: &AtomicBool) -> Result<Tuning, Failure> {
+    let at = |w: f64| -> Result<Point, Failure> {
         if stop.load(Ordering::SeqCst) {
             return Err(Failure::Interrupted("interrupted while tuning".into()));
         }
-        let mut s = base.clone();
-        s.mechanism = MechanismName::from_static(mechanism);
-        s.controller.trigger.sigma1 = sigma1;
-        Ok(target.point(sigma1, &evaluate(&s)?))
+        Ok(target.point(w, &evaluate(&with(base, mechanism, Some(w))?)?))
     };
-    let s0 = base.controller.trigger.sigma1;
+    let s0 = weight_of(base, mechanism)?;
     let sweep = (0..=2 * GRID_DECADES)
         .map(|j| at(s0 * 10f64.powf(j as f64 / 2.0)))
         .collect::<Result<Vec<_>, _>>()?;
@@ -216,18 +239,18 @@ pub fn tune(base: &Scenario, mechanism: &'static str, target: &Target, stop: &At
         }
         Some(0) => (sweep[0].clone(), true),
         Some(i) => {
-            let (mut lo, mut hi) = (sweep[i - 1].sigma1, sweep[i].clone());
+            let (mut lo, mut hi) = (sweep[i - 1].weight, sweep[i].clone());
             for _ in 0..BISECTIONS {
-                let mid = at((lo * hi.sigma1).sqrt())?;
+                let mid = at((lo * hi.weight).sqrt())?;
                 refinements.push(mid.clone());
                 if mid.passes {
                     hi = mid;
                 } else {
-                    lo = mid.sigma1;
+                    lo = mid.weight;
                 }
             }
-            let round = round_up_3(hi.sigma1);
-            if round < sweep[i].sigma1 && round != hi.sigma1 {
+            let round = round_up_3(hi.weight);
+            if round < sweep[i].weight && round != hi.weight {
                 let p = at(round)?;
                 refinements.push(p.clone());
                 if p.passes {
@@ -237,9 +260,12 @@ pub fn tune(base: &Scenario, mechanism: &'static str, target: &Target, stop: &At
             (hi, true)
         }
     };
+    let w = mechanism.meta().weight.map(|w| (w.key, w.symbol)).unwrap_or_default();
     Ok(Tuning {
-        mechanism: mechanism.into(),
-        sigma1: chosen.sigma1,
+        mechanism: mechanism.name().into(),
+        parameter: format!("{}.{}", mechanism.table_path(), w.0),
+        symbol: w.1.into(),
+        weight: chosen.weight,
         reached,
         chosen,
         sweep,
@@ -265,6 +291,7 @@ pub fn round_up_3(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use dstc_core::trigger::Registry;
 
     fn metrics(itae: [f64; 4], rmse: [f64; 4]) -> [ChannelMetrics; 4] {
         std::array::from_fn(|c| ChannelMetrics {
@@ -307,21 +334,26 @@ mod tests {
             focus: 1,
             tolerance: 0.01,
         };
-        let t = tune(&base, "detcm", &target, &AtomicBool::new(false)).unwrap();
+        let detcm = Registry::builtin().get("detcm").unwrap();
+        let t = tune(&base, detcm, &target, &AtomicBool::new(false)).unwrap();
+        assert_eq!(
+            (t.parameter.as_str(), t.symbol.as_str()),
+            ("controller.trigger.sigma1", "σ₁")
+        );
         assert!(t.reached && t.chosen.passes, "{t:?}");
         assert_eq!(
             t.sweep[0].broadcasts_sent, 12,
             "paper σ₁: 4 signals × 3 UAVs at t = 0 only"
         );
         assert!(!t.sweep[0].passes);
-        let i = t.sweep.iter().position(|p| p.sigma1 >= t.sigma1).unwrap();
+        let i = t.sweep.iter().position(|p| p.weight >= t.weight).unwrap();
         assert!(t.sweep[i..].iter().all(|p| p.passes));
         assert!(i > 0 && !t.sweep[i - 1].passes);
-        assert!(t.sigma1 > t.sweep[i - 1].sigma1);
+        assert!(t.weight > t.sweep[i - 1].weight);
         // Re-running the chosen σ₁ gives the same point: the search is deterministic.
         let mut s = base.clone();
         s.mechanism = MechanismName::from_static("detcm");
-        s.controller.trigger.sigma1 = t.sigma1;
-        assert_eq!(target.point(t.sigma1, &evaluate(&s).unwrap()), t.chosen);
+        s.controller.trigger.sigma1 = t.weight;
+        assert_eq!(target.point(t.weight, &evaluate(&s).unwrap()), t.chosen);
     }
 }

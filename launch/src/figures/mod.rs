@@ -1,6 +1,7 @@
 //! Figures of a run (the paper's Figs. 4–9) and of a comparison of runs (Fig. 10, message
 //! counts), rendered from the run directories' files as PNG and SVG. See docs/figures.md.
 
+mod colours;
 mod compare;
 mod controls;
 mod data;

@@ -62,35 +62,7 @@ pub fn uav_color(id: u32) -> RGBColor {
     PALETTE[(id.max(1) as usize - 1) % PALETTE.len()]
 }
 
-/// One colour per run label: the known mechanisms keep theirs (DSTCM red, DETCM blue, SETCM green,
-/// periodic black, none purple) for the first label naming them; other labels take the palette.
-pub fn label_colors(labels: &[String]) -> Vec<RGBColor> {
-    const KNOWN: [(&str, RGBColor); 5] = [
-        ("dstcm", MAIN_RED),
-        ("detcm", RGBColor(31, 119, 180)),
-        ("setcm", RGBColor(44, 160, 44)),
-        ("periodic", RGBColor(20, 20, 20)),
-        ("none", RGBColor(148, 103, 189)),
-    ];
-    let mut used: Vec<RGBColor> = Vec::new();
-    let mut out = Vec::with_capacity(labels.len());
-    for l in labels {
-        let l = l.to_lowercase();
-        let want = KNOWN.iter().find(|(k, _)| l.starts_with(k)).map(|(_, c)| *c);
-        let c = match want {
-            Some(c) if !used.contains(&c) => c,
-            _ => PALETTE
-                .iter()
-                .chain(std::iter::once(&BOUND))
-                .copied()
-                .find(|c| !used.contains(c) && !KNOWN.iter().any(|(_, k)| k == c))
-                .unwrap_or(PALETTE[out.len() % PALETTE.len()]),
-        };
-        used.push(c);
-        out.push(c);
-    }
-    out
-}
+pub use super::colours::label_colors;
 
 pub fn font(size: u32) -> TextStyle<'static> {
     (FONT, size).into_font().color(&BLACK)
@@ -541,22 +513,6 @@ pub fn log_panel<DB: DrawingBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn figures_label_colors_are_distinct_and_keep_mechanism_colours() {
-        let labels: Vec<String> = ["dstcm", "detcm", "detcm (σ₁ tuned)", "periodic", "x", "setcm"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        let c = label_colors(&labels);
-        assert_eq!(c[0], MAIN_RED);
-        assert_eq!(c[1], RGBColor(31, 119, 180));
-        for i in 0..c.len() {
-            for j in 0..i {
-                assert_ne!(c[i], c[j], "labels {i} and {j} share a colour");
-            }
-        }
-    }
 
     #[test]
     fn figures_split_sharp_cuts_spikes_only() {
