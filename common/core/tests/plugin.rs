@@ -3,7 +3,9 @@
 
 use dstc_core::scenario::{Resolved, Scenario, ScenarioError};
 use dstc_core::sim::{Outcome, Trace};
-use dstc_core::trigger::{Context, Entry, InvalidParam, Meta, Registry, TriggerMechanism, TriggerOutcome, Weight};
+use dstc_core::trigger::{
+    Context, Entry, InvalidParam, Meta, Registry, Toward, TriggerMechanism, TriggerOutcome, Weight,
+};
 use dstc_protocol::run_in_process;
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +42,7 @@ impl TriggerMechanism for RelThreshold {
         weight: Some(Weight {
             key: "rho",
             symbol: "ρ",
+            more_messages: Toward::Smaller,
         }),
         consensus: true,
         params: &[("rho", "ρ ≥ 0, relative threshold"), ("eps", "ε > 0, absolute floor")],

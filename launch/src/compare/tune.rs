@@ -14,7 +14,7 @@ use dstc_core::metrics::{ChannelMetrics, SwarmMetrics};
 use dstc_core::model::{Controls, UavState};
 use dstc_core::scenario::Scenario;
 use dstc_core::sim::{Outcome, StepSink};
-use dstc_core::trigger::{Entry, MechanismName};
+use dstc_core::trigger::{Entry, MechanismName, Toward};
 use dstc_protocol::run_in_process;
 use serde::Serialize;
 
@@ -151,13 +151,13 @@ pub struct Tuning {
     /// False when no value of the sweep reached the target; the most accurate point is used then.
     pub reached: bool,
     pub chosen: Point,
-    /// The log grid `w(scenario) · 10^(j/2)`, j = 0..=GRID_DECADES·2.
+    /// The log grid `w(scenario) · 10^(±j/2)`, j = 0..=GRID_DECADES·2, toward more messages.
     pub sweep: Vec<Point>,
     /// Bisection steps between the last failing and the first passing grid point.
     pub refinements: Vec<Point>,
 }
 
-/// How far the grid reaches above the scenario's weight (decades).
+/// How far the grid reaches from the scenario's weight (decades).
 const GRID_DECADES: i32 = 10;
 /// Bisection steps in log w (half a decade / 2⁶ ≈ 1.8 %).
 const BISECTIONS: usize = 6;
@@ -210,11 +210,11 @@ pub fn weight_of(s: &Scenario, m: &Entry) -> Result<f64, Failure> {
         .ok_or_else(|| Failure::Input(format!("{} declares no tunable weight", m.name())))
 }
 
-/// Finds the smallest value of `mechanism`'s declared weight from which on it stays as
-/// accurate as the target: the first grid point after which every grid point passes (robust
-/// to the non-monotone region of small weights, where a few late events can make things
-/// worse), refined by bisection, then rounded up to three significant digits if that still
-/// passes.
+/// Finds the value of `mechanism`'s declared weight from which on, toward more messages, it
+/// stays as accurate as the target: the first grid point after which every grid point passes
+/// (robust to the non-monotone region near few messages, where a few late events can make
+/// things worse), refined by bisection, then rounded to three significant digits away from
+/// the failing side if that still passes.
 pub fn tune(base: &Scenario, mechanism: &Entry, target: &Target, stop: &AtomicBool) -> Result<Tuning, Failure> {
     let at = |w: f64| -> Result<Point, Failure> {
         if stop.load(Ordering::SeqCst) {
@@ -223,8 +223,10 @@ pub fn tune(base: &Scenario, mechanism: &Entry, target: &Target, stop: &AtomicBo
         Ok(target.point(w, &evaluate(&with(base, mechanism, Some(w))?)?))
     };
     let s0 = weight_of(base, mechanism)?;
+    let up = mechanism.meta().weight.map(|w| w.more_messages) != Some(Toward::Smaller);
+    let exponent = |j: i32| if up { j as f64 / 2.0 } else { -(j as f64) / 2.0 };
     let sweep = (0..=2 * GRID_DECADES)
-        .map(|j| at(s0 * 10f64.powf(j as f64 / 2.0)))
+        .map(|j| at(s0 * 10f64.powf(exponent(j))))
         .collect::<Result<Vec<_>, _>>()?;
     let first_stable = first_stable(&sweep, |p| p.passes);
     let mut refinements = Vec::new();
@@ -249,8 +251,14 @@ pub fn tune(base: &Scenario, mechanism: &Entry, target: &Target, stop: &AtomicBo
                     lo = mid.weight;
                 }
             }
-            let round = round_up_3(hi.weight);
-            if round < sweep[i].weight && round != hi.weight {
+            let (round, inside) = if up {
+                let r = round_up_3(hi.weight);
+                (r, r < sweep[i].weight)
+            } else {
+                let r = round_down_3(hi.weight);
+                (r, r > sweep[i].weight)
+            };
+            if inside && round != hi.weight {
                 let p = at(round)?;
                 refinements.push(p.clone());
                 if p.passes {
@@ -288,6 +296,16 @@ pub fn round_up_3(x: f64) -> f64 {
     format!("{up:.2e}").parse().unwrap_or(up)
 }
 
+/// `x` rounded down to three significant digits.
+pub fn round_down_3(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    let unit = 10f64.powi(x.log10().floor() as i32 - 2);
+    let down = (x / unit).floor() * unit;
+    format!("{down:.2e}").parse().unwrap_or(down)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -317,6 +335,9 @@ mod tests {
         assert_eq!(round_up_3(0.001), 0.001);
         assert_eq!(round_up_3(3.162_277_66), 3.17);
         assert!(round_up_3(123.0) >= 123.0);
+        assert_eq!(round_down_3(25_412.7), 25_400.0);
+        assert_eq!(round_down_3(3.162_277_66), 3.16);
+        assert_eq!(round_down_3(0.001), 0.001);
     }
 
     /// The search on the real paper scenario (in-process, ~1 s): the tuned DETCM meets the

@@ -51,13 +51,23 @@ pub enum ParamTable {
 }
 
 /// The parameter a mechanism lets `swarm compare` tune to match DSTCM's accuracy (as σ₁ for
-/// DETCM and SETCM): a key of its parameter table whose value is a float.
+/// DETCM and SETCM): a key of its parameter table whose value is a positive float.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Weight {
     /// The key in the mechanism's parameter table.
     pub key: &'static str,
     /// How reports write it (e.g. `σ₁`).
     pub symbol: &'static str,
+    /// The way the rule sends more messages (and so gets more accurate): the search goes from
+    /// the scenario's value that way.
+    pub more_messages: Toward,
+}
+
+/// A direction along a weight's axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Toward {
+    Larger,
+    Smaller,
 }
 
 /// What reports, figures and the scenario printer show of a mechanism.

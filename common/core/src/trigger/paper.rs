@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Context, Meta, NoParams, ParamTable, Trigger, TriggerMechanism, TriggerOutcome, Weight};
+use super::{Context, Meta, NoParams, ParamTable, Toward, Trigger, TriggerMechanism, TriggerOutcome, Weight};
 use crate::math;
 
 /// Parameters shared by the event and self-triggered rules (model.md §9.1, §9.6), and the
@@ -53,9 +53,11 @@ impl TriggerParams {
     }
 }
 
+/// A larger σ₁ makes `σ₁ξ²` reach the threshold sooner: more events.
 const SIGMA1: Weight = Weight {
     key: "sigma1",
     symbol: "σ₁",
+    more_messages: Toward::Larger,
 };
 
 /// Dynamic self-triggered (§9.5, P52): the paper's DSTCM. At each trigger instant it
