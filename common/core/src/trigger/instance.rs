@@ -8,8 +8,7 @@ use super::paper::{Detcm, Dstcm, Periodic, Setcm, Silent};
 use super::{Context, Meta, TriggerMechanism, TriggerOutcome};
 
 /// The object-safe face of a [`TriggerMechanism`], for mechanisms outside the built-ins.
-/// Implemented for every mechanism; nothing implements it by hand.
-pub trait DynMechanism: fmt::Debug + Send + Sync {
+pub(crate) trait DynMechanism: fmt::Debug + Send + Sync {
     fn evaluate(&mut self, cx: &Context<'_>) -> TriggerOutcome;
     fn clone_box(&self) -> Box<dyn DynMechanism>;
 }

@@ -17,7 +17,7 @@ mod paper;
 mod registry;
 
 pub use context::{Context, Neighbours};
-pub use instance::{DynMechanism, Mechanism, Trigger};
+pub use instance::{Mechanism, Trigger};
 pub use paper::{Detcm, Dstcm, Periodic, Setcm, Silent, TriggerParams};
 pub use registry::{Entry, MechanismError, MechanismName, ParamSource, Registry, RegistryError};
 
