@@ -61,8 +61,8 @@ struct Ports {
     states: Publisher,
     rec: TrajectoryRecorder,
     run: u64,
-    /// States went out since the coordinator was last woken.
-    published: bool,
+    /// Woken as soon as states are out: the row is recorded after, off the critical path.
+    coordinator: Notifier,
 }
 
 impl PlantOutput for Ports {
@@ -72,21 +72,11 @@ impl PlantOutput for Ports {
         p.send_with(p.max_len(), |b| {
             StatesMsg::encode(run, step, StatesKind::States, states, dead, quiet, b)
         })?;
-        self.published = true;
+        self.coordinator.notify()?;
         Ok(())
     }
     fn row(&mut self, k: u64, r: &Row<'_>, last: bool) -> Result<()> {
         Ok(self.rec.record(k, r.states, r.tels, r.controls, r.alive, last)?)
-    }
-}
-
-impl Ports {
-    /// Wakes the coordinator if states went out.
-    fn flush(&mut self, coordinator: &Notifier) -> Result<()> {
-        if std::mem::take(&mut self.published) {
-            coordinator.notify()?;
-        }
-        Ok(())
     }
 }
 
@@ -115,13 +105,12 @@ pub fn run(a: &PlantArgs) -> Result<()> {
         states,
         rec,
         run,
-        published: false,
+        coordinator,
     };
     let mut rep = PlantReport::default();
     let mut role = PlantRole::new(&r);
     wait_start(a, &mut control, &mut wake, &ex, &mut rep)?;
     role.start(&mut ports)?;
-    ports.flush(&coordinator)?;
     // At most a quarter of the step deadline, so that a check still comes well before it.
     let mut suspicion = Suspicion::new(Duration::from_millis(a.suspect_ms), a.node.step_timeout() / 4);
     let mut io = Io {
@@ -130,7 +119,6 @@ pub fn run(a: &PlantArgs) -> Result<()> {
         control: &mut control,
         inbound: &mut inbound,
         wake: &mut wake,
-        coordinator: &coordinator,
     };
     loop {
         let k = role.step_index();
@@ -141,7 +129,7 @@ pub fn run(a: &PlantArgs) -> Result<()> {
             break;
         }
         match role.finish_step(&mut ports)? {
-            StepEnd::Next => ports.flush(&coordinator)?,
+            StepEnd::Next => {}
             StepEnd::Done => break,
             StepEnd::Diverged(d) => {
                 rep.divergence = Some(d);
@@ -155,7 +143,7 @@ pub fn run(a: &PlantArgs) -> Result<()> {
     ports.states.send_with(max_len, |b| {
         StatesMsg::encode(run, r.steps, StatesKind::Done, &[], &[], &[], b)
     })?;
-    coordinator.notify()?;
+    ports.coordinator.notify()?;
     rep.trajectory = ports.rec.finish()?;
     tracing::info!(
         rows = rep.trajectory.rows,
@@ -178,7 +166,6 @@ struct Io<'a> {
     control: &'a mut Subscriber,
     inbound: &'a mut Subscriber,
     wake: &'a mut Waiter,
-    coordinator: &'a Notifier,
 }
 
 /// Waits for the coordinator's start.
@@ -227,7 +214,6 @@ fn collect_step(
     let mut checked = false;
     loop {
         drain_commands(io, role, ports, rep, &mut released, &mut deadline)?;
-        ports.flush(io.coordinator)?;
         io.inbound.drain(|bytes| match ControlsMsg::decode(bytes, &io.ex) {
             // A refusal is counted by the role.
             Ok(m) => drop(role.on_controls(&m)),
