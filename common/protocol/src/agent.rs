@@ -44,6 +44,41 @@ pub trait AgentOutput {
     fn controls(&mut self, m: &ControlsMsg) -> Result<(), Self::Error>;
 }
 
+/// What an agent driver asks of the agents it hosts, whatever their work: the real role
+/// ([`AgentHost`]: controllers and triggering mechanisms) and the floor's
+/// [`crate::null::NullAgents`] (the same messages on the same schedule of ports, no work) both
+/// implement it, so one driver runs either. The methods are [`AgentHost`]'s, with its meaning.
+pub trait AgentWork {
+    /// The step the host runs next.
+    fn step_index(&self) -> u64;
+    /// Number of hosted agents.
+    fn len(&self) -> usize;
+    /// Whether the host has no agents.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The UAV ids hosted, in slot order.
+    fn ids(&self) -> impl Iterator<Item = u32> + '_;
+    /// A command of the coordinator for step `step` ([`AgentHost::on_command`]).
+    fn on_command(&mut self, step: u64, c: &Command) -> Result<Released, Refused>;
+    /// A broadcast read from neighbour `from`'s service for hosted agent `slot`
+    /// ([`AgentHost::receive`]).
+    fn receive(&mut self, slot: usize, from: u32, b: &Broadcast) -> Result<(), Refused>;
+    /// Counts a sample the driver could not decode against hosted agent `slot`.
+    fn reject(&mut self, slot: usize);
+    /// Hosted agent `slot`'s step from its own state: its broadcast (if any), then its
+    /// controls, through `out`. Returns true after a constraint violation ([`AgentHost::step`]).
+    fn step<O: AgentOutput>(
+        &mut self,
+        slot: usize,
+        state: &UavState,
+        last: bool,
+        out: &mut O,
+    ) -> Result<bool, O::Error>;
+    /// Every hosted agent has run the step: the host moves to the next.
+    fn finish_step(&mut self);
+}
+
 /// What a command from the coordinator means to the host.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Released {
@@ -291,6 +326,39 @@ impl AgentHost {
     /// What each hosted agent counted, in slot order.
     pub fn reports(&self) -> impl Iterator<Item = &AgentReport> {
         self.agents.iter().map(|h| &h.report)
+    }
+}
+
+impl AgentWork for AgentHost {
+    fn step_index(&self) -> u64 {
+        AgentHost::step_index(self)
+    }
+    fn len(&self) -> usize {
+        AgentHost::len(self)
+    }
+    fn ids(&self) -> impl Iterator<Item = u32> + '_ {
+        AgentHost::ids(self)
+    }
+    fn on_command(&mut self, step: u64, c: &Command) -> Result<Released, Refused> {
+        AgentHost::on_command(self, step, c)
+    }
+    fn receive(&mut self, slot: usize, from: u32, b: &Broadcast) -> Result<(), Refused> {
+        AgentHost::receive(self, slot, from, b)
+    }
+    fn reject(&mut self, slot: usize) {
+        AgentHost::reject(self, slot)
+    }
+    fn step<O: AgentOutput>(
+        &mut self,
+        slot: usize,
+        state: &UavState,
+        last: bool,
+        out: &mut O,
+    ) -> Result<bool, O::Error> {
+        AgentHost::step(self, slot, state, last, out)
+    }
+    fn finish_step(&mut self) {
+        AgentHost::finish_step(self)
     }
 }
 

@@ -26,6 +26,33 @@ pub trait PlantOutput {
     fn row(&mut self, k: u64, r: &Row<'_>, last: bool) -> Result<(), Self::Error>;
 }
 
+/// What a plant driver asks of the plant, whatever its work: the real role ([`PlantRole`]:
+/// every UAV's model, the trajectory rows) and the floor's [`crate::null::NullPlant`] (states
+/// of the real size, nothing integrated, nothing recorded) both implement it, so one driver
+/// runs either. The methods are [`PlantRole`]'s, with its meaning.
+pub trait PlantWork {
+    /// The step the plant is waiting for.
+    fn step_index(&self) -> u64;
+    /// Whether a stop came from the coordinator.
+    fn stopped(&self) -> bool;
+    /// The run starts: the states of step 0 go out.
+    fn start<O: PlantOutput>(&mut self, out: &mut O) -> Result<(), O::Error>;
+    /// A command of the coordinator; true for the release of the current step
+    /// ([`PlantRole::on_command`]).
+    fn on_command<O: PlantOutput>(&mut self, step: u64, c: &Command, out: &mut O) -> Result<bool, O::Error>;
+    /// An agent's control of the current step ([`PlantRole::on_controls`]).
+    fn on_controls(&mut self, m: &ControlsMsg) -> Result<(), Stale>;
+    /// Whether every UAV has its control of this step.
+    fn complete(&self) -> bool;
+    /// The agents whose control of this step is still missing (1-based ids).
+    fn missing(&self) -> impl Iterator<Item = u32> + '_;
+    /// Agent `id` is dead ([`PlantRole::confirm_dead`]).
+    fn confirm_dead(&mut self, id: u32);
+    /// Every control of the step is in: the states of the next step go out
+    /// ([`PlantRole::finish_step`]).
+    fn finish_step<O: PlantOutput>(&mut self, out: &mut O) -> Result<StepEnd, O::Error>;
+}
+
 /// One step of every UAV: the states at `t_k` and what the agents (or the failsafe) computed.
 pub struct Row<'a> {
     pub states: &'a [UavState],
@@ -293,5 +320,35 @@ impl PlantRole {
         out.states(step, self.plant.states(), dead, q)?;
         self.tally.states_sent += 1;
         Ok(())
+    }
+}
+
+impl PlantWork for PlantRole {
+    fn step_index(&self) -> u64 {
+        PlantRole::step_index(self)
+    }
+    fn stopped(&self) -> bool {
+        PlantRole::stopped(self)
+    }
+    fn start<O: PlantOutput>(&mut self, out: &mut O) -> Result<(), O::Error> {
+        PlantRole::start(self, out)
+    }
+    fn on_command<O: PlantOutput>(&mut self, step: u64, c: &Command, out: &mut O) -> Result<bool, O::Error> {
+        PlantRole::on_command(self, step, c, out)
+    }
+    fn on_controls(&mut self, m: &ControlsMsg) -> Result<(), Stale> {
+        PlantRole::on_controls(self, m)
+    }
+    fn complete(&self) -> bool {
+        PlantRole::complete(self)
+    }
+    fn missing(&self) -> impl Iterator<Item = u32> + '_ {
+        PlantRole::missing(self)
+    }
+    fn confirm_dead(&mut self, id: u32) {
+        PlantRole::confirm_dead(self, id)
+    }
+    fn finish_step<O: PlantOutput>(&mut self, out: &mut O) -> Result<StepEnd, O::Error> {
+        PlantRole::finish_step(self, out)
     }
 }

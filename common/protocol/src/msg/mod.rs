@@ -304,7 +304,7 @@ impl StatesMsg {
         ex.check(&h.header, |s| s == PLANT)?;
         let n = h.count as usize;
         let states_ok = h.kind == StatesKind::Done || h.count == ex.agents;
-        let len = (n * STATE_BYTES + n.div_ceil(8)).checked_add((h.dead as usize).checked_mul(4).unwrap_or(usize::MAX));
+        let len = (n * STATE_BYTES + n.div_ceil(8)).checked_add((h.dead as usize).saturating_mul(4));
         if !states_ok || h.dead > ex.agents || len != Some(rest.len()) {
             return Err(MsgError::Decode(format!(
                 "states sample with {} states and {} dead in {} bytes for {} UAVs",
