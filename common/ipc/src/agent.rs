@@ -1,7 +1,9 @@
 //! `swarm-agent`: one UAV's controller as its own process. Each step it reads its own state,
 //! lets its mechanism decide whether to broadcast (and publishes only then), and sends its
-//! controls to the plant. The step itself is the protocol's agent host role (`dstc_protocol::AgentHost`); this
-//! file is its iceoryx2 driver: it moves bytes and waits.
+//! controls to the plant. The step itself is the protocol's agent host role
+//! (`dstc_protocol::AgentHost`); this file is its iceoryx2 driver: it moves bytes and waits.
+//! With `--null-work` the same driver runs the floor's null agents
+//! (`dstc_protocol::NullAgents`): the same ports and messages, no controller, no files.
 
 use std::time::{Duration, Instant};
 
@@ -9,11 +11,15 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use dstc_core::control::Broadcast;
 use dstc_core::model::UavState;
-use dstc_node::NodeArgs;
+use dstc_core::scenario::Resolved;
+use dstc_node::{FlavorArg, NodeArgs};
 use dstc_protocol::msg::{is_quiet, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, StatesKind, StatesMsg};
-use dstc_protocol::{AgentHost, AgentOutput, AgentReport, Released};
+use dstc_protocol::{AgentHost, AgentOutput, AgentReport, AgentWork, NullAgents, Released};
 use dstc_rundir::report::{agent_report_path, write_report};
-use dstc_transport::{Endpoint, Publisher, Role, Subscriber, Topic, TransportError, WaitOutcome, Waiter, Wake};
+use dstc_transport::{
+    Endpoint, Flavor, Futex, Notifier, Publisher, Role, Socket, Subscriber, Topic, TransportError, WaitOutcome, Waiter,
+    Wake,
+};
 
 /// One UAV agent of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -33,23 +39,27 @@ pub struct AgentArgs {
     /// With --rejoin-at: the agents that have left the swarm at that boundary (not neighbours).
     #[arg(long, value_delimiter = ',', value_name = "IDS")]
     pub dead: Vec<u32>,
+    /// Internal, with --null-work: every hosted agent publishes a broadcast every this many
+    /// steps, staggered by id (0: never) — the rate the real run of the same N had.
+    #[arg(long, hide = true, default_value_t = 0)]
+    pub broadcast_every: u64,
     #[command(flatten)]
     pub node: NodeArgs,
 }
 
 /// The iceoryx2 side of an agent process: one node per hosted agent (its identity, so a dead
 /// node names the UAV), each with its neighbours' broadcast services and its own.
-struct Ports {
+struct Ports<F: Flavor> {
     /// Per hosted agent: its neighbours' broadcast services, in the host's neighbour order.
-    inbound: Vec<Vec<(u32, Subscriber)>>,
-    outbound: Vec<Publisher>,
-    controls: Publisher,
+    inbound: Vec<Vec<(u32, Subscriber<F>)>>,
+    outbound: Vec<Publisher<F>>,
+    controls: Publisher<F>,
     run: u64,
     /// Keeps the nodes (and so every port above) alive.
-    _endpoints: Vec<Endpoint>,
+    _endpoints: Vec<Endpoint<F>>,
 }
 
-impl AgentOutput for Ports {
+impl<F: Flavor> AgentOutput for Ports<F> {
     type Error = TransportError;
     fn broadcast(&mut self, slot: usize, b: &Broadcast) -> Result<(), TransportError> {
         let p = &mut self.outbound[slot];
@@ -62,34 +72,81 @@ impl AgentOutput for Ports {
     }
 }
 
+/// The process's shared ports (on the first hosted agent's node) and what the loop counts.
+struct Io<'a, F: Flavor> {
+    a: &'a AgentArgs,
+    ex: Expect,
+    control: Subscriber<F>,
+    states: Subscriber<F>,
+    plant: Notifier<F>,
+    wake: Waiter<F>,
+    /// Samples of the shared subscriptions that failed their checks (reported by the first).
+    rejected: u64,
+}
+
 /// Runs this role's process until the run ends.
 pub fn run(a: &AgentArgs) -> Result<()> {
     let r = a.node.resolve().context("scenario")?;
-    let s = &r.scenario;
-    let n = s.agents;
+    let n = r.scenario.agents;
     let count = a.count.max(1) as u32;
     let last_id = a.id.saturating_add(count - 1);
     if a.id < 1 || last_id as usize > n {
         bail!("--id {} --count {count} names UAVs outside this run (1..={n})", a.id);
     }
-    if s.comm_delay_steps == 0 {
+    if r.scenario.comm_delay_steps == 0 {
         bail!("comm_delay_steps = 0 needs the in-process run (a broadcast cannot be used in the step that sends it)");
     }
+    if a.broadcast_every > 0 && !a.node.null_work {
+        bail!("--broadcast-every is the null agents' schedule: it needs --null-work");
+    }
     let run = dstc_protocol::msg::run_tag(&a.node.run_id);
-    let mut host = AgentHost::new(&r, run, a.id..=last_id, &a.dead, a.rejoin_at.unwrap_or(0));
-    let cfg = a.node.transport(&r);
+    let (ids, first_step) = (a.id..=last_id, a.rejoin_at.unwrap_or(0));
+    match (a.node.null_work, a.node.flavor) {
+        (false, FlavorArg::Futex) => {
+            let mut host = AgentHost::new(&r, run, ids, &a.dead, first_step);
+            let rejected = drive::<Futex, _>(a, &r, &mut host)?;
+            write_reports(a, &host, rejected)
+        }
+        (false, FlavorArg::Socket) => bail!("--flavor socket is the floor's reference: it needs --null-work"),
+        (true, flavor) => {
+            let mut host = NullAgents::new(run, ids, first_step, a.broadcast_every);
+            match flavor {
+                FlavorArg::Futex => drive::<Futex, _>(a, &r, &mut host),
+                FlavorArg::Socket => drive::<Socket, _>(a, &r, &mut host),
+            }
+            .map(drop)
+        }
+    }
+}
+
+/// Every hosted agent's `agent-<id>.json`; the first also counts the shared subscriptions'
+/// rejected samples.
+fn write_reports(a: &AgentArgs, host: &AgentHost, rejected: u64) -> Result<()> {
+    let reports: Vec<AgentReport> = host.reports().cloned().collect();
+    for (i, mut rep) in reports.into_iter().enumerate() {
+        if i == 0 {
+            rep.rejected += rejected;
+        }
+        write_report(&agent_report_path(&a.node.dir, rep.id), &rep)?;
+    }
+    Ok(())
+}
+
+/// Opens the process's ports: the shared ones on the first hosted agent's node, each hosted
+/// agent's broadcast services on its own, the waiter last.
+fn open<'a, F: Flavor>(a: &'a AgentArgs, r: &Resolved, ids: &[u32]) -> Result<(Ports<F>, Io<'a, F>)> {
+    let cfg = a.node.transport(r);
     let start_ports = Instant::now();
-    // The process's shared ports live on the first hosted agent's node.
-    let ep = Endpoint::open(&cfg, Role::Agent(a.id))?;
-    let mut control = ep.subscriber(Topic::Control)?;
-    let mut states = ep.subscriber(Topic::States)?;
+    let ep = Endpoint::<F>::open_as(&cfg, Role::Agent(a.id))?;
+    let control = ep.subscriber(Topic::Control)?;
+    let states = ep.subscriber(Topic::States)?;
     // One controls publisher for the process (sized for `count` samples per step).
     let controls = ep.publisher(Topic::Controls)?;
     let mut endpoints = vec![ep];
     let (mut inbound, mut outbound) = (Vec::new(), Vec::new());
-    for (slot, id) in (a.id..=last_id).enumerate() {
+    for (slot, &id) in ids.iter().enumerate() {
         if slot > 0 {
-            endpoints.push(Endpoint::open(&cfg, Role::Agent(id))?);
+            endpoints.push(Endpoint::<F>::open_as(&cfg, Role::Agent(id))?);
         }
         let ep = &endpoints[slot];
         // Only the neighbours' broadcast services: a drain costs O(degree).
@@ -105,28 +162,45 @@ pub fn run(a: &AgentArgs) -> Result<()> {
     let mut wake = endpoints[0].waiter(Wake::Agents)?;
     wake.set_policy(a.node.wait_policy());
     tracing::info!(
-        agents = host.len(),
+        agents = ids.len(),
         took_ms = start_ports.elapsed().as_millis() as u64,
         "nodes and ports open"
     );
-    let mut ports = Ports {
+    let run = dstc_protocol::msg::run_tag(&a.node.run_id);
+    let ports = Ports {
         inbound,
         outbound,
         controls,
         run,
         _endpoints: endpoints,
     };
-    let ex = Expect { run, agents: n as u32 };
-    // Samples of the shared subscriptions that failed their checks (reported by the first).
-    let mut rejected = 0u64;
+    let ex = Expect {
+        run,
+        agents: r.scenario.agents as u32,
+    };
+    let io = Io {
+        a,
+        ex,
+        control,
+        states,
+        plant,
+        wake,
+        rejected: 0,
+    };
+    Ok((ports, io))
+}
 
+/// The step loop of the hosted agents, whatever their work; returns the rejected samples of
+/// the shared subscriptions.
+fn drive<F: Flavor, W: AgentWork>(a: &AgentArgs, r: &Resolved, host: &mut W) -> Result<u64> {
+    let ids: Vec<u32> = host.ids().collect();
+    let (mut ports, mut io) = open::<F>(a, r, &ids)?;
     // Start-up: the waiter is our last port; once the coordinator counts it, it starts the run.
     // A restarted agent joins a running swarm: no start, its first step is the rejoin step.
     let mut early_release = None;
     if a.rejoin_at.is_none() {
-        early_release = wait_start(a, &mut control, &mut wake, &ex, &mut rejected)?;
+        early_release = wait_start(&mut io)?;
     }
-
     let mut own: Vec<Option<UavState>> = vec![None; host.len()];
     // The quiet set of this step's states (see `StatesMsg`): whose services need no read.
     let mut quiet: Vec<u8> = Vec::new();
@@ -138,15 +212,7 @@ pub fn run(a: &AgentArgs) -> Result<()> {
         let k = host.step_index();
         let released = match early_release.take() {
             Some(last) => Released::Step { last },
-            None => wait_release(
-                a,
-                &mut host,
-                &mut control,
-                &mut wake,
-                &ex,
-                &mut read_first,
-                &mut rejected,
-            )?,
+            None => wait_release(&mut io, host, &mut read_first)?,
         };
         let last = match released {
             Released::Step { last } => last,
@@ -156,44 +222,32 @@ pub fn run(a: &AgentArgs) -> Result<()> {
             }
         };
         let _step = tracing::debug_span!("step", k).entered();
-        read_states(a, &host, &mut states, &ex, &mut own, &mut quiet, &mut rejected)?;
+        read_states(&mut io, host, &mut own, &mut quiet)?;
         let mut violated = false;
         for (slot, state) in own.iter().enumerate() {
             let Some(state) = state else { continue };
-            take_broadcasts(&mut host, &mut ports, slot, &quiet, &ex)?;
+            take_broadcasts(host, &mut ports, slot, &quiet, &io.ex)?;
             violated |= host.step(slot, state, last, &mut ports)?;
         }
-        plant.notify()?;
+        io.plant.notify()?;
         if last || violated {
             break;
         }
         host.finish_step();
     }
-    let reports: Vec<AgentReport> = host.reports().cloned().collect();
-    for (i, rep) in reports.into_iter().enumerate() {
-        let mut rep = rep;
-        if i == 0 {
-            rep.rejected += rejected;
-        }
-        write_report(&agent_report_path(&a.node.dir, rep.id), &rep)?;
-    }
-    Ok(())
+    Ok(io.rejected)
 }
 
 /// Waits for the coordinator's start. Returns the release of step 0 if it came in the same
 /// drain (`Some(last)`).
-fn wait_start(
-    a: &AgentArgs,
-    control: &mut Subscriber,
-    wake: &mut Waiter,
-    ex: &Expect,
-    rejected: &mut u64,
-) -> Result<Option<bool>> {
+fn wait_start<F: Flavor>(io: &mut Io<'_, F>) -> Result<Option<bool>> {
     let start = Instant::now();
+    let timeout = io.a.node.startup_timeout();
     loop {
         let mut started = false;
         let mut early = None;
-        control.drain(|bytes| match ControlMsg::decode(bytes, ex) {
+        let (ex, rejected) = (&io.ex, &mut io.rejected);
+        io.control.drain(|bytes| match ControlMsg::decode(bytes, ex) {
             Ok(ControlMsg {
                 command: Command::Start | Command::Stop { .. },
                 ..
@@ -211,10 +265,9 @@ fn wait_start(
         if started {
             return Ok(early);
         }
-        let left = a.node.startup_timeout().saturating_sub(start.elapsed());
-        match wake.wait(left)? {
+        match io.wake.wait(timeout.saturating_sub(start.elapsed()))? {
             WaitOutcome::Notified => {}
-            WaitOutcome::TimedOut => bail!("no start from the coordinator within {:?}", a.node.startup_timeout()),
+            WaitOutcome::TimedOut => bail!("no start from the coordinator within {timeout:?}"),
             WaitOutcome::Interrupted => bail!("interrupted during start-up"),
         }
     }
@@ -222,32 +275,25 @@ fn wait_start(
 
 /// Waits for the release of the host's next step (or a stop), applying the membership changes
 /// that come before it.
-fn wait_release(
-    a: &AgentArgs,
-    host: &mut AgentHost,
-    control: &mut Subscriber,
-    wake: &mut Waiter,
-    ex: &Expect,
-    read_first: &mut bool,
-    rejected: &mut u64,
-) -> Result<Released> {
+fn wait_release<F: Flavor, W: AgentWork>(io: &mut Io<'_, F>, host: &mut W, read_first: &mut bool) -> Result<Released> {
     let k = host.step_index();
-    let deadline = Instant::now() + a.node.step_timeout();
+    let step_timeout = io.a.node.step_timeout();
+    let deadline = Instant::now() + step_timeout;
     loop {
         if !std::mem::take(read_first) {
             let left = deadline.saturating_duration_since(Instant::now());
-            match wake.wait(left)? {
+            match io.wake.wait(left)? {
                 WaitOutcome::Notified => {}
-                WaitOutcome::TimedOut => bail!(
-                    "step {k} was not released within {:?} (coordinator gone?)",
-                    a.node.step_timeout()
-                ),
+                WaitOutcome::TimedOut => {
+                    bail!("step {k} was not released within {step_timeout:?} (coordinator gone?)")
+                }
                 WaitOutcome::Interrupted => bail!("interrupted at step {k}"),
             }
         }
         let mut released = Released::No;
+        let (ex, rejected) = (&io.ex, &mut io.rejected);
         // Membership changes of step k come before its release: stop at the release.
-        control.drain_until(|bytes| {
+        io.control.drain_until(|bytes| {
             match ControlMsg::decode(bytes, ex).map(|m| host.on_command(m.header.step, &m.command)) {
                 Ok(Ok(r)) => released = r,
                 Ok(Err(_)) | Err(_) => *rejected += 1,
@@ -262,24 +308,23 @@ fn wait_release(
 
 /// Reads the own states of the host's step (published by the plant before the coordinator
 /// released it) and the quiet set that comes with them.
-fn read_states(
-    a: &AgentArgs,
-    host: &AgentHost,
-    states: &mut Subscriber,
-    ex: &Expect,
+fn read_states<F: Flavor, W: AgentWork>(
+    io: &mut Io<'_, F>,
+    host: &W,
     own: &mut [Option<UavState>],
     quiet: &mut Vec<u8>,
-    rejected: &mut u64,
 ) -> Result<()> {
     let k = host.step_index();
+    let step_timeout = io.a.node.step_timeout();
     own.iter_mut().for_each(|o| *o = None);
     // The plant may still be inside the send that already reached the coordinator (one
     // sample goes to every subscriber in turn), so the state can trail the release by a
     // few µs: poll briefly, sleeping, within the step deadline.
-    let wait_state = Instant::now() + a.node.step_timeout();
+    let wait_state = Instant::now() + step_timeout;
     loop {
+        let (ex, rejected) = (&io.ex, &mut io.rejected);
         // One sample holds every hosted agent's state: stop at the first of step k.
-        states.drain_until(|bytes| match StatesMsg::head(bytes, ex) {
+        io.states.drain_until(|bytes| match StatesMsg::head(bytes, ex) {
             Ok((h, StatesKind::States, _)) if h.step == k => {
                 for (o, id) in own.iter_mut().zip(host.ids()) {
                     match StatesMsg::state_of(bytes, ex, id) {
@@ -305,17 +350,14 @@ fn read_states(
             break;
         }
         // Yield first (the plant is the one to run), then back off to sleeping.
-        if wait_state - Instant::now() > a.node.step_timeout() - Duration::from_micros(200) {
+        if wait_state - Instant::now() > step_timeout - Duration::from_micros(200) {
             std::thread::yield_now();
         } else {
             std::thread::sleep(Duration::from_micros(50));
         }
     }
     if own.iter().any(Option::is_none) {
-        bail!(
-            "no state for step {k} from the plant within {:?}",
-            a.node.step_timeout()
-        )
+        bail!("no state for step {k} from the plant within {step_timeout:?}")
     }
     Ok(())
 }
@@ -323,7 +365,13 @@ fn read_states(
 /// Drains the broadcast services of hosted agent `slot`'s neighbours not in the `quiet` set of
 /// the step before into the host. A quiet neighbour's service holds nothing due, so it is not
 /// read: a sample it sends at step k is read at k + 1, when it is due (one-step delay, §9.1).
-fn take_broadcasts(host: &mut AgentHost, ports: &mut Ports, slot: usize, quiet: &[u8], ex: &Expect) -> Result<()> {
+fn take_broadcasts<F: Flavor, W: AgentWork>(
+    host: &mut W,
+    ports: &mut Ports<F>,
+    slot: usize,
+    quiet: &[u8],
+    ex: &Expect,
+) -> Result<()> {
     for (j, sub) in ports.inbound[slot].iter_mut().filter(|(j, _)| !is_quiet(quiet, *j)) {
         let j = *j;
         sub.drain(|bytes| match AgentMsg::decode(bytes, ex) {

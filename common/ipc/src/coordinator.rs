@@ -1,21 +1,28 @@
 //! `swarm-coordinator`: the iceoryx2 driver of the protocol's coordinator role
 //! (`dstc_protocol::CoordinatorRole`), the authority of lockstep time. The role releases each
 //! step and counts every broadcast it really receives; this driver waits for the plant's
-//! states, reads the broadcast services, paces in real time and writes `triggers.csv`.
+//! states, reads the broadcast services, paces in real time and writes `triggers.csv`. With
+//! `--null-work` (the IPC floor) it is the same role and driver, its count logged nowhere and
+//! its steps timed instead (`crate::floor`).
 
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use dstc_core::control::Broadcast;
-use dstc_node::{unix_s, NodeArgs};
+use dstc_core::scenario::Resolved;
+use dstc_node::{unix_s, FlavorArg, NodeArgs};
 use dstc_protocol::coordinator::Wake as RoleWake;
 use dstc_protocol::msg::{AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
 use dstc_protocol::{CoordinatorOutput, CoordinatorRole, StatesSeen};
 use dstc_rundir::output::TriggerLog;
 use dstc_rundir::report::{coordinator_report_path, write_report, CoordinatorReport};
 use dstc_rundir::RunFiles;
-use dstc_transport::{Endpoint, Notifier, Publisher, Role, Subscriber, Topic, WaitOutcome, Waiter, Wake};
+use dstc_transport::{
+    Endpoint, Flavor, Futex, Notifier, Publisher, Role, Socket, Subscriber, Topic, WaitOutcome, Waiter, Wake,
+};
+
+use crate::floor::StepTimes;
 
 /// The coordinator of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -33,6 +40,9 @@ pub struct CoordinatorArgs {
     /// plant's re-published states before the release.
     #[arg(long, value_delimiter = ',', value_parser = parse_rejoin)]
     pub rejoin_at: Vec<(u64, u32)>,
+    /// Internal, with --null-work: untimed steps before the floor's timed ones.
+    #[arg(long, hide = true, default_value_t = 0)]
+    pub warmup_steps: u64,
     #[command(flatten)]
     pub node: NodeArgs,
 }
@@ -45,16 +55,33 @@ fn parse_rejoin(s: &str) -> Result<(u64, u32), String> {
     ))
 }
 
-/// The iceoryx2 side of the coordinator: the control topic, the wake-ups, `triggers.csv`.
-struct Ports {
-    control: Publisher,
-    agents: Notifier,
-    plant: Notifier,
-    log: TriggerLog,
+/// What the driver keeps of a run besides the protocol: a real run logs every counted
+/// broadcast (`triggers.csv`); the floor logs none and times its steps instead.
+pub(crate) trait Keep {
+    /// A broadcast the role counted (in step, then UAV order).
+    fn counted(&mut self, b: &Broadcast) -> Result<()>;
+    /// Step `k` starts (before its boundary and release).
+    fn step_begins(&mut self, _k: u64) {}
+    /// The states after step `k` are in.
+    fn step_ends(&mut self, _k: u64) {}
+}
+
+impl Keep for TriggerLog {
+    fn counted(&mut self, b: &Broadcast) -> Result<()> {
+        self.broadcast(b).context("triggers.csv")
+    }
+}
+
+/// The iceoryx2 side of the coordinator: the control topic, the wake-ups, what it keeps.
+struct Ports<F: Flavor, K> {
+    control: Publisher<F>,
+    agents: Notifier<F>,
+    plant: Notifier<F>,
+    keep: K,
     run: u64,
 }
 
-impl CoordinatorOutput for Ports {
+impl<F: Flavor, K: Keep> CoordinatorOutput for Ports<F, K> {
     type Error = anyhow::Error;
     fn command(&mut self, step: u64, command: Command) -> Result<()> {
         let m = ControlMsg {
@@ -77,17 +104,26 @@ impl CoordinatorOutput for Ports {
         Ok(())
     }
     fn counted(&mut self, b: &Broadcast) -> Result<()> {
-        self.log.broadcast(b).context("triggers.csv")
+        self.keep.counted(b)
     }
 }
 
 /// What the step loop reads and waits on.
-struct Io<'a> {
+struct Io<'a, F: Flavor> {
     a: &'a CoordinatorArgs,
     ex: Expect,
-    states: &'a mut Subscriber,
-    broadcasts: &'a mut [Subscriber],
-    wake: &'a mut Waiter,
+    states: &'a mut Subscriber<F>,
+    broadcasts: &'a mut [Subscriber<F>],
+    wake: &'a mut Waiter<F>,
+}
+
+/// How a run ended: the step loop's result, the role and the report as they are then, and
+/// what the driver kept.
+struct End<K> {
+    result: Result<()>,
+    role: CoordinatorRole,
+    rep: CoordinatorReport,
+    keep: K,
 }
 
 /// Runs this role's process until the run ends.
@@ -96,9 +132,41 @@ pub fn run(a: &CoordinatorArgs) -> Result<()> {
         bail!("--realtime must be ≥ 0 (got {})", a.realtime);
     }
     let r = a.node.resolve().context("scenario")?;
-    let s = &r.scenario;
-    let n = s.agents;
-    let ep = Endpoint::open(&a.node.transport(&r), Role::Coordinator)?;
+    if a.warmup_steps > 0 && !a.node.null_work {
+        bail!("--warmup-steps times the floor: it needs --null-work");
+    }
+    match (a.node.null_work, a.node.flavor) {
+        (false, FlavorArg::Futex) => {
+            let log = TriggerLog::create(&RunFiles::new(&a.node.dir).triggers(), r.scenario.agents, r.scenario.dt)?;
+            let mut end = drive::<Futex, _>(a, &r, log)?;
+            end.keep.finish()?;
+            end.rep.received = end.role.tally.received.clone();
+            end.rep.broadcast_samples = end.role.tally.broadcast_samples;
+            end.rep.states_received = end.role.tally.states_received;
+            end.rep.rejected = end.role.tally.rejected;
+            write_report(&coordinator_report_path(&a.node.dir), &end.rep)?;
+            end.result
+        }
+        (false, FlavorArg::Socket) => bail!("--flavor socket is the floor's reference: it needs --null-work"),
+        (true, flavor) => {
+            let times = StepTimes::new(a.warmup_steps, r.steps)?;
+            let end = match flavor {
+                FlavorArg::Futex => drive::<Futex, _>(a, &r, times)?,
+                FlavorArg::Socket => drive::<Socket, _>(a, &r, times)?,
+            };
+            end.result?;
+            // The floor's result, for the launcher (no file: the floor writes none).
+            println!("{}", end.keep.line(end.role.tally.broadcast_samples));
+            Ok(())
+        }
+    }
+}
+
+/// Opens the ports, waits for every process, runs the steps and tells everybody to stop,
+/// whatever the work of the run.
+fn drive<F: Flavor, K: Keep>(a: &CoordinatorArgs, r: &Resolved, keep: K) -> Result<End<K>> {
+    let n = r.scenario.agents;
+    let ep = Endpoint::<F>::open_as(&a.node.transport(r), Role::Coordinator)?;
     let control = ep.publisher(Topic::Control)?;
     let mut states = ep.subscriber(Topic::States)?;
     let mut broadcasts = (1..=n as u32)
@@ -109,12 +177,11 @@ pub fn run(a: &CoordinatorArgs) -> Result<()> {
     let mut wake = ep.waiter(Wake::Coordinator)?;
     wake.set_policy(a.node.wait_policy());
     let run = dstc_protocol::msg::run_tag(&a.node.run_id);
-    let log = TriggerLog::create(&RunFiles::new(&a.node.dir).triggers(), n, s.dt)?;
     let mut ports = Ports {
         control,
         agents,
         plant,
-        log,
+        keep,
         run,
     };
     let mut role = CoordinatorRole::new(n, r.steps);
@@ -130,26 +197,25 @@ pub fn run(a: &CoordinatorArgs) -> Result<()> {
     role.start(&mut ports)?;
     tracing::info!(agents = n, steps = r.steps, "all processes up; started");
 
-    let result = step_loop(&mut io, &r, &mut role, &mut ports, &mut rep);
+    let result = step_loop(&mut io, r, &mut role, &mut ports, &mut rep);
     rep.end_unix_s = unix_s();
     // Whatever happened, tell everybody to stop (samples outlive us, so late readers see it).
     let reason = result.is_err() as u8;
     let _ = ports.command(rep.steps_done, Command::Stop { reason });
     let _ = ports.agents.notify();
     let _ = ports.plant.notify();
-    ports.log.finish()?;
-    rep.received = role.tally.received.clone();
-    rep.broadcast_samples = role.tally.broadcast_samples;
-    rep.states_received = role.tally.states_received;
-    rep.rejected = role.tally.rejected;
-    write_report(&coordinator_report_path(&a.node.dir), &rep)?;
-    result
+    Ok(End {
+        result,
+        role,
+        rep,
+        keep: ports.keep,
+    })
 }
 
 /// Start-up barrier: every process opens its waiter last, so N listeners on the agents'
 /// wake-up and one on the plant's mean that every port of the run exists. With
 /// --agents-per-process K, one waiter per agent process.
-fn wait_for_processes(io: &mut Io<'_>, ports: &Ports, procs: usize) -> Result<()> {
+fn wait_for_processes<F: Flavor, K>(io: &mut Io<'_, F>, ports: &Ports<F, K>, procs: usize) -> Result<()> {
     let start = Instant::now();
     loop {
         let (na, np) = (ports.agents.counts().receivers, ports.plant.counts().receivers);
@@ -168,11 +234,11 @@ fn wait_for_processes(io: &mut Io<'_>, ports: &Ports, procs: usize) -> Result<()
     }
 }
 
-fn step_loop(
-    io: &mut Io<'_>,
-    r: &dstc_core::scenario::Resolved,
+fn step_loop<F: Flavor, K: Keep>(
+    io: &mut Io<'_, F>,
+    r: &Resolved,
     role: &mut CoordinatorRole,
-    ports: &mut Ports,
+    ports: &mut Ports<F, K>,
     rep: &mut CoordinatorReport,
 ) -> Result<()> {
     let dt = r.scenario.dt;
@@ -183,6 +249,7 @@ fn step_loop(
     while role.step_index() <= r.steps {
         let k = role.step_index();
         let _step = tracing::debug_span!("step", k).entered();
+        ports.keep.step_begins(k);
         if io.a.realtime > 0.0 {
             let due = t0 + Duration::from_secs_f64(k as f64 * dt / io.a.realtime);
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
@@ -209,6 +276,7 @@ fn step_loop(
             collect(io, role, ports, k - 1, false)?;
         }
         wait_states(io, role, k + 1)?;
+        ports.keep.step_ends(k);
         rep.steps_done = role.step_done();
         if role.done() {
             break;
@@ -221,7 +289,13 @@ fn step_loop(
 /// Drains the broadcast service of every agent the role reads for `step` into it, then counts
 /// the step. A sample the quiet set wrongly left unread shows up as rejected at the next
 /// count and breaks the launcher's count check.
-fn collect(io: &mut Io<'_>, role: &mut CoordinatorRole, ports: &mut Ports, step: u64, all: bool) -> Result<()> {
+fn collect<F: Flavor, K: Keep>(
+    io: &mut Io<'_, F>,
+    role: &mut CoordinatorRole,
+    ports: &mut Ports<F, K>,
+    step: u64,
+    all: bool,
+) -> Result<()> {
     role.begin_count(step);
     for (i, sub) in io.broadcasts.iter_mut().enumerate() {
         let id = i as u32 + 1;
@@ -262,7 +336,13 @@ fn pause(k: u64, gone: &[u32]) -> Result<()> {
 /// start-up timeout) until every live agent's waiter exists — the new processes open theirs
 /// last — then the role announces each rejoin, and the plant's re-published states of the
 /// step, which the new processes did not exist to receive, are awaited.
-fn rejoin(io: &mut Io<'_>, role: &mut CoordinatorRole, ports: &mut Ports, n: usize, ids: &[u32]) -> Result<()> {
+fn rejoin<F: Flavor, K: Keep>(
+    io: &mut Io<'_, F>,
+    role: &mut CoordinatorRole,
+    ports: &mut Ports<F, K>,
+    n: usize,
+    ids: &[u32],
+) -> Result<()> {
     let k = role.step_index();
     if let Some(id) = ids.iter().find(|id| !role.gone().contains(id)) {
         bail!("step {k}: agent {id} cannot rejoin: it has not left the swarm");
@@ -295,7 +375,7 @@ fn rejoin(io: &mut Io<'_>, role: &mut CoordinatorRole, ports: &mut Ports, n: usi
 }
 
 /// Waits until the plant published the states of `step` (or says it is done).
-fn wait_states(io: &mut Io<'_>, role: &mut CoordinatorRole, step: u64) -> Result<()> {
+fn wait_states<F: Flavor>(io: &mut Io<'_, F>, role: &mut CoordinatorRole, step: u64) -> Result<()> {
     let deadline = Instant::now() + io.a.node.step_timeout();
     loop {
         let mut got = false;

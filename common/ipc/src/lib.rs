@@ -5,7 +5,13 @@
 //! role, encodes what the role sends, and waits with bounded deadlines. The binaries
 //! `swarm-coordinator`, `swarm-plant` and `swarm-agent` are these drivers behind their
 //! command lines.
+//!
+//! Each driver is generic over the transport's flavour (`dstc_transport::Flavor`) and over the
+//! work of its role (`dstc_protocol::AgentWork`, `PlantWork`): with the hidden `--null-work`
+//! the same code runs the null roles of `dstc_protocol::null` — the IPC floor `swarm bench`
+//! measures beside the real run, launched and supervised as a real run is.
 
 pub mod agent;
 pub mod coordinator;
+mod floor;
 pub mod plant;

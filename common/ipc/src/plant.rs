@@ -2,20 +2,24 @@
 //! which integrates every UAV's 6-DOF model. Each step this driver feeds the role the
 //! coordinator's commands and the agents' controls, waits with bounded deadlines, and notices a
 //! missing control through iceoryx2's dead-node view; the orphaned UAV then flies under the
-//! failsafe. It writes `trajectory.csv` and `plant.json`.
+//! failsafe. It writes `trajectory.csv` and `plant.json`. With `--null-work` the same driver
+//! runs the floor's null plant (`dstc_protocol::NullPlant`): the same ports and samples, no
+//! physics, no files.
 
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use dstc_core::model::UavState;
-use dstc_node::{unix_s, NodeArgs};
+use dstc_core::scenario::Resolved;
+use dstc_node::{unix_s, FlavorArg, NodeArgs};
 use dstc_protocol::msg::{Command, ControlMsg, ControlsMsg, Expect, StatesKind, StatesMsg};
-use dstc_protocol::{PlantOutput, PlantRole, Row, StepEnd, Suspicion};
+use dstc_protocol::{NullPlant, PlantOutput, PlantRole, PlantWork, Row, StepEnd, Suspicion};
 use dstc_rundir::report::{plant_report_path, write_report, DetectedFault, PlantReport};
 use dstc_rundir::{RunFiles, TrajectoryRecorder};
 use dstc_transport::{
-    dead_nodes, list_dead_nodes, Endpoint, Notifier, Publisher, Role, Subscriber, Topic, WaitOutcome, Waiter, Wake,
+    dead_nodes_as, list_dead_nodes_as, Endpoint, Flavor, Futex, Notifier, Publisher, Role, Socket, Subscriber, Topic,
+    WaitOutcome, Waiter, Wake,
 };
 
 /// The plant process of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
@@ -38,8 +42,8 @@ pub struct PlantArgs {
 const MAX_BACKOFF: Duration = Duration::from_millis(160);
 
 /// Which of `missing` (1-based ids) iceoryx2 reports dead; errors if the coordinator is.
-fn confirm_dead(run_id: &str, missing: &[u32]) -> Result<Vec<u32>> {
-    let dead = list_dead_nodes(run_id)?;
+fn confirm_dead<F: Flavor>(run_id: &str, missing: &[u32]) -> Result<Vec<u32>> {
+    let dead = list_dead_nodes_as::<F>(run_id)?;
     let prefix = format!("{run_id}/");
     let mut out = vec![];
     for name in &dead {
@@ -56,16 +60,38 @@ fn confirm_dead(run_id: &str, missing: &[u32]) -> Result<Vec<u32>> {
     Ok(out)
 }
 
-/// The iceoryx2 side of the plant: the states it publishes and the trajectory it records.
-struct Ports {
-    states: Publisher,
-    rec: TrajectoryRecorder,
+/// Where the plant's rows go: `trajectory.csv` in a real run, nowhere on the floor.
+trait Rows {
+    fn record(&mut self, k: u64, r: &Row<'_>, last: bool) -> Result<()>;
+}
+
+impl Rows for TrajectoryRecorder {
+    fn record(&mut self, k: u64, r: &Row<'_>, last: bool) -> Result<()> {
+        Ok(TrajectoryRecorder::record(
+            self, k, r.states, r.tels, r.controls, r.alive, last,
+        )?)
+    }
+}
+
+/// The floor's rows: none (its null plant hands none over).
+struct NoRows;
+
+impl Rows for NoRows {
+    fn record(&mut self, _k: u64, _r: &Row<'_>, _last: bool) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// The iceoryx2 side of the plant: the states it publishes and the rows it records.
+struct Ports<F: Flavor, R> {
+    states: Publisher<F>,
+    rec: R,
     run: u64,
     /// States went out since the coordinator was last woken.
     published: bool,
 }
 
-impl PlantOutput for Ports {
+impl<F: Flavor, R: Rows> PlantOutput for Ports<F, R> {
     type Error = anyhow::Error;
     fn states(&mut self, step: u64, states: &[UavState], dead: &[u32], quiet: &[bool]) -> Result<()> {
         let (p, run) = (&mut self.states, self.run);
@@ -76,13 +102,13 @@ impl PlantOutput for Ports {
         Ok(())
     }
     fn row(&mut self, k: u64, r: &Row<'_>, last: bool) -> Result<()> {
-        Ok(self.rec.record(k, r.states, r.tels, r.controls, r.alive, last)?)
+        self.rec.record(k, r, last)
     }
 }
 
-impl Ports {
+impl<F: Flavor, R> Ports<F, R> {
     /// Wakes the coordinator if states went out.
-    fn flush(&mut self, coordinator: &Notifier) -> Result<()> {
+    fn flush(&mut self, coordinator: &Notifier<F>) -> Result<()> {
         if std::mem::take(&mut self.published) {
             coordinator.notify()?;
         }
@@ -93,8 +119,54 @@ impl Ports {
 /// Runs this role's process until the run ends.
 pub fn run(a: &PlantArgs) -> Result<()> {
     let r = a.node.resolve().context("scenario")?;
+    match (a.node.null_work, a.node.flavor) {
+        (false, FlavorArg::Futex) => {
+            let files = RunFiles::new(&a.node.dir);
+            let rec = if a.defer_trajectory {
+                // Rows are spooled as raw bits and formatted after the last step (`TrajectorySpool`).
+                TrajectoryRecorder::spooled(&files, &r)?
+            } else {
+                TrajectoryRecorder::create(&files, &r)?
+            };
+            let mut role = PlantRole::new(&r);
+            let (rec, mut rep) = drive::<Futex, _, _>(a, &r, &mut role, rec)?;
+            rep.trajectory = rec.finish()?;
+            tracing::info!(
+                rows = rep.trajectory.rows,
+                took_s = rep.trajectory.render_s,
+                "trajectory.csv written"
+            );
+            rep.alive = role.alive().to_vec();
+            rep.controls_received = role.tally.controls_received;
+            rep.states_sent = role.tally.states_sent;
+            rep.rejected += role.tally.rejected;
+            rep.rejoined = role.tally.rejoined.clone();
+            write_report(&plant_report_path(&a.node.dir), &rep)?;
+            Ok(())
+        }
+        (false, FlavorArg::Socket) => bail!("--flavor socket is the floor's reference: it needs --null-work"),
+        (true, flavor) => {
+            let mut role = NullPlant::new(r.scenario.agents, r.steps);
+            match flavor {
+                FlavorArg::Futex => drive::<Futex, _, _>(a, &r, &mut role, NoRows),
+                FlavorArg::Socket => drive::<Socket, _, _>(a, &r, &mut role, NoRows),
+            }
+            .map(drop)
+        }
+    }
+}
+
+/// The plant's ports, start-up and step loop, whatever its work; hands back the rows and
+/// what it counted. The coordinator is told the loop is over before this returns (it waits
+/// for that), so what the caller writes after is off the clock of the loop.
+fn drive<F: Flavor, W: PlantWork, R: Rows>(
+    a: &PlantArgs,
+    r: &Resolved,
+    role: &mut W,
+    rec: R,
+) -> Result<(R, PlantReport)> {
     let n = r.scenario.agents;
-    let ep = Endpoint::open(&a.node.transport(&r), Role::Plant)?;
+    let ep = Endpoint::<F>::open_as(&a.node.transport(r), Role::Plant)?;
     let mut control = ep.subscriber(Topic::Control)?;
     let mut inbound = ep.subscriber(Topic::Controls)?;
     let states = ep.publisher(Topic::States)?;
@@ -104,13 +176,6 @@ pub fn run(a: &PlantArgs) -> Result<()> {
     wake.set_policy(a.node.wait_policy());
     let run = dstc_protocol::msg::run_tag(&a.node.run_id);
     let ex = Expect { run, agents: n as u32 };
-    let files = RunFiles::new(&a.node.dir);
-    let rec = if a.defer_trajectory {
-        // Rows are spooled as raw bits and formatted after the last step (`TrajectorySpool`).
-        TrajectoryRecorder::spooled(&files, &r)?
-    } else {
-        TrajectoryRecorder::create(&files, &r)?
-    };
     let mut ports = Ports {
         states,
         rec,
@@ -118,7 +183,6 @@ pub fn run(a: &PlantArgs) -> Result<()> {
         published: false,
     };
     let mut rep = PlantReport::default();
-    let mut role = PlantRole::new(&r);
     wait_start(a, &mut control, &mut wake, &ex, &mut rep)?;
     role.start(&mut ports)?;
     ports.flush(&coordinator)?;
@@ -135,7 +199,7 @@ pub fn run(a: &PlantArgs) -> Result<()> {
     loop {
         let k = role.step_index();
         let _step = tracing::debug_span!("step", k).entered();
-        if !collect_step(&mut io, &mut role, &mut ports, &mut suspicion, &mut rep)? {
+        if !collect_step(&mut io, role, &mut ports, &mut suspicion, &mut rep)? {
             tracing::warn!(step = k, "stopped before the end");
             rep.interrupted = true;
             break;
@@ -156,36 +220,24 @@ pub fn run(a: &PlantArgs) -> Result<()> {
         StatesMsg::encode(run, r.steps, StatesKind::Done, &[], &[], &[], b)
     })?;
     coordinator.notify()?;
-    rep.trajectory = ports.rec.finish()?;
-    tracing::info!(
-        rows = rep.trajectory.rows,
-        took_s = rep.trajectory.render_s,
-        "trajectory.csv written"
-    );
-    rep.alive = role.alive().to_vec();
-    rep.controls_received = role.tally.controls_received;
-    rep.states_sent = role.tally.states_sent;
-    rep.rejected += role.tally.rejected;
-    rep.rejoined = role.tally.rejoined.clone();
-    write_report(&plant_report_path(&a.node.dir), &rep)?;
-    Ok(())
+    Ok((ports.rec, rep))
 }
 
 /// What the step loop reads and waits on.
-struct Io<'a> {
+struct Io<'a, F: Flavor> {
     a: &'a PlantArgs,
     ex: Expect,
-    control: &'a mut Subscriber,
-    inbound: &'a mut Subscriber,
-    wake: &'a mut Waiter,
-    coordinator: &'a Notifier,
+    control: &'a mut Subscriber<F>,
+    inbound: &'a mut Subscriber<F>,
+    wake: &'a mut Waiter<F>,
+    coordinator: &'a Notifier<F>,
 }
 
 /// Waits for the coordinator's start.
-fn wait_start(
+fn wait_start<F: Flavor>(
     a: &PlantArgs,
-    control: &mut Subscriber,
-    wake: &mut Waiter,
+    control: &mut Subscriber<F>,
+    wake: &mut Waiter<F>,
     ex: &Expect,
     rep: &mut PlantReport,
 ) -> Result<()> {
@@ -210,10 +262,10 @@ fn wait_start(
 /// Takes the commands and controls of the role's step until every UAV has its control:
 /// a control still missing a suspicion window after the release makes the plant ask
 /// iceoryx2 which nodes are dead. Returns false if the run was stopped.
-fn collect_step(
-    io: &mut Io<'_>,
-    role: &mut PlantRole,
-    ports: &mut Ports,
+fn collect_step<F: Flavor, W: PlantWork, R: Rows>(
+    io: &mut Io<'_, F>,
+    role: &mut W,
+    ports: &mut Ports<F, R>,
     suspicion: &mut Suspicion,
     rep: &mut PlantReport,
 ) -> Result<bool> {
@@ -251,7 +303,7 @@ fn collect_step(
             backoff = (backoff * 2).min(MAX_BACKOFF);
             next_check = Some(now + backoff);
             checked = true;
-            if check_dead(io.a, role, rep, k)? == 0 {
+            if check_dead::<F, W>(io.a, role, rep, k)? == 0 {
                 suspicion.false_alarm();
             }
             if role.complete() {
@@ -280,10 +332,10 @@ fn collect_step(
 
 /// Drains the control topic into the role (its buffer holds a few steps, so it is drained
 /// every step); the release of the step starts the suspicion clock.
-fn drain_commands(
-    io: &mut Io<'_>,
-    role: &mut PlantRole,
-    ports: &mut Ports,
+fn drain_commands<F: Flavor, W: PlantWork, R: Rows>(
+    io: &mut Io<'_, F>,
+    role: &mut W,
+    ports: &mut Ports<F, R>,
     rep: &mut PlantReport,
     released: &mut Option<Instant>,
     deadline: &mut Instant,
@@ -308,10 +360,10 @@ fn drain_commands(
 
 /// Asks iceoryx2 which of the agents still missing are dead, and tells the role. Returns how
 /// many were found dead; errors if the coordinator is.
-fn check_dead(a: &PlantArgs, role: &mut PlantRole, rep: &mut PlantReport, k: u64) -> Result<usize> {
+fn check_dead<F: Flavor, W: PlantWork>(a: &PlantArgs, role: &mut W, rep: &mut PlantReport, k: u64) -> Result<usize> {
     let missing: Vec<u32> = role.missing().collect();
     let t_check = Instant::now();
-    let confirmed = confirm_dead(&a.node.run_id, &missing)?;
+    let confirmed = confirm_dead::<F>(&a.node.run_id, &missing)?;
     tracing::debug!(
         step = k,
         ?missing,
@@ -331,7 +383,7 @@ fn check_dead(a: &PlantArgs, role: &mut PlantRole, rep: &mut PlantReport, k: u64
     if !confirmed.is_empty() {
         // Now remove what the dead left (its subscribers would fill up and block every
         // publisher within a few steps); slower, so after the detection.
-        dead_nodes(&a.node.run_id)?;
+        dead_nodes_as::<F>(&a.node.run_id)?;
     }
     Ok(confirmed.len())
 }

@@ -34,6 +34,34 @@ pub struct NodeArgs {
     /// Agent controllers hosted per agent process (`swarm run --agents-per-process`).
     #[arg(long, default_value_t = 1, value_name = "K")]
     pub agents_per_process: usize,
+    /// Internal (the IPC floor of `swarm bench`): run this role's null work — the same ports,
+    /// messages and sizes, no physics, no controller, no files.
+    #[arg(long, hide = true)]
+    pub null_work: bool,
+    /// Internal: the iceoryx2 service type of every process of the run (`socket` only with
+    /// --null-work, for the floor on stock iceoryx2).
+    #[arg(long, hide = true, value_enum, default_value_t = FlavorArg::Futex)]
+    pub flavor: FlavorArg,
+}
+
+/// `--flavor`: which `dstc_transport::Flavor` carries the run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum FlavorArg {
+    /// `dstc_transport::Futex`, the transport of `swarm run`.
+    Futex,
+    /// `dstc_transport::Socket`, iceoryx2's stock service (a reference).
+    Socket,
+}
+
+impl FlavorArg {
+    /// As the flag spells it (`dstc_transport::Flavor::NAME`).
+    pub fn name(self) -> &'static str {
+        use dstc_transport::Flavor;
+        match self {
+            FlavorArg::Futex => dstc_transport::Futex::NAME,
+            FlavorArg::Socket => dstc_transport::Socket::NAME,
+        }
+    }
 }
 
 impl NodeArgs {

@@ -205,7 +205,12 @@ fn sweep_orphan_node_dirs(min_age: Duration) {
 /// Names of the dead nodes of `run_id`, without touching their resources (fast: for
 /// confirming a death inside the step loop; the launcher cleans up after the run).
 pub fn list_dead_nodes(run_id: &str) -> Result<Vec<String>, TransportError> {
-    scan::<Futex>(run_id, Mode::ListDead)
+    list_dead_nodes_as::<Futex>(run_id)
+}
+
+/// [`list_dead_nodes`] of a run on the service type `F`.
+pub fn list_dead_nodes_as<F: Flavor>(run_id: &str) -> Result<Vec<String>, TransportError> {
+    scan::<F>(run_id, Mode::ListDead)
 }
 
 /// Names of the live nodes of `run_id`, sorted.

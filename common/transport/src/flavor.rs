@@ -1,6 +1,7 @@
 //! Which iceoryx2 service type carries the transport. Every process of a run must use the
-//! same one; the real processes always use [`Futex`], `swarm-floor --trigger socket` measures
-//! [`Socket`] as a reference (docs/transport.md, "The trigger").
+//! same one; the real processes always use [`Futex`], the IPC floor of `swarm bench` (the
+//! processes' null work) measures [`Socket`] as a reference with `--flavor socket`
+//! (docs/transport.md, "The trigger").
 
 /// An iceoryx2 service type for the transport (sealed: [`Futex`] or [`Socket`]).
 pub trait Flavor: sealed::Sealed + Send + 'static {

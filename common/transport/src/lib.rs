@@ -64,8 +64,8 @@ mod signals;
 mod tests;
 
 pub use admin::{
-    cleanup_run, cleanup_run_as, dead_nodes, dead_nodes_as, list_dead_nodes, live_nodes, sweep_nodes_of,
-    sweep_service_records_of,
+    cleanup_run, cleanup_run_as, dead_nodes, dead_nodes_as, list_dead_nodes, list_dead_nodes_as, live_nodes,
+    sweep_nodes_of, sweep_service_records_of,
 };
 pub use config::{validate_run_id, TransportConfig, MAX_RUN_ID_LEN};
 pub use error::TransportError;

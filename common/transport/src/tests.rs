@@ -167,7 +167,7 @@ fn notify_wakes_a_waiter() {
     notify_wakes_a_waiter_on::<Futex>("wake");
 }
 
-/// The same on iceoryx2's stock service (the `swarm-floor --trigger socket` reference), and a
+/// The same on iceoryx2's stock service (the floor's `--flavor socket` reference), and a
 /// sample across it: the seam's generic code runs on either flavour, and a clean run leaves
 /// nothing for `cleanup_run_as` to remove.
 #[test]
