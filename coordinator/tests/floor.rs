@@ -1,11 +1,33 @@
-//! `swarm-floor`: the IPC floor carries the broadcast hops it is told to.
+//! The IPC floor — the coordinator, the plant and the agents with their null work
+//! (`--null-work`), launched by `swarm bench --floor-run` as `swarm run` launches them —
+//! carries the broadcast hops it is told to. Needs the workspace's binaries next to this
+//! package's (`cargo build --workspace`, or `cargo test --workspace`).
 
-use std::process::Command;
+use std::path::PathBuf;
+use std::process::{Command, Output};
 
-const FLOOR: &str = env!("CARGO_BIN_EXE_swarm-floor");
+/// `swarm`, next to `swarm-coordinator`.
+fn swarm() -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_BIN_EXE_swarm-coordinator")).with_file_name("swarm");
+    assert!(
+        p.exists(),
+        "{} is missing: build the workspace's binaries first (cargo build --workspace)",
+        p.display()
+    );
+    p
+}
+
+/// `swarm bench --floor-run` with `args`.
+fn floor(args: &[&str]) -> Output {
+    Command::new(swarm())
+        .args(["bench", "--floor-run"])
+        .args(args)
+        .output()
+        .expect("swarm runs")
+}
 
 fn run(args: &[&str]) -> serde_json::Value {
-    let o = Command::new(FLOOR).args(args).output().expect("swarm-floor runs");
+    let o = floor(args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
     serde_json::from_str(out.lines().last().expect("a result line")).expect("JSON")
@@ -80,7 +102,7 @@ fn real_lens(run: u64) -> (u64, u64) {
 fn no_broadcasts_by_default_and_bad_graphs_are_refused() {
     let v = run(&["--agents", "3", "--steps", "50", "--warmup", "0", "--topology", "star"]);
     assert_eq!(v["broadcasts"], 0);
-    let o = Command::new(FLOOR).args(["--topology", "edges"]).output().unwrap();
+    let o = floor(&["--agents", "3", "--topology", "edges"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("edges"));
 }
@@ -88,7 +110,7 @@ fn no_broadcasts_by_default_and_bad_graphs_are_refused() {
 #[test]
 fn bad_sizes_are_refused_in_one_line_before_anything_starts() {
     for args in [["--agents", "0"], ["--agents", "5000"], ["--steps", "0"]] {
-        let o = Command::new(FLOOR).args(args).output().expect("swarm-floor runs");
+        let o = floor(&args);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
@@ -142,10 +164,7 @@ fn agents_grouped_per_process_carry_the_same_hops() {
         "{v}"
     );
     for k in ["0", "8"] {
-        let o = Command::new(FLOOR)
-            .args(["--agents", "7", "--agents-per-process", k])
-            .output()
-            .expect("swarm-floor runs");
+        let o = floor(&["--agents", "7", "--agents-per-process", k]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{k}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{k}: {err}");

@@ -45,7 +45,7 @@ struct Respawn {
 }
 
 /// A child process of the run.
-struct Proc {
+pub(crate) struct Proc {
     name: String,
     child: Child,
     status: Option<std::process::ExitStatus>,
@@ -85,6 +85,11 @@ impl Proc {
         self.status = Some(st);
         self.exited_unix_s = node::unix_s();
         Ok(Some(st))
+    }
+
+    /// Its stdout, if piped and not taken yet: the caller reads it instead of the supervisor.
+    pub(crate) fn take_stdout(&mut self) -> Option<std::process::ChildStdout> {
+        self.child.stdout.take()
     }
 
     /// SIGKILL and reap.
@@ -164,6 +169,231 @@ fn signal(p: &Proc, sig: i32) {
     }
 }
 
+/// One process of a run before it is started: its name (`coordinator`, `plant`, `agent-<id>`
+/// or `agents-<first>-<last>`), its binary and its arguments.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Spec {
+    pub name: String,
+    pub bin: PathBuf,
+    pub args: Vec<String>,
+}
+
+/// The binaries of a run's processes.
+pub(crate) struct Bins {
+    pub coordinator: PathBuf,
+    pub plant: PathBuf,
+    pub agent: PathBuf,
+}
+
+impl Bins {
+    /// The workspace's binaries, next to `swarm`.
+    pub(crate) fn find() -> Result<Self, Failure> {
+        Ok(Self {
+            coordinator: binary("swarm-coordinator")?,
+            plant: binary("swarm-plant")?,
+            agent: binary("swarm-agent")?,
+        })
+    }
+}
+
+/// The placement flags of the process with index `i` (coordinator 0, plant 1, agent id →
+/// id + 1, or agent process g → g + 2 with several agents per process).
+pub(crate) type Place = Box<dyn Fn(usize) -> Vec<String>>;
+
+/// `--spin-us` and, if the placement pins, `--pin-cpu` per process index.
+pub(crate) fn placer(placement: node::Placement, spin_us: u64, cpus: Vec<usize>) -> Place {
+    Box::new(move |i: usize| -> Vec<String> {
+        let mut v = vec!["--spin-us".to_string(), spin_us.to_string()];
+        if let Some(cpu) = placement.cpu_for(i, &cpus) {
+            v.extend(["--pin-cpu".to_string(), cpu.to_string()]);
+        }
+        v
+    })
+}
+
+/// The arguments every process of a run gets.
+fn common_args(run_id: &str, scenario: &Path, dir: &Path, step_timeout_ms: u64, per: usize, n: usize) -> Vec<String> {
+    vec![
+        "--run-id".to_string(),
+        run_id.to_string(),
+        "--scenario".into(),
+        scenario.display().to_string(),
+        "--dir".into(),
+        dir.display().to_string(),
+        "--step-timeout-ms".into(),
+        step_timeout_ms.to_string(),
+        "--agents-per-process".into(),
+        per.max(1).to_string(),
+        // Start-up opens O(N·degree) services: 30 s, plus 60 ms per UAV beyond 100.
+        "--startup-timeout-ms".into(),
+        (30_000 + 60 * n.saturating_sub(100) as u64).to_string(),
+    ]
+}
+
+/// The processes of a run of `n` UAVs, `per` agents per agent process: the coordinator, the
+/// plant, then one process per agent, or per K agents (`--agents-per-process`).
+pub(crate) fn specs(
+    n: usize,
+    per: usize,
+    bins: &Bins,
+    common: &[String],
+    place: &dyn Fn(usize) -> Vec<String>,
+) -> Vec<Spec> {
+    let with = |mut args: Vec<String>, i: usize| {
+        args.extend(common.iter().cloned());
+        args.extend(place(i));
+        args
+    };
+    let mut v = vec![
+        Spec {
+            name: "coordinator".into(),
+            bin: bins.coordinator.clone(),
+            args: with(vec![], 0),
+        },
+        Spec {
+            name: "plant".into(),
+            bin: bins.plant.clone(),
+            args: with(vec![], 1),
+        },
+    ];
+    let k_per = per.max(1);
+    for (g, first) in (1..=n).step_by(k_per).enumerate() {
+        let count = k_per.min(n + 1 - first);
+        let args = vec![
+            "--id".to_string(),
+            first.to_string(),
+            "--count".into(),
+            count.to_string(),
+        ];
+        let name = if k_per == 1 {
+            format!("agent-{first}")
+        } else {
+            format!("agents-{first}-{}", first + count - 1)
+        };
+        v.push(Spec {
+            name,
+            bin: bins.agent.clone(),
+            args: with(args, if k_per == 1 { first + 1 } else { g + 2 }),
+        });
+    }
+    v
+}
+
+/// What starting the processes of a run takes, the same for a real run and for the IPC floor
+/// (`--null-work`): the run id, the logs, and one [`Spec`] per process — coordinator, plant,
+/// agent processes — to which a caller adds its role flags before [`Launch::spawn`].
+pub(crate) struct Launch {
+    pub run_id: String,
+    pub specs: Vec<Spec>,
+    respawn: Respawn,
+}
+
+impl Launch {
+    /// Writes the scenario of `r` into `dir`, creates `dir/logs` and lays out the processes.
+    pub(crate) fn new(
+        r: &Resolved,
+        dir: &Path,
+        step_timeout_ms: u64,
+        per: usize,
+        place: Place,
+    ) -> Result<Self, Failure> {
+        let n = r.scenario.agents;
+        let bins = Bins::find()?;
+        let scenario_file = dir.join("scenario.toml");
+        std::fs::write(
+            &scenario_file,
+            r.scenario.to_toml().map_err(|e| Failure::Run(e.to_string()))?,
+        )?;
+        let logs = dir.join("logs");
+        std::fs::create_dir_all(&logs)?;
+        let run_id = new_run_id();
+        let common = common_args(&run_id, &scenario_file, dir, step_timeout_ms, per, n);
+        let specs = specs(n, per, &bins, &common, &place);
+        Ok(Self {
+            run_id,
+            specs,
+            respawn: Respawn {
+                bin: bins.agent,
+                common,
+                place,
+                logs,
+            },
+        })
+    }
+
+    /// Starts every process in order (the coordinator with its stdin and stdout piped); on a
+    /// failure the ones started are in `procs`, for [`Launch::tear_down`].
+    pub(crate) fn spawn(&self, procs: &mut Vec<Proc>) -> Result<(), Failure> {
+        for (i, s) in self.specs.iter().enumerate() {
+            procs.push(spawn(&s.name, &s.bin, &s.args, &self.respawn.logs, i == 0)?);
+        }
+        Ok(())
+    }
+
+    /// Supervises a run with no kills, restarts or progress bar (the floor) until every process
+    /// has ended; returns the first failure.
+    pub(crate) fn supervise(
+        &self,
+        procs: &mut Vec<Proc>,
+        interrupted: &Arc<AtomicBool>,
+    ) -> Result<Option<String>, Failure> {
+        let mut kills = KillLog::default();
+        supervise(
+            procs,
+            &[],
+            &[],
+            &self.respawn,
+            &mut kills,
+            interrupted,
+            None,
+            STOP_GRACE,
+        )
+    }
+
+    /// Whatever happened: nobody survives, everybody is reaped, the run's shared memory (of the
+    /// service type `flavor`) goes.
+    pub(crate) fn tear_down(&self, procs: &mut [Proc], flavor: node::FlavorArg) {
+        for p in procs.iter_mut() {
+            p.kill_and_reap();
+        }
+        let cleaned = match flavor {
+            node::FlavorArg::Futex => dstc_transport::cleanup_run(&self.run_id),
+            node::FlavorArg::Socket => dstc_transport::cleanup_run_as::<dstc_transport::Socket>(&self.run_id),
+        };
+        if let Err(e) = cleaned {
+            tracing::warn!("cleaning the run's iceoryx2 resources: {e}");
+        }
+        // Every child is reaped: whatever their nodes left behind can go.
+        let pids: Vec<u32> = procs.iter().map(|p| p.child.id()).collect();
+        dstc_transport::sweep_nodes_of(&pids);
+        dstc_transport::sweep_service_records_of(&self.run_id);
+    }
+}
+
+/// The coordinator's flags of a real run: pacing, the pauses of `--kill`, the rejoins of
+/// `--restart`.
+fn coordinator_args(opt: &MultiOptions) -> Vec<String> {
+    let mut v = vec!["--realtime".to_string(), opt.realtime.to_string()];
+    let mut pauses: Vec<u64> = opt.kills.iter().map(|k| k.step).collect();
+    pauses.sort_unstable();
+    pauses.dedup();
+    if !pauses.is_empty() {
+        v.push("--pause-at".into());
+        v.push(pauses.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(","));
+    }
+    if !opt.restarts.is_empty() {
+        v.push("--rejoin-at".into());
+        v.push(
+            opt.restarts
+                .iter()
+                .map(|x| format!("{}:{}", x.step, x.agent))
+                .collect::<Vec<_>>()
+                .join(","),
+        );
+    }
+    v
+}
+
 /// Runs the scenario across processes, writing into `dir`. Returns the summary.
 pub fn run(
     r: &Resolved,
@@ -180,123 +410,29 @@ pub fn run(
             "comm_delay_steps = 0 needs --in-process (across processes a broadcast is used from the next step)".into(),
         ));
     }
-    let (agent_bin, plant_bin, coord_bin) = (
-        binary("swarm-agent")?,
-        binary("swarm-plant")?,
-        binary("swarm-coordinator")?,
-    );
-    let scenario_file = dir.join("scenario.toml");
-    std::fs::write(&scenario_file, s.to_toml().map_err(|e| Failure::Run(e.to_string()))?)?;
-    let logs = dir.join("logs");
-    std::fs::create_dir_all(&logs)?;
-    let run_id = new_run_id();
-    let common_args = vec![
-        "--run-id".to_string(),
-        run_id.clone(),
-        "--scenario".into(),
-        scenario_file.display().to_string(),
-        "--dir".into(),
-        dir.display().to_string(),
-        "--step-timeout-ms".into(),
-        opt.step_timeout_ms.to_string(),
-        "--agents-per-process".into(),
-        opt.agents_per_process.max(1).to_string(),
-        // Start-up opens O(N·degree) services: 30 s, plus 60 ms per UAV beyond 100.
-        "--startup-timeout-ms".into(),
-        (30_000 + 60 * n.saturating_sub(100) as u64).to_string(),
-    ];
     let cpus = node::allowed_cpus().unwrap_or_else(|_| vec![0]);
-    // Process index: coordinator 0, plant 1, agent id → id + 1.
-    let (placement, spin_us) = (opt.placement, opt.spin_us);
-    let place = move |i: usize| -> Vec<String> {
-        let mut v = vec!["--spin-us".to_string(), spin_us.to_string()];
-        if let Some(cpu) = placement.cpu_for(i, &cpus) {
-            v.extend(["--pin-cpu".to_string(), cpu.to_string()]);
-        }
-        v
-    };
+    let place = placer(opt.placement, opt.spin_us, cpus);
+    let mut launch = Launch::new(r, dir, opt.step_timeout_ms, opt.agents_per_process, place)?;
+    launch.specs[0].args.extend(coordinator_args(opt));
+    if opt.trajectory_writes == node::TrajectoryWrites::Deferred {
+        launch.specs[1].args.push("--defer-trajectory".into());
+    }
     let spawn_unix = node::unix_s();
     let mut procs = Vec::with_capacity(n + 2);
-    let mut coord_args = vec!["--realtime".to_string(), opt.realtime.to_string()];
-    let mut pauses: Vec<u64> = opt.kills.iter().map(|k| k.step).collect();
-    pauses.sort_unstable();
-    pauses.dedup();
-    if !pauses.is_empty() {
-        coord_args.push("--pause-at".into());
-        coord_args.push(pauses.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(","));
-    }
-    if !opt.restarts.is_empty() {
-        coord_args.push("--rejoin-at".into());
-        coord_args.push(
-            opt.restarts
-                .iter()
-                .map(|x| format!("{}:{}", x.step, x.agent))
-                .collect::<Vec<_>>()
-                .join(","),
-        );
-    }
-    coord_args.extend(common_args.iter().cloned());
-    coord_args.extend(place(0));
-    let mut plant_args = common_args.clone();
-    plant_args.extend(place(1));
-    if opt.trajectory_writes == node::TrajectoryWrites::Deferred {
-        plant_args.push("--defer-trajectory".into());
-    }
-    let started = (|| -> Result<(), Failure> {
-        procs.push(spawn("coordinator", &coord_bin, &coord_args, &logs, true)?);
-        procs.push(spawn("plant", &plant_bin, &plant_args, &logs, false)?);
-        // One process per agent, or K agents per process (`--agents-per-process`).
-        let k_per = opt.agents_per_process.max(1);
-        for (g, first) in (1..=n).step_by(k_per).enumerate() {
-            let count = k_per.min(n + 1 - first);
-            let mut args = vec![
-                "--id".to_string(),
-                first.to_string(),
-                "--count".into(),
-                count.to_string(),
-            ];
-            args.extend(common_args.iter().cloned());
-            args.extend(place(if k_per == 1 { first + 1 } else { g + 2 }));
-            let name = if k_per == 1 {
-                format!("agent-{first}")
-            } else {
-                format!("agents-{first}-{}", first + count - 1)
-            };
-            procs.push(spawn(&name, &agent_bin, &args, &logs, false)?);
-        }
-        Ok(())
-    })();
     let mut kills = KillLog::default();
-    let respawn = Respawn {
-        bin: agent_bin.clone(),
-        common: common_args.clone(),
-        place: Box::new(place),
-        logs: logs.clone(),
-    };
-    let outcome = match started {
-        Ok(()) => supervise(
+    let outcome = launch.spawn(&mut procs).and_then(|()| {
+        supervise(
             &mut procs,
             &opt.kills,
             &opt.restarts,
-            &respawn,
+            &launch.respawn,
             &mut kills,
             interrupted,
             progress.as_ref(),
             plant_grace(r, opt.trajectory_writes),
-        ),
-        Err(e) => Err(e),
-    };
-    // Whatever happened: nobody survives, everybody is reaped, the run's shared memory goes.
-    for p in procs.iter_mut() {
-        p.kill_and_reap();
-    }
-    if let Err(e) = dstc_transport::cleanup_run(&run_id) {
-        tracing::warn!("cleaning the run's iceoryx2 resources: {e}");
-    }
-    // Every child is reaped: whatever their nodes left behind can go.
-    let pids: Vec<u32> = procs.iter().map(|p| p.child.id()).collect();
-    dstc_transport::sweep_nodes_of(&pids);
-    dstc_transport::sweep_service_records_of(&run_id);
+        )
+    });
+    launch.tear_down(&mut procs, node::FlavorArg::Futex);
     let first_failure = outcome?;
     // Agents that ended by themselves before the end: when, for the detection latency.
     for p in procs.iter() {
@@ -572,7 +708,7 @@ fn some_child_exited() -> bool {
 const SHOWN_AGENT_ERRORS: usize = 3;
 
 /// The last `swarm-…` error line of process `name`'s log in the directory `logs`.
-fn last_error_line(logs: &Path, name: &str) -> Option<String> {
+pub(crate) fn last_error_line(logs: &Path, name: &str) -> Option<String> {
     let text = std::fs::read_to_string(logs.join(format!("{name}.log"))).ok()?;
     text.lines()
         .rev()

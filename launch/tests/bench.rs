@@ -9,7 +9,7 @@ use support::{json, scratch, swarm, swarm_ok, SWARM};
 
 fn require_binaries() {
     let dir = Path::new(SWARM).parent().unwrap();
-    for b in ["swarm-floor", "swarm-agent", "swarm-plant", "swarm-coordinator"] {
+    for b in ["swarm-agent", "swarm-plant", "swarm-coordinator"] {
         assert!(
             dir.join(b).exists(),
             "{b} is missing next to {SWARM}: run `cargo build --release --workspace` first"
@@ -227,6 +227,99 @@ fn grouped_agents_are_measured_against_a_grouped_floor() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("host up to 2 agents per agent process"), "{text}");
     assert!(text.contains("N = 3, per step, 2 agents per process"), "{text}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Encoded bytes of a real control and broadcast of agent 1 and of the states of `n` UAVs at
+/// step 1000 in a run tagged `run`, as the drivers put them on the wire.
+fn real_lens(run: u64, n: usize) -> [usize; 3] {
+    use dstc_protocol::msg::{AgentMsg, ControlsMsg, Header, StatesKind, StatesMsg};
+    let mut buf = vec![0u8; StatesMsg::max_len(n) + 4096];
+    let header = Header {
+        run,
+        step: 1000,
+        sender: 1,
+    };
+    let control = ControlsMsg {
+        header,
+        controls: Default::default(),
+        telemetry: Default::default(),
+        violation: None,
+    }
+    .encode(&mut buf)
+    .unwrap();
+    let b = dstc_core::control::Broadcast {
+        uav: 1,
+        step: 1000,
+        mask: 0b0101,
+        values: [1.5; 4],
+    };
+    let broadcast = AgentMsg::broadcast(run, &b).encode(&mut buf).unwrap();
+    let states = vec![dstc_core::model::UavState::from_array(&[1.0; 12]); n];
+    let quiet = vec![true; n];
+    let states = StatesMsg::encode(run, 1000, StatesKind::States, &states, &[], &quiet, &mut buf).unwrap();
+    [control, broadcast, states]
+}
+
+#[test]
+fn a_floor_starts_the_processes_of_the_real_run_and_sends_samples_of_its_sizes() {
+    require_binaries();
+    let d = scratch("bench", "same-shape");
+    let out = d.join("run");
+    // 7 UAVs, 3 per process: agent processes of 3, 3 and 1.
+    swarm_ok(&[
+        "run",
+        "--quiet",
+        "--agents",
+        "7",
+        "--agents-per-process",
+        "3",
+        "--t-end",
+        "0.05",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = support::summary(&out);
+    let names = |v: &serde_json::Value, key: &str| -> Vec<String> {
+        v[key]
+            .as_array()
+            .unwrap_or_else(|| panic!("no {key} in {v}"))
+            .iter()
+            .map(|p| p.get("name").unwrap_or(p).as_str().unwrap().to_string())
+            .collect()
+    };
+    let real = names(&s, "processes");
+    let o = swarm_ok(&[
+        "bench",
+        "--floor-run",
+        "--agents",
+        "7",
+        "--agents-per-process",
+        "3",
+        "--steps",
+        "20",
+        "--warmup",
+        "0",
+        "--broadcast-every",
+        "2",
+    ]);
+    let line = String::from_utf8_lossy(&o.stdout);
+    let f: serde_json::Value = serde_json::from_str(line.lines().last().unwrap()).unwrap();
+    assert_eq!(real, names(&f, "processes"), "{f}");
+    assert_eq!(real.len(), 2 + 3, "{real:?}");
+    // The samples of the floor are as long as the real ones (a run tag's varint takes 1–10
+    // bytes; nothing else in them varies in length).
+    let (lo, hi) = (real_lens(0, 7), real_lens(u64::MAX, 7));
+    for (i, key) in ["control_bytes", "broadcast_bytes", "states_bytes"].iter().enumerate() {
+        let got = f[key].as_u64().unwrap() as usize;
+        assert!(
+            (lo[i]..=hi[i]).contains(&got),
+            "{key}: {got} not in {}..={}",
+            lo[i],
+            hi[i]
+        );
+        assert_eq!(hi[i] - lo[i], 9, "{key}: only the tag varies");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -13,7 +13,7 @@ use crate::Failure;
 
 /// What wait4(2) reported for a child. It covers the child and every descendant it reaped
 /// itself (the kernel folds those into the child's usage), so for `swarm run` and
-/// `swarm-floor` it is the whole process tree.
+/// `swarm bench --floor-run` it is the whole process tree.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Usage {
     pub user_s: f64,
@@ -62,8 +62,9 @@ const GRACE: Duration = Duration::from_secs(5);
 /// running at the deadline (or at Ctrl-C) is stopped and reaped, and that is an error naming
 /// `what`.
 pub fn run(mut cmd: Command, what: &str, deadline: Duration) -> Result<Finished, Failure> {
-    // Own process group: a timeout can stop the child and everything it started (swarm-floor's
-    // children stay in its group), and a terminal's Ctrl-C reaches only `swarm bench`.
+    // Own process group: a timeout can stop the child (which stops what it started: a run's
+    // processes have groups of their own and die with their launcher), and a terminal's
+    // Ctrl-C reaches only `swarm bench`.
     cmd.process_group(0)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())

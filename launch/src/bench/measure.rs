@@ -1,5 +1,6 @@
 //! One measurement of each mode: the in-process run (compute only, in a child `swarm bench`
-//! so its RSS and CPU time are its own), `swarm run` across processes, and `swarm-floor`.
+//! so its RSS and CPU time are its own), `swarm run` across processes, and the IPC floor (in
+//! a child `swarm bench --floor-run`, likewise).
 
 use std::path::Path;
 use std::process::Command;
@@ -12,6 +13,7 @@ use dstc_rundir::output::Summary;
 use serde::{Deserialize, Serialize};
 
 use super::child::{self, Finished};
+use super::floor::FloorLine;
 use super::policy::Policy;
 use crate::Failure;
 
@@ -346,18 +348,8 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
     })
 }
 
-/// The floor's output line.
-#[derive(Debug, Deserialize)]
-struct FloorLine {
-    agents_per_process: usize,
-    steps: u64,
-    us_per_step: f64,
-    p50_us: f64,
-    p99_us: f64,
-}
-
-/// Untimed steps the floor runs first (its default).
-const FLOOR_WARMUP_STEPS: u64 = 200;
+/// Untimed steps the floor runs first.
+const FLOOR_WARMUP_STEPS: u64 = super::floor::WARMUP_STEPS;
 
 /// Every how many steps each floor agent publishes a broadcast so that the floor carries as
 /// many broadcast samples per step as a multi-process run that received `samples` over its
@@ -369,24 +361,33 @@ pub fn broadcast_every(agents: usize, steps: u64, samples: u64) -> u64 {
     ((agents as f64 * (steps + 1) as f64 / samples as f64).round() as u64).max(1)
 }
 
-/// `swarm-floor --agents N --steps S` with the same policy and graph: the same hops (with a
-/// broadcast every `broadcast_every` steps per agent), no physics.
-pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode) -> Result<Sample, Failure> {
-    let trigger = mode
-        .floor_trigger()
+/// `swarm bench --floor-run` of N agents and S timed steps with the same policy and graph:
+/// the run's processes with their null work (the same hops, a broadcast every
+/// `broadcast_every` steps per agent), no physics. Its scratch directory is removed afterwards.
+pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode, scratch: &Path) -> Result<Sample, Failure> {
+    let flavor = mode
+        .floor_flavor()
         .ok_or_else(|| Failure::Run(format!("{} is not a floor", mode.name())))?;
     let probe = Probe::start();
-    let mut cmd = Command::new(crate::multi::binary("swarm-floor")?);
-    cmd.args(["--agents", &c.agents.to_string(), "--steps", &c.steps.to_string()])
+    let dir = scratch.join(format!("floor-{}-{}-{}", c.agents, p.label(), flavor.name()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut cmd = Command::new(std::env::current_exe()?);
+    cmd.args(["bench", "--floor-run", "--agents", &c.agents.to_string()])
+        .args(["--steps", &c.steps.to_string()])
         .args(["--agents-per-process", &c.agents_per_process.to_string()])
         .args(["--warmup", &FLOOR_WARMUP_STEPS.to_string()])
-        // The scenario's own graph for N = 3 is the paper's star.
-        .args(["--topology", &c.topology_flag().unwrap_or_else(|| "star".into())])
         .args(["--broadcast-every", &broadcast_every.to_string()])
-        .args(p.floor_args())
-        .args(["--trigger", trigger]);
-    let what = format!("swarm-floor --trigger {trigger} of {} agents ({})", c.agents, p.label());
-    let f = checked(child::run(cmd, &what, c.deadline)?, &what)?;
+        .args(p.run_args())
+        .args(["--flavor", flavor.name()])
+        .arg("--out")
+        .arg(&dir);
+    if let Some(t) = c.topology_flag() {
+        cmd.args(["--topology", &t]);
+    }
+    let what = format!("floor ({}) of {} agents ({})", flavor.name(), c.agents, p.label());
+    let res = child::run(cmd, &what, c.deadline).and_then(|f| checked(f, &what));
+    let _ = std::fs::remove_dir_all(&dir);
+    let f = res?;
     let line: FloorLine = f
         .stdout
         .lines()

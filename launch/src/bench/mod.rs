@@ -1,11 +1,13 @@
 //! `swarm bench`: µs per step of the same scenario in-process (compute only), across
-//! processes (`swarm run`) and on the bare IPC floor (`swarm-floor`: the same hops and
-//! broadcast services at the same broadcast rate, no physics) — on our transport, and on
-//! iceoryx2's stock service for reference — for several N, side by side on one machine; with
-//! `--policy-sweep` under every placement × wait policy. Writes bench.json, bench.csv and
-//! bench-steps.svg/png into `--out`.
+//! processes (`swarm run`) and on the IPC floor (`floor`: the same processes, launched the
+//! same way, running their roles' null work — the same hops, messages and broadcast services
+//! at the same broadcast rate, no physics) — on our transport, and on iceoryx2's stock service
+//! for reference — for several N, side by side on one machine; with `--policy-sweep` under
+//! every placement × wait policy. Writes bench.json, bench.csv and bench-steps.svg/png into
+//! `--out`.
 
 mod child;
+mod floor;
 mod measure;
 mod plot;
 pub mod policy;
@@ -18,7 +20,7 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
-use dstc_transport::{Flavor, Futex, Socket};
+use dstc_node::FlavorArg;
 use serde::Serialize;
 
 use crate::cli::{PlacementArg, WaitArg};
@@ -92,6 +94,23 @@ pub struct BenchArgs {
     /// Internal: the CPU of --switch-probe-child.
     #[arg(long, hide = true)]
     pub probe_cpu: Option<usize>,
+    /// Internal: run one IPC floor of one N (the run's processes with their null work, in the
+    /// --out directory or a temporary one) and print its result as JSON.
+    #[arg(long, hide = true)]
+    pub floor_run: bool,
+    /// Internal, --floor-run: timed steps (default 6000).
+    #[arg(long, hide = true)]
+    pub steps: Option<u64>,
+    /// Internal, --floor-run: untimed steps before them (default 200).
+    #[arg(long, hide = true)]
+    pub warmup: Option<u64>,
+    /// Internal, --floor-run: every agent broadcasts every this many steps, staggered by id (0:
+    /// never).
+    #[arg(long, hide = true, default_value_t = 0)]
+    pub broadcast_every: u64,
+    /// Internal, --floor-run: the iceoryx2 service type, futex or socket.
+    #[arg(long, hide = true, value_enum, default_value_t = FlavorArg::Futex)]
+    pub flavor: FlavorArg,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, ValueEnum, Serialize)]
@@ -99,9 +118,9 @@ pub struct BenchArgs {
 pub enum Mode {
     InProcess,
     MultiProcess,
-    /// `swarm-floor` on the transport of `swarm run` (the floor the targets compare with).
+    /// The IPC floor on the transport of `swarm run` (the floor the targets compare with).
     Floor,
-    /// `swarm-floor --trigger socket`: iceoryx2 0.10's stock `ipc::Service`.
+    /// The same floor on iceoryx2 0.10's stock `ipc::Service` (`--flavor socket`).
     FloorSocket,
 }
 
@@ -123,11 +142,11 @@ impl Mode {
         }
     }
 
-    /// The `swarm-floor --trigger` of a floor mode.
-    pub fn floor_trigger(self) -> Option<&'static str> {
+    /// The transport flavour (`--flavor`) of a floor mode.
+    pub fn floor_flavor(self) -> Option<FlavorArg> {
         match self {
-            Mode::Floor => Some(<Futex as Flavor>::NAME),
-            Mode::FloorSocket => Some(<Socket as Flavor>::NAME),
+            Mode::Floor => Some(FlavorArg::Futex),
+            Mode::FloorSocket => Some(FlavorArg::Socket),
             Mode::InProcess | Mode::MultiProcess => None,
         }
     }
@@ -339,15 +358,14 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
         };
         return measure::in_process_child(n, a.t_end.unwrap_or(30.0), a.topology.as_deref());
     }
-    let p = plan(a)?;
-    // The binaries are checked before the first minute of measuring, not after.
-    if p.modes.contains(&Mode::Floor) || p.modes.contains(&Mode::FloorSocket) {
-        crate::multi::binary("swarm-floor")?;
+    if a.floor_run {
+        return floor::run(a);
     }
-    if p.modes.contains(&Mode::MultiProcess) {
-        for b in ["swarm-agent", "swarm-plant", "swarm-coordinator"] {
-            crate::multi::binary(b)?;
-        }
+    let p = plan(a)?;
+    // The binaries are checked before the first minute of measuring, not after: the floors
+    // run the multi-process run's.
+    if p.modes.iter().any(|m| *m != Mode::InProcess) {
+        crate::multi::Bins::find()?;
     }
     let target = a.out.clone().unwrap_or_else(default_dir);
     let staged = crate::outdir::stage(&target)?;
@@ -465,7 +483,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
                     socket.as_mut(),
                 ];
                 for m in floors.into_iter().flatten() {
-                    if let Err(f) = record(m, measure::floor(&case, pol, *every, m.mode)) {
+                    if let Err(f) = record(m, measure::floor(&case, pol, *every, m.mode, &scratch)) {
                         interrupted = Some(f);
                         break 'rounds;
                     }

@@ -1,5 +1,5 @@
-//! Placement and waiting policies, spelled once for both programs measured: `swarm run`
-//! (`--placement`, `--wait`, `--spin-us`) and `swarm-floor` (`--pin`, `--wait`, `--spin-us`).
+//! Placement and waiting policies, spelled once for both runs measured: `swarm run` and the
+//! IPC floor take the same `--placement`, `--wait` and `--spin-us`.
 
 use serde::Serialize;
 
@@ -86,7 +86,7 @@ impl Policy {
         }
     }
 
-    /// `swarm run` flags.
+    /// `swarm run` flags (and the floor's: the same).
     pub fn run_args(self) -> Vec<String> {
         let mut v = vec![
             "--placement".into(),
@@ -98,21 +98,5 @@ impl Policy {
             v.extend(["--spin-us".into(), us.to_string()]);
         }
         v
-    }
-
-    /// `swarm-floor` flags for the same policy.
-    pub fn floor_args(self) -> Vec<String> {
-        let wait = match self.wait {
-            Wait::Block => "block",
-            Wait::Spin(_) => "spin-then-block",
-        };
-        vec![
-            "--pin".into(),
-            self.placement_name().into(),
-            "--wait".into(),
-            wait.into(),
-            "--spin-us".into(),
-            self.spin_us().to_string(),
-        ]
     }
 }
