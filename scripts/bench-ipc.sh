@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Side by side: the bare iceoryx2 lockstep loop (swarm-floor, no physics), `swarm run` across
+# Side by side: the IPC floor (the run's processes with their null work, no physics), `swarm run` across
 # processes and the in-process run, µs per step for N in {3, 10, 30, 100}, with the ratio to
 # the floor — now `swarm bench` (docs/BENCHMARKS.md). This script builds the release binaries
 # and passes its arguments on.
