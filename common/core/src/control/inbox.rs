@@ -92,7 +92,12 @@ impl NeighbourValues {
 
     /// Channel `c`'s held values with their weights, as a trigger's context shows them.
     pub fn channel(&self, c: usize) -> Neighbours<'_> {
-        Neighbours::new(&self.weights, &self.held, c)
+        Neighbours::new(self, c)
+    }
+
+    /// The weights `a_ij` and the held values, neighbour by neighbour.
+    pub(crate) fn weights_and_held(&self) -> (&[f64], &[[f64; 4]]) {
+        (&self.weights, &self.held)
     }
 
     /// Consensus terms `Σ_j a_ij (own_c − x̂_j,c)` for the four channels (§6.3, §7.2).

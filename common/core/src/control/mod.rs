@@ -98,26 +98,70 @@ pub struct AgentController {
     origin_t: f64,
 }
 
-/// What the four triggers of one step see besides the controller's own state.
+/// What the four triggers of one step see: this step's sensed values, and what their
+/// derivative bounds `M_k` are made of (§9.6).
 struct Sensing<'a> {
     k: u64,
     t: f64,
+    dt: f64,
     ch: &'a [ChannelOutput; 4],
     e_omega: Vector3<f64>,
     omega_d: Vector3<f64>,
     sigma_v: f64,
     s_omega: [f64; 3],
     nb: Option<&'a NeighbourValues>,
+    params: &'a ControllerParams,
+    lambda_max: f64,
+    phi_hat_v: f64,
+    phi_hat_omega: f64,
 }
 
 impl<'a> Sensing<'a> {
     /// The context of channel `c`'s trigger for the signal value `value`.
     #[inline]
-    fn context<'b>(&'b self, c: usize, value: f64, dt: f64, bound: &'b dyn Fn() -> f64) -> Context<'b> {
-        let mut cx = Context::new(self.k, self.t, dt, c, value, bound);
+    fn context<'b>(&'b self, c: usize, value: f64, bound: &'b dyn Fn() -> f64) -> Context<'b> {
+        let mut cx = Context::new(self.k, self.t, self.dt, c, value, bound);
         cx.transform = &self.ch[c];
         cx.neighbours = self.nb.map(|nb| nb.channel(c));
         cx
+    }
+
+    /// Communication (§9): one trigger per signal; `M_k` from the current `Φ̂` (§13 step 3).
+    fn communicate(&self, triggers: &mut [Trigger; 4]) -> [TriggerOutcome; 4] {
+        let (g, tp, lm) = (&self.params.gains, &self.params.trigger, self.lambda_max);
+        let mut outcomes = [TriggerOutcome::default(); 4];
+        let (f_v, phi_v, ups_v, sigma_v) = (self.ch[0].gain_f, self.phi_hat_v, self.ch[0].upsilon, self.sigma_v);
+        let bound_v = || {
+            tp.m1_velocity
+                + (lm * g.lambda_v
+                    + g.k_v
+                    + f_v * f_v / (2.0 * g.l_v2 * g.l_v2)
+                    + f_v * f_v * phi_v * sigma_v / (2.0 * g.l_v1 * g.l_v1))
+                    * ups_v.abs()
+        };
+        outcomes[0] = triggers[0].evaluate(self.context(0, ups_v, &bound_v));
+        for l in 0..3 {
+            let (e, f_l, ups_l, wd, s_l, phi_w) = (
+                self.e_omega[l],
+                self.ch[l + 1].gain_f,
+                self.ch[l + 1].upsilon,
+                self.omega_d[l],
+                self.s_omega[l],
+                self.phi_hat_omega,
+            );
+            let bound = || {
+                tp.m1_omega
+                    + (g.k2
+                        + lm * g.lambda_omega
+                        + 1.0 / (2.0 * g.l_omega2 * g.l_omega2)
+                        + phi_w * s_l / (2.0 * g.l_omega1 * g.l_omega1))
+                        * e.abs()
+                    + f_l * ups_l.abs()
+                    + tp.c_omega_d * wd.abs()
+            };
+            outcomes[l + 1] = triggers[l + 1].evaluate(self.context(l + 1, e, &bound));
+        }
+        outcomes
     }
 }
 
@@ -193,7 +237,9 @@ impl AgentController {
         let dt = self.dt;
         let aero = Aerodynamics::of(&self.airframe, s);
         let v_air = aero.air.airspeed_mps;
-        let ch = self.transform(t, s, cmd, v_air)?;
+        self.transform(t, s, cmd, v_air)?;
+        // The channel outputs are written where act reads them (no copy of the four).
+        let ch = &self.sensed.ch;
         let k1 = self.params.gains.k1;
 
         // Virtual rate (P71): φ̇* = φ̇_r + hṠ + F⁻¹(−K₁υ − ς), ω_d = R₂(φ) φ̇* (deg/s).
@@ -210,18 +256,24 @@ impl AgentController {
             None => Vector3::zeros(),
         };
         self.omega_d_prev = Some(omega_d);
-        let (sigma_v, s_omega) = self.bases(s, v_air, &ch, &e_omega);
+        let (sigma_v, s_omega) = bases(&self.fuzzy, s, v_air, ch, &e_omega);
 
-        let outcomes = self.communicate(&Sensing {
+        let outcomes = Sensing {
             k,
             t,
-            ch: &ch,
+            dt,
+            ch,
             e_omega,
             omega_d,
             sigma_v,
             s_omega,
             nb,
-        });
+            params: &self.params,
+            lambda_max: self.lambda_max,
+            phi_hat_v: self.phi_hat_v,
+            phi_hat_omega: self.phi_hat_omega,
+        }
+        .communicate(&mut self.triggers);
         let mut b = Broadcast {
             uav: self.id,
             step: k,
@@ -235,27 +287,26 @@ impl AgentController {
                 b.values[c] = values[c];
             }
         }
-        self.sensed = Sensed {
-            ch,
-            aero_force: aero.force_body_n,
-            state: Some((*s, trig)),
-            e_omega,
-            omega_d_dot,
-            sigma_v,
-            s_omega,
-            cmd: *cmd,
-            outcomes,
-            qbar_ok: aero.air.qbar_pa > 0.0,
-            moment: aero.moment_body_nm,
-            control_matrix: aero.control_effectiveness,
-            omega_d,
-        };
+        let se = &mut self.sensed;
+        se.aero_force = aero.force_body_n;
+        se.state = Some((*s, trig));
+        se.e_omega = e_omega;
+        se.omega_d_dot = omega_d_dot;
+        se.sigma_v = sigma_v;
+        se.s_omega = s_omega;
+        se.cmd = *cmd;
+        se.outcomes = outcomes;
+        se.qbar_ok = aero.air.qbar_pa > 0.0;
+        se.moment = aero.moment_body_nm;
+        se.control_matrix = aero.control_effectiveness;
+        se.omega_d = omega_d;
         Ok(b)
     }
 
     /// The four channel transforms at time `t` (started at the first call), advanced by one
-    /// step, or the first channel whose constraint broke.
-    fn transform(&mut self, t: f64, s: &UavState, cmd: &Commands, v_air: f64) -> Result<[ChannelOutput; 4], Violation> {
+    /// step into `sensed.ch`, or the first channel whose constraint broke (then `sensed` holds
+    /// nothing for act).
+    fn transform(&mut self, t: f64, s: &UavState, cmd: &Commands, v_air: f64) -> Result<(), Violation> {
         let p = &self.params;
         let att_deg = s.euler_rad * R2D;
         let e_raw = [
@@ -276,75 +327,17 @@ impl AgentController {
         let Some(tr) = self.transforms.as_mut() else {
             unreachable!("initialised above")
         };
-        let mut ch = [ChannelOutput::default(); 4];
+        let ch = &mut self.sensed.ch;
         for c in 0..4 {
             ch[c] = tr[c].step(e_raw[c], t, self.dt);
         }
         match (0..4).find(|&c| !ch[c].holds()) {
-            Some(c) => Err(Violation { channel: c as u8 }),
-            None => Ok(ch),
+            Some(c) => {
+                self.sensed.state = None;
+                Err(Violation { channel: c as u8 })
+            }
+            None => Ok(()),
         }
-    }
-
-    /// Fuzzy bases (§8): `Σ_V` over the three body axes, and `S_ωlᵀS_ωl` per rate channel.
-    fn bases(&self, s: &UavState, v_air: f64, ch: &[ChannelOutput; 4], e_omega: &Vector3<f64>) -> (f64, [f64; 3]) {
-        let fz = &self.fuzzy;
-        let v = &s.vel_body_mps;
-        let ups_v = ch[0].upsilon;
-        let sigma_v = if v_air > 0.0 {
-            // The first input is the same on the three axes: its memberships once.
-            let m_ups = fz.memberships(ups_v / 2.0);
-            (0..3)
-                .map(|a| v[a] * v[a] * fz.norm_sq_with(&m_ups, v[a] / v_air))
-                .sum::<f64>()
-                / (v_air * v_air)
-        } else {
-            0.0
-        };
-        let mut s_omega = [0.0; 3];
-        for l in 0..3 {
-            s_omega[l] = fz.norm_sq(ch[l + 1].upsilon, e_omega[l] / 5.0);
-        }
-        (sigma_v, s_omega)
-    }
-
-    /// Communication (§9): one trigger per signal; `M_k` from the current `Φ̂` (§13 step 3).
-    fn communicate(&mut self, x: &Sensing<'_>) -> [TriggerOutcome; 4] {
-        let (g, tp) = (&self.params.gains, &self.params.trigger);
-        let (lm, dt) = (self.lambda_max, self.dt);
-        let mut outcomes = [TriggerOutcome::default(); 4];
-        let (f_v, phi_v, ups_v, sigma_v) = (x.ch[0].gain_f, self.phi_hat_v, x.ch[0].upsilon, x.sigma_v);
-        let bound_v = || {
-            tp.m1_velocity
-                + (lm * g.lambda_v
-                    + g.k_v
-                    + f_v * f_v / (2.0 * g.l_v2 * g.l_v2)
-                    + f_v * f_v * phi_v * sigma_v / (2.0 * g.l_v1 * g.l_v1))
-                    * ups_v.abs()
-        };
-        outcomes[0] = self.triggers[0].evaluate(x.context(0, ups_v, dt, &bound_v));
-        for l in 0..3 {
-            let (e, f_l, ups_l, wd, s_l, phi_w) = (
-                x.e_omega[l],
-                x.ch[l + 1].gain_f,
-                x.ch[l + 1].upsilon,
-                x.omega_d[l],
-                x.s_omega[l],
-                self.phi_hat_omega,
-            );
-            let bound = || {
-                tp.m1_omega
-                    + (g.k2
-                        + lm * g.lambda_omega
-                        + 1.0 / (2.0 * g.l_omega2 * g.l_omega2)
-                        + phi_w * s_l / (2.0 * g.l_omega1 * g.l_omega1))
-                        * e.abs()
-                    + f_l * ups_l.abs()
-                    + tp.c_omega_d * wd.abs()
-            };
-            outcomes[l + 1] = self.triggers[l + 1].evaluate(x.context(l + 1, e, dt, &bound));
-        }
-        outcomes
     }
 
     /// Step 4 of §13: thrust (P38) and surfaces (P70) from this step's sensed values and the
@@ -456,6 +449,27 @@ impl AgentController {
         let (u, tel) = self.act(nb);
         Ok((b, u, tel))
     }
+}
+
+/// Fuzzy bases (§8): `Σ_V` over the three body axes, and `S_ωlᵀS_ωl` per rate channel.
+fn bases(fz: &It2System, s: &UavState, v_air: f64, ch: &[ChannelOutput; 4], e_omega: &Vector3<f64>) -> (f64, [f64; 3]) {
+    let v = &s.vel_body_mps;
+    let ups_v = ch[0].upsilon;
+    let sigma_v = if v_air > 0.0 {
+        // The first input is the same on the three axes: its memberships once.
+        let m_ups = fz.memberships(ups_v / 2.0);
+        (0..3)
+            .map(|a| v[a] * v[a] * fz.norm_sq_with(&m_ups, v[a] / v_air))
+            .sum::<f64>()
+            / (v_air * v_air)
+    } else {
+        0.0
+    };
+    let mut s_omega = [0.0; 3];
+    for l in 0..3 {
+        s_omega[l] = fz.norm_sq(ch[l + 1].upsilon, e_omega[l] / 5.0);
+    }
+    (sigma_v, s_omega)
 }
 
 fn mask(bits: [bool; 4]) -> u8 {

@@ -2,6 +2,7 @@
 
 use std::fmt;
 
+use crate::control::NeighbourValues;
 use crate::perf::ChannelOutput;
 
 /// The inputs of one evaluation. The controller fills every field; a driver of a bare trigger
@@ -85,28 +86,28 @@ impl fmt::Debug for Context<'_> {
 /// One channel of the neighbour values an agent holds (zero-order hold, §9.1).
 #[derive(Clone, Copy, Debug)]
 pub struct Neighbours<'a> {
-    weights: &'a [f64],
-    held: &'a [[f64; 4]],
+    all: &'a NeighbourValues,
     channel: usize,
 }
 
 impl<'a> Neighbours<'a> {
-    pub(crate) fn new(weights: &'a [f64], held: &'a [[f64; 4]], channel: usize) -> Self {
-        Self { weights, held, channel }
+    pub(crate) fn new(all: &'a NeighbourValues, channel: usize) -> Self {
+        Self { all, channel }
     }
 
     pub fn len(&self) -> usize {
-        self.weights.len()
+        self.all.ids().len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.weights.is_empty()
+        self.all.ids().is_empty()
     }
 
     /// `(a_ij, x̂_j)` of every neighbour `j`, in graph order.
     pub fn iter(&self) -> impl Iterator<Item = (f64, f64)> + 'a {
         let c = self.channel;
-        self.weights.iter().zip(self.held.iter()).map(move |(w, h)| (*w, h[c]))
+        let (weights, held) = self.all.weights_and_held();
+        weights.iter().zip(held.iter()).map(move |(w, h)| (*w, h[c]))
     }
 
     /// `Σ_j a_ij (own − x̂_j)`: the channel's consensus term for the own value `own`.

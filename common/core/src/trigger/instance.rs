@@ -73,7 +73,7 @@ impl Trigger {
 
     /// Evaluates the mechanism on `cx` with this signal's held value in `cx.held`; on a fire
     /// the held value becomes `cx.x`.
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(&mut self, mut cx: Context<'_>) -> TriggerOutcome {
         cx.held = self.held;
         let o = match &mut self.rule {
@@ -82,7 +82,7 @@ impl Trigger {
             Rule::Setcm(m) => TriggerMechanism::evaluate(m, &cx),
             Rule::Periodic(m) => TriggerMechanism::evaluate(m, &cx),
             Rule::Silent(m) => TriggerMechanism::evaluate(m, &cx),
-            Rule::Boxed(m) => DynMechanism::evaluate(m.as_mut(), &cx),
+            Rule::Boxed(m) => evaluate_boxed(m.as_mut(), cx),
         };
         if o.fired {
             self.held = cx.x;
@@ -94,6 +94,13 @@ impl Trigger {
     pub fn held(&self) -> f64 {
         self.held
     }
+}
+
+/// The boxed arm of [`Trigger::evaluate`], out of line: the context is then materialised in
+/// memory only on this path, and the built-ins' arms read its fields from registers.
+#[inline(never)]
+fn evaluate_boxed(m: &mut dyn DynMechanism, cx: Context<'_>) -> TriggerOutcome {
+    m.evaluate(&cx)
 }
 
 /// A scenario's mechanism with its parameters, resolved against a registry: it makes one
