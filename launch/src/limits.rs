@@ -26,7 +26,7 @@ pub fn check_memory(agents: usize, runs: usize, available: Option<u64>) -> Resul
         "the processes".into()
     };
     match available {
-        Some(avail) if need > avail => Err(Failure::Input(format!(
+        Some(avail) if need > avail => Err(Failure::input(format!(
             "--agents {agents}: {whose} would need about {} of memory (≈ 3.7 MB per UAV), only {} is available; \
              fly fewer UAVs, or use --in-process",
             outdir::human_bytes(need),
@@ -87,7 +87,7 @@ pub fn fit_open_files(graph: &Graph, k: usize, auto: bool, limit: Option<u64>) -
     } else {
         let busiest = busiest_agent_process(graph, k);
         if busiest > limit {
-            return Err(Failure::Input(format!(
+            return Err(Failure::input(format!(
                 "--agents-per-process {k}: an agent process would hold about {busiest} open files (9 per \
                  agent and 6 per neighbour), more than this process limit of {limit} (ulimit -n); host \
                  fewer agents per process, or use auto"
@@ -102,7 +102,7 @@ pub fn fit_open_files(graph: &Graph, k: usize, auto: bool, limit: Option<u64>) -
     let coordinator = coordinator_files(n, processes);
     if coordinator > limit.saturating_sub(spare) {
         let most = (limit.saturating_sub(spare + 64 + 2 * processes) / 5).max(1);
-        return Err(Failure::Input(format!(
+        return Err(Failure::input(format!(
             "--agents {n}: the coordinator would hold about {coordinator} open files (≈ 5 per UAV), \
              too many under this process limit of {limit} (ulimit -n); fly at most ≈ {most} UAVs \
              here, or raise the hard limit"
@@ -130,7 +130,7 @@ mod tests {
         let gib = 1u64 << 30;
         // N = 1000 (≈ 3.9 GB) fits in 22 GiB; N = 10 000 (≈ 37 GB) does not.
         assert!(check_memory(1000, 1, Some(22 * gib)).is_ok());
-        let Err(Failure::Input(m)) = check_memory(10_000, 1, Some(22 * gib)) else {
+        let Some(m) = crate::error::input_message(check_memory(10_000, 1, Some(22 * gib))) else {
             panic!("N = 10 000 should be refused in 22 GiB");
         };
         assert!(
@@ -139,7 +139,7 @@ mod tests {
         );
         assert!(m.contains("23.6 GB is available") && !m.contains('\n'), "{m}");
         // `swarm compare` runs --jobs of them at once.
-        let Err(Failure::Input(m)) = check_memory(3000, 3, Some(22 * gib)) else {
+        let Some(m) = crate::error::input_message(check_memory(3000, 3, Some(22 * gib))) else {
             panic!("three runs of 3000 should not fit in 22 GiB");
         };
         assert!(m.contains("the processes of 3 runs at once (--jobs)"), "{m}");
@@ -158,7 +158,7 @@ mod tests {
         // A tighter limit: auto hosts fewer agents per process.
         assert_eq!(fit_open_files(&ring, 250, true, Some(6000)).ok(), Some(200));
         // By hand: refused, naming the flag.
-        let Err(Failure::Input(m)) = fit_open_files(&ring, 250, false, Some(5000)) else {
+        let Some(m) = crate::error::input_message(fit_open_files(&ring, 250, false, Some(5000))) else {
             panic!("K = 250 should not fit 5000 files");
         };
         assert!(
@@ -166,7 +166,7 @@ mod tests {
             "{m}"
         );
         // The coordinator cannot be split: refused, with the largest N that would fit.
-        let Err(Failure::Input(m)) = fit_open_files(&ring, 250, true, Some(4000)) else {
+        let Some(m) = crate::error::input_message(fit_open_files(&ring, 250, true, Some(4000))) else {
             panic!("N = 1000 should not fit a coordinator limit of 4000");
         };
         assert!(m.starts_with("--agents 1000: the coordinator would hold about"), "{m}");

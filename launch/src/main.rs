@@ -3,6 +3,7 @@
 mod bench;
 mod cli;
 mod compare;
+mod error;
 mod figures;
 mod limits;
 mod multi;
@@ -12,32 +13,7 @@ mod runs;
 
 use std::process::ExitCode;
 
-/// Exit status: 2 for bad input, 1 for a run that failed or diverged.
-#[derive(Debug)]
-pub enum Failure {
-    /// Bad input (flag, scenario file, output directory): exit 2.
-    Input(String),
-    /// The run itself failed or diverged: exit 1.
-    Run(String),
-    /// Ctrl-C: exit 130.
-    Interrupted(String),
-}
-
-impl Failure {
-    fn code(&self) -> u8 {
-        match self {
-            Failure::Input(_) => 2,
-            Failure::Run(_) => 1,
-            Failure::Interrupted(_) => 130,
-        }
-    }
-}
-
-impl From<std::io::Error> for Failure {
-    fn from(e: std::io::Error) -> Self {
-        Failure::Run(format!("I/O error: {e}"))
-    }
-}
+pub use error::{Failure, Kind, ResultExt};
 
 fn main() -> ExitCode {
     let args: cli::Cli = dstc_node::parse_cli();
@@ -67,9 +43,8 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            let (Failure::Input(m) | Failure::Run(m) | Failure::Interrupted(m)) = &f;
-            eprintln!("error: {m}");
-            ExitCode::from(f.code())
+            eprintln!("error: {f}");
+            ExitCode::from(f.kind.exit_code())
         }
     }
 }

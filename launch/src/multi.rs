@@ -110,12 +110,12 @@ impl Proc {
 
 /// A binary of the workspace: they live next to `swarm`.
 pub fn binary(name: &str) -> Result<PathBuf, Failure> {
-    let exe = std::env::current_exe().map_err(|e| Failure::Run(format!("cannot locate swarm: {e}")))?;
+    let exe = std::env::current_exe().map_err(|e| Failure::run(format!("cannot locate swarm: {e}")))?;
     let p = exe.with_file_name(name);
     if p.exists() {
         Ok(p)
     } else {
-        Err(Failure::Run(format!(
+        Err(Failure::run(format!(
             "{} not found next to {} (build with: cargo build --release --workspace)",
             name,
             exe.display()
@@ -157,7 +157,7 @@ fn spawn_logged(
     }
     let child = cmd
         .spawn()
-        .map_err(|e| Failure::Run(format!("cannot start {name} ({}): {e}", bin.display())))?;
+        .map_err(|e| Failure::run(format!("cannot start {name} ({}): {e}", bin.display())))?;
     Ok(Proc {
         name: name.into(),
         child,
@@ -212,8 +212,8 @@ pub fn run(
     let s = &r.scenario;
     let n = s.agents;
     if s.comm_delay_steps == 0 {
-        return Err(Failure::Input(
-            "comm_delay_steps = 0 needs --in-process (across processes a broadcast is used from the next step)".into(),
+        return Err(Failure::input(
+            "comm_delay_steps = 0 needs --in-process (across processes a broadcast is used from the next step)",
         ));
     }
     let cpus = node::allowed_cpus().unwrap_or_else(|_| vec![0]);

@@ -28,7 +28,7 @@ pub fn stage(target: &Path) -> Result<Staged, Failure> {
             .map(|mut d| d.next().is_none())
             .unwrap_or(false);
         if !target.is_dir() || !empty {
-            return Err(Failure::Input(format!(
+            return Err(Failure::input(format!(
                 "--out {}: exists and is not an empty directory",
                 target.display()
             )));
@@ -39,7 +39,7 @@ pub fn stage(target: &Path) -> Result<Staged, Failure> {
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&parent).map_err(|e| {
-        Failure::Input(format!(
+        Failure::input(format!(
             "--out {}: cannot create parent directory: {e}",
             target.display()
         ))
@@ -52,7 +52,7 @@ pub fn stage(target: &Path) -> Result<Staged, Failure> {
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir(&tmp).map_err(|e| {
         // Named after the directory the user asked for; the staging name is ours.
-        Failure::Input(format!(
+        Failure::input(format!(
             "--out {}: cannot create a directory in {}: {e}",
             target.display(),
             parent.display()
@@ -70,10 +70,10 @@ impl Staged {
     pub fn commit(mut self) -> Result<PathBuf, Failure> {
         if self.target.exists() {
             std::fs::remove_dir(&self.target)
-                .map_err(|e| Failure::Run(format!("cannot replace {}: {e}", self.target.display())))?;
+                .map_err(|e| Failure::run(format!("cannot replace {}: {e}", self.target.display())))?;
         }
         std::fs::rename(&self.tmp, &self.target)
-            .map_err(|e| Failure::Run(format!("cannot move run into {}: {e}", self.target.display())))?;
+            .map_err(|e| Failure::run(format!("cannot move run into {}: {e}", self.target.display())))?;
         self.done = true;
         Ok(self.target.clone())
     }
@@ -98,7 +98,7 @@ impl Staged {
         };
         let need = csv.saturating_add(spool);
         match free_bytes(&self.tmp) {
-            Some(free) if need > free => Err(Failure::Input(format!(
+            Some(free) if need > free => Err(Failure::input(format!(
                 "--out {}: trajectory.csv needs about {} ({uavs} UAVs × {steps} steps × ~1 kB{}), only {} free there; \
                  shorten --t-end, fly fewer UAVs or write elsewhere",
                 self.target.display(),

@@ -15,13 +15,13 @@ use crate::cli::{PlacementArg, RunArgs, TrajectoryWritesArg, WaitArg};
 use crate::limits;
 use crate::multi;
 use crate::outdir;
-use crate::Failure;
+use crate::{Failure, ResultExt};
 use dstc_node as node;
 
 /// The scenario of a run: the file (or the paper default) with the flags applied, validated.
 pub fn resolve(a: &RunArgs) -> Result<Resolved, Failure> {
     let mut s = match &a.scenario {
-        Some(p) => Scenario::load(p).map_err(|e| Failure::Input(e.to_string()))?,
+        Some(p) => Scenario::load(p).or_input()?,
         None => Scenario::default(),
     };
     if let Some(m) = &a.mechanism {
@@ -45,7 +45,7 @@ pub fn resolve(a: &RunArgs) -> Result<Resolved, Failure> {
     if let Some(d) = a.delay {
         s.comm_delay_steps = d;
     }
-    s.resolve().map_err(|e| Failure::Input(e.to_string()))
+    s.resolve().or_input()
 }
 
 fn progress_bar(a: &RunArgs, steps: u64) -> Option<ProgressBar> {
@@ -67,23 +67,23 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     let wall = Instant::now();
     let r = resolve(a)?;
     if !(a.realtime.is_finite() && a.realtime >= 0.0) {
-        return Err(Failure::Input(format!("--realtime must be ≥ 0 (got {})", a.realtime)));
+        return Err(Failure::input(format!("--realtime must be ≥ 0 (got {})", a.realtime)));
     }
     if a.in_process && a.realtime > 0.0 {
-        return Err(Failure::Input(
-            "--realtime paces the multi-process run; it has no effect with --in-process".into(),
+        return Err(Failure::input(
+            "--realtime paces the multi-process run; it has no effect with --in-process",
         ));
     }
     if !a.in_process && r.scenario.comm_delay_steps == 0 {
-        return Err(Failure::Input(
-            "comm_delay_steps = 0 needs --in-process (across processes a broadcast is used from the next step)".into(),
+        return Err(Failure::input(
+            "comm_delay_steps = 0 needs --in-process (across processes a broadcast is used from the next step)",
         ));
     }
     let (kills, restarts) = parse_faults(a, &r)?;
     let (placement, spin_us) = policy(a, r.scenario.agents)?;
     if a.in_process && (a.spin_us.is_some() || a.placement != PlacementArg::Auto || a.wait != WaitArg::Auto) {
-        return Err(Failure::Input(
-            "--placement, --wait and --spin-us place processes; they have no effect with --in-process".into(),
+        return Err(Failure::input(
+            "--placement, --wait and --spin-us place processes; they have no effect with --in-process",
         ));
     }
     // What the machine must hold for the processes, checked before anything is written.
@@ -124,7 +124,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             realtime: a.realtime,
             step_timeout_ms: match a.step_timeout_ms {
                 Some(ms) if ms >= 100 => ms,
-                Some(ms) => return Err(Failure::Input(format!("--step-timeout-ms {ms}: must be at least 100"))),
+                Some(ms) => return Err(Failure::input(format!("--step-timeout-ms {ms}: must be at least 100"))),
                 None => step_timeout_ms(&r, a.realtime),
             },
             placement,
@@ -143,13 +143,13 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
             None => Outcome::Completed,
         };
         if summary.interrupted {
-            return Err(Failure::Interrupted(format!(
+            return Err(Failure::interrupted(format!(
                 "interrupted; partial results in {}",
                 dir.display()
             )));
         }
         if let Some(f) = &summary.failure {
-            return Err(Failure::Run(format!("run failed: {f}; see {}", dir.display())));
+            return Err(Failure::run(format!("run failed: {f}; see {}", dir.display())));
         }
         return report(a, &summary, &dir, &outcome);
     }
@@ -166,10 +166,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
     let summary = dstc_rundir::summarize(&r, rec, &res, wall.elapsed().as_secs_f64())?;
     let outcome = res.outcome;
     write_summary(&files, &summary)?;
-    std::fs::write(
-        staged.tmp.join("scenario.toml"),
-        r.scenario.to_toml().map_err(|e| Failure::Run(e.to_string()))?,
-    )?;
+    std::fs::write(staged.tmp.join("scenario.toml"), r.scenario.to_toml().or_run()?)?;
     plots(a, &staged.tmp)?;
     let dir = staged.commit()?;
     report(a, &summary, &dir, &outcome)
@@ -187,7 +184,7 @@ fn plots(a: &RunArgs, dir: &std::path::Path) -> Result<(), Failure> {
 /// inside the run.
 fn parse_at(flag: &str, spec: &str, r: &Resolved) -> Result<(u32, u64), Failure> {
     let s = &r.scenario;
-    let bad = |why: String| Failure::Input(format!("--{flag} {spec}: {why}"));
+    let bad = |why: String| Failure::input(format!("--{flag} {spec}: {why}"));
     let (id, t) = spec
         .split_once('@')
         .ok_or_else(|| bad("expected ID@T, e.g. 2@12".into()))?;
@@ -240,13 +237,13 @@ fn parse_faults(
             match (restart, prev) {
                 (false, None) | (true, Some((_, false))) | (false, Some((_, true))) => {}
                 (true, _) => {
-                    return Err(Failure::Input(format!(
+                    return Err(Failure::input(format!(
                         "--restart {id}@{}: agent {id} is not killed before then (add --kill {id}@T earlier)",
                         k as f64 * dt
                     )))
                 }
                 (false, Some(_)) => {
-                    return Err(Failure::Input(format!(
+                    return Err(Failure::input(format!(
                         "--kill {id}@{}: agent {id} is already dead then (restart it in between with --restart)",
                         k as f64 * dt
                     )))
@@ -255,7 +252,7 @@ fn parse_faults(
             if let Some((p, _)) = prev {
                 let need = if restart { gap } else { 1 };
                 if k < p + need {
-                    return Err(Failure::Input(format!(
+                    return Err(Failure::input(format!(
                         "--{} {id}@{}: must come at least {need} step(s) ({:.3} s) after the {} at {} s",
                         if restart { "restart" } else { "kill" },
                         k as f64 * dt,
@@ -284,7 +281,7 @@ fn step_timeout_ms(r: &Resolved, realtime: f64) -> u64 {
 /// process may use).
 fn policy(a: &RunArgs, agents: usize) -> Result<(node::Placement, u64), Failure> {
     let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
-    resolve_policy(a.placement, a.wait, a.spin_us, agents, cpus).map_err(Failure::Input)
+    resolve_policy(a.placement, a.wait, a.spin_us, agents, cpus).map_err(Failure::input)
 }
 
 /// `--trajectory-writes`, `auto` resolved by N and the CPUs this process may use.
@@ -374,14 +371,14 @@ fn agents_per_process(a: &RunArgs, n: usize, faults: bool) -> Result<usize, Fail
     }
     let k: usize = spec
         .parse()
-        .map_err(|_| Failure::Input(format!("--agents-per-process {spec}: expected a number or auto")))?;
+        .map_err(|_| Failure::input(format!("--agents-per-process {spec}: expected a number or auto")))?;
     if k == 0 || k > n {
-        return Err(Failure::Input(format!(
+        return Err(Failure::input(format!(
             "--agents-per-process {k}: must be in 1..={n} (the number of UAVs)"
         )));
     }
     if k > 1 && faults {
-        return Err(Failure::Input(format!(
+        return Err(Failure::input(format!(
             "--agents-per-process {k}: --kill and --restart need one agent per process (use 1)"
         )));
     }
@@ -403,14 +400,14 @@ pub(crate) fn auto_agents_per_process(n: usize) -> usize {
 const AUTO_GROUP_ABOVE: usize = 128;
 
 fn write_summary(files: &RunFiles, s: &Summary) -> Result<(), Failure> {
-    let text = serde_json::to_string_pretty(s).map_err(|e| Failure::Run(format!("cannot encode summary: {e}")))?;
+    let text = serde_json::to_string_pretty(s).map_err(|e| Failure::run(format!("cannot encode summary: {e}")))?;
     std::fs::write(files.summary(), text + "\n")?;
     Ok(())
 }
 
 fn report(a: &RunArgs, s: &Summary, dir: &std::path::Path, outcome: &Outcome) -> Result<(), Failure> {
     if let Outcome::Diverged(d) = outcome {
-        return Err(Failure::Run(format!(
+        return Err(Failure::run(format!(
             "diverged: UAV {} {} at t = {:.3} s (step {}): {}; results up to it in {}",
             d.uav,
             d.channel,

@@ -97,7 +97,7 @@ pub fn list(a: &ListArgs) -> Result<(), Failure> {
         let note = "no runs in runs/ yet (swarm run, compare and bench write there by default)";
         return quiet_on_broken_pipe(writeln!(io::stdout(), "{note}"));
     }
-    let read = std::fs::read_dir(&dir).map_err(|e| Failure::Input(format!("{}: {e}", dir.display())))?;
+    let read = std::fs::read_dir(&dir).map_err(|e| Failure::input(format!("{}: {e}", dir.display())))?;
     let mut found: Vec<(SystemTime, String, Entry)> = vec![];
     for e in read.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
@@ -271,20 +271,20 @@ pub fn logs(a: &LogsArgs) -> Result<(), Failure> {
     let dir = &a.run_dir;
     if !dir.is_dir() {
         let why = crate::outdir::why_not_a_dir(dir);
-        return Err(Failure::Input(format!("{}: {why}", dir.display())));
+        return Err(Failure::input(format!("{}: {why}", dir.display())));
     }
     let logs = dir.join("logs");
     if !logs.is_dir() {
-        return Err(Failure::Input(format!(
+        return Err(Failure::input(format!(
             "{} has no logs/ (in-process runs and benches write none)",
             dir.display()
         )));
     }
-    let available = processes_in(&logs).map_err(|e| Failure::Input(format!("{}: {e}", logs.display())))?;
+    let available = processes_in(&logs).map_err(|e| Failure::input(format!("{}: {e}", logs.display())))?;
     if available.is_empty() {
-        return Err(Failure::Input(format!("{}: no .log files", logs.display())));
+        return Err(Failure::input(format!("{}: no .log files", logs.display())));
     }
-    let chosen = select(&available, &a.processes).map_err(Failure::Input)?;
+    let chosen = select(&available, &a.processes).map_err(Failure::input)?;
     let width = chosen.iter().map(String::len).max().unwrap_or(0);
     let mut sources = chosen
         .iter()

@@ -72,7 +72,7 @@ pub fn run(mut cmd: Command, what: &str, deadline: Duration) -> Result<Finished,
     let t0 = Instant::now();
     let mut child = cmd
         .spawn()
-        .map_err(|e| Failure::Run(format!("cannot start {what}: {e}")))?;
+        .map_err(|e| Failure::run(format!("cannot start {what}: {e}")))?;
     let pid = child.id() as libc::pid_t;
     let out = child.stdout.take().map(reader);
     let err = child.stderr.take().map(reader);
@@ -87,7 +87,7 @@ pub fn run(mut cmd: Command, what: &str, deadline: Duration) -> Result<Finished,
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(r) => break r,
             Err(mpsc::RecvTimeoutError::Disconnected) => {
-                return Err(Failure::Run(format!("lost the reaper of {what}")));
+                return Err(Failure::run(format!("lost the reaper of {what}")));
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
         }
@@ -101,16 +101,16 @@ pub fn run(mut cmd: Command, what: &str, deadline: Duration) -> Result<Finished,
             // Whatever the group still holds goes too (children that ignored SIGTERM).
             stop_group(pid, libc::SIGKILL);
             return Err(if interrupted {
-                Failure::Interrupted(format!("interrupted during {what}"))
+                Failure::interrupted(format!("interrupted during {what}"))
             } else {
-                Failure::Run(format!(
+                Failure::run(format!(
                     "{what} did not finish within {:.1} s; stopped it",
                     deadline.as_secs_f64()
                 ))
             });
         }
     };
-    let (status, usage) = reaped.map_err(|e| Failure::Run(format!("waiting for {what}: {e}")))?;
+    let (status, usage) = reaped.map_err(|e| Failure::run(format!("waiting for {what}: {e}")))?;
     let wall_s = t0.elapsed().as_secs_f64();
     let text = |h: Option<std::thread::JoinHandle<Vec<u8>>>| {
         h.and_then(|h| h.join().ok())

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use super::policy::{Policy, Wait};
 use super::BenchArgs;
 use crate::multi::{self, Launch, Spec};
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// Untimed steps before the timed ones, unless `--warmup` says otherwise.
 pub const WARMUP_STEPS: u64 = 200;
@@ -79,7 +79,7 @@ struct Plan {
 /// Checks the flags of `--floor-run` (bad input: one line, nothing started) and resolves the
 /// scenario of `warmup + steps` steps, the final step after them.
 fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
-    let bad = |m: String| Err(Failure::Input(m));
+    let bad = |m: String| Err(Failure::input(m));
     let steps = a.steps.unwrap_or(DEFAULT_STEPS);
     if steps == 0 || a.agents.iter().any(|n| !(1..=MAX_AGENTS).contains(n)) {
         let n: Vec<String> = a.agents.iter().map(|n| n.to_string()).collect();
@@ -106,7 +106,7 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
     // ring otherwise.
     let topology = a.topology.clone().or_else(|| (n != 3).then(|| "ring".to_string()));
     if let Some(t) = &topology {
-        s.topology.kind = match t.parse::<TopologyKind>().map_err(Failure::Input)? {
+        s.topology.kind = match t.parse::<TopologyKind>().map_err(Failure::input)? {
             TopologyKind::Edges | TopologyKind::Matrix => return bad(format!("--topology {t}: needs a scenario file")),
             k => k,
         };
@@ -114,12 +114,12 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
     let warmup = a.warmup.unwrap_or(WARMUP_STEPS);
     let total = warmup + steps;
     s.t_end = total as f64 * s.dt;
-    let r = s.resolve().map_err(|e| Failure::Input(e.to_string()))?;
+    let r = s.resolve().or_input()?;
     if r.steps != total {
-        return Err(Failure::Run(format!("{total} steps resolved to {}", r.steps)));
+        return Err(Failure::run(format!("{total} steps resolved to {}", r.steps)));
     }
     let cpus = dstc_node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
-    let policy = Policy::from_flags(a.placement, a.wait, a.spin_us, n, cpus).map_err(Failure::Input)?;
+    let policy = Policy::from_flags(a.placement, a.wait, a.spin_us, n, cpus).map_err(Failure::input)?;
     Ok(Plan {
         r,
         per,
@@ -143,7 +143,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     if temporary {
         let _ = std::fs::remove_dir_all(&dir);
     }
-    let line = serde_json::to_string(&res?).map_err(|e| Failure::Run(format!("encoding the result: {e}")))?;
+    let line = serde_json::to_string(&res?).map_err(|e| Failure::run(format!("encoding the result: {e}")))?;
     println!("{line}");
     Ok(())
 }
@@ -179,7 +179,7 @@ fn launch(p: &Plan, dir: &Path) -> Result<FloorLine, Failure> {
     launch.tear_down(&mut procs, p.flavor);
     let out = said.and_then(|h| h.join().ok()).unwrap_or_default();
     if interrupted.load(Ordering::SeqCst) {
-        return Err(Failure::Interrupted("interrupted during the floor".into()));
+        return Err(Failure::interrupted("interrupted during the floor"));
     }
     if let Some(f) = outcome? {
         let why = f
@@ -188,14 +188,14 @@ fn launch(p: &Plan, dir: &Path) -> Result<FloorLine, Failure> {
             .and_then(|name| multi::last_error_line(&dir.join("logs"), name))
             .map(|l| format!(": {l}"))
             .unwrap_or_default();
-        return Err(Failure::Run(format!("floor: {f}{why}")));
+        return Err(Failure::run(format!("floor: {f}{why}")));
     }
     let c: CoordinatorLine = out
         .lines()
         .last()
         .and_then(|l| serde_json::from_str(l).ok())
         .ok_or_else(|| {
-            Failure::Run(format!(
+            Failure::run(format!(
                 "floor: no result line from the coordinator in {:?}",
                 out.trim()
             ))

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use super::child::{self, Finished};
 use super::floor::FloorLine;
 use super::policy::Policy;
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// What one size of run is: N UAVs, the horizon, the graph.
 #[derive(Clone, Debug)]
@@ -52,9 +52,9 @@ pub fn resolve(agents: usize, t_end_s: f64, topology: Option<&str>) -> Result<Re
         ..Scenario::default()
     };
     if let Some(t) = topology {
-        s.topology.kind = t.parse::<TopologyKind>().map_err(Failure::Input)?;
+        s.topology.kind = t.parse::<TopologyKind>().map_err(Failure::input)?;
     }
-    s.resolve().map_err(|e| Failure::Input(e.to_string()))
+    s.resolve().or_input()
 }
 
 /// Per-process view of a multi-process run (from its summary's `processes`).
@@ -175,7 +175,7 @@ fn checked(f: Finished, what: &str) -> Result<Finished, Failure> {
     if f.status.success() {
         Ok(f)
     } else {
-        Err(Failure::Run(format!("{what}: {}", f.failure_line())))
+        Err(Failure::run(format!("{what}: {}", f.failure_line())))
     }
 }
 
@@ -222,7 +222,7 @@ pub fn in_process_child(agents: usize, t_end_s: f64, topology: Option<&str>) -> 
         loop_cpu_s,
         status,
     };
-    let text = serde_json::to_string(&line).map_err(|e| Failure::Run(format!("encoding the result: {e}")))?;
+    let text = serde_json::to_string(&line).map_err(|e| Failure::run(format!("encoding the result: {e}")))?;
     println!("{text}");
     Ok(())
 }
@@ -242,9 +242,9 @@ pub fn in_process(c: &Case) -> Result<Sample, Failure> {
         .lines()
         .last()
         .and_then(|l| serde_json::from_str(l).ok())
-        .ok_or_else(|| Failure::Run(format!("{what}: no result line")))?;
+        .ok_or_else(|| Failure::run(format!("{what}: no result line")))?;
     if line.status != "completed" {
-        return Err(Failure::Run(format!("{what}: {}", line.status)));
+        return Err(Failure::run(format!("{what}: {}", line.status)));
     }
     Ok(Sample {
         us_per_step: line.loop_s * 1e6 / line.steps.max(1) as f64,
@@ -286,15 +286,15 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
     let res = child::run(cmd, &what, c.deadline).and_then(|f| checked(f, &what));
     let summary = res.and_then(|f| {
         let text = std::fs::read_to_string(dir.join("summary.json"))
-            .map_err(|e| Failure::Run(format!("{what}: no summary.json: {e}")))?;
+            .map_err(|e| Failure::run(format!("{what}: no summary.json: {e}")))?;
         let s: Summary =
-            serde_json::from_str(&text).map_err(|e| Failure::Run(format!("{what}: bad summary.json: {e}")))?;
+            serde_json::from_str(&text).map_err(|e| Failure::run(format!("{what}: bad summary.json: {e}")))?;
         Ok((f, s))
     });
     let _ = std::fs::remove_dir_all(&dir);
     let (f, s) = summary?;
     if s.status != dstc_rundir::output::Status::Completed {
-        return Err(Failure::Run(format!("{what}: status {}", s.status)));
+        return Err(Failure::run(format!("{what}: status {}", s.status)));
     }
     let role_cpu = |pred: &dyn Fn(&str) -> bool| -> f64 {
         s.processes
@@ -367,7 +367,7 @@ pub fn broadcast_every(agents: usize, steps: u64, samples: u64) -> u64 {
 pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode, scratch: &Path) -> Result<Sample, Failure> {
     let flavor = mode
         .floor_flavor()
-        .ok_or_else(|| Failure::Run(format!("{} is not a floor", mode.name())))?;
+        .ok_or_else(|| Failure::run(format!("{} is not a floor", mode.name())))?;
     let probe = Probe::start();
     let dir = scratch.join(format!("floor-{}-{}-{}", c.agents, p.label(), flavor.name()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -393,9 +393,9 @@ pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode, scrat
         .lines()
         .last()
         .and_then(|l| serde_json::from_str(l).ok())
-        .ok_or_else(|| Failure::Run(format!("{what}: no result line in {:?}", f.stdout.trim())))?;
+        .ok_or_else(|| Failure::run(format!("{what}: no result line in {:?}", f.stdout.trim())))?;
     if line.agents_per_process != c.agents_per_process {
-        return Err(Failure::Run(format!(
+        return Err(Failure::run(format!(
             "{what}: hosted {} agents per process, not {}",
             line.agents_per_process, c.agents_per_process
         )));

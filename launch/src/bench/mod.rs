@@ -202,7 +202,7 @@ pub struct Plan {
 const MAX_AGENTS: usize = 1000;
 
 fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
-    let bad = |m: String| Err(Failure::Input(m));
+    let bad = |m: String| Err(Failure::input(m));
     let mut agents = a.agents.clone();
     agents.sort_unstable();
     agents.dedup();
@@ -263,7 +263,7 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
         .iter()
         .map(|&n| Policy::from_flags(a.placement, a.wait, a.spin_us, n, cpus))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(Failure::Input)?;
+        .map_err(Failure::input)?;
     let mut spin_sweep = a.spin_sweep.clone();
     spin_sweep.sort_unstable();
     spin_sweep.dedup();
@@ -354,7 +354,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     if a.in_process_child {
         let n = match a.agents.as_slice() {
             [n] => *n,
-            _ => return Err(Failure::Input("--in-process-child takes exactly one N".into())),
+            _ => return Err(Failure::input("--in-process-child takes exactly one N")),
         };
         return measure::in_process_child(n, a.t_end.unwrap_or(30.0), a.topology.as_deref());
     }
@@ -526,7 +526,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     }
     let failed: usize = rep.measurements.iter().map(|m| m.failures.len()).sum();
     if failed > 0 {
-        return Err(Failure::Run(format!(
+        return Err(Failure::run(format!(
             "{failed} run(s) failed; see failures in {}",
             dir.join("bench.json").display()
         )));
@@ -557,8 +557,9 @@ fn record(m: &mut Measurement, r: Result<Sample, Failure>) -> Result<(), Failure
             m.samples.push(s);
             Ok(())
         }
-        Err(f @ Failure::Interrupted(_)) => Err(f),
-        Err(Failure::Input(e) | Failure::Run(e)) => {
+        Err(f) if f.is_interrupted() => Err(f),
+        Err(f) => {
+            let e = f.to_string();
             eprintln!("  {:<13} N = {:<4} {:<18} FAILED: {e}", m.mode.name(), m.agents, policy);
             m.failures.push(e);
             Ok(())

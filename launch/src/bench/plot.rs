@@ -20,10 +20,10 @@ pub fn render(rep: &Report, dir: &Path) -> Result<(), Failure> {
     let png = dir.join("bench-steps.png");
     {
         let area = SVGBackend::new(&svg, SIZE).into_drawing_area();
-        draw(&area, rep).map_err(|e| Failure::Run(format!("plot {}: {e}", svg.display())))?;
+        draw(&area, rep).map_err(|e| Failure::run(format!("plot {}: {e}", svg.display())))?;
     }
     let area = BitMapBackend::new(&png, SIZE).into_drawing_area();
-    draw(&area, rep).map_err(|e| Failure::Run(format!("plot {}: {e}", png.display())))?;
+    draw(&area, rep).map_err(|e| Failure::run(format!("plot {}: {e}", png.display())))?;
     Ok(())
 }
 

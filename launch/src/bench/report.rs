@@ -512,7 +512,7 @@ impl Report {
 
     /// bench.json and bench.csv.
     pub fn write(&self, dir: &Path) -> Result<(), Failure> {
-        let json = serde_json::to_string_pretty(self).map_err(|e| Failure::Run(format!("encoding bench.json: {e}")))?;
+        let json = serde_json::to_string_pretty(self).map_err(|e| Failure::run(format!("encoding bench.json: {e}")))?;
         std::fs::write(dir.join("bench.json"), json + "\n")?;
         let mut csv = String::from(
             "mode,agents,agents_per_process,placement,wait,spin_us,trajectory,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\

@@ -91,7 +91,7 @@ fn round_trip_us(parent_cpu: usize, child_cpu: usize) -> std::io::Result<f64> {
 /// stdin to stdout until EOF.
 pub fn child(cpu: Option<usize>) -> Result<(), crate::Failure> {
     if let Some(c) = cpu {
-        dstc_node::pin_to_cpu(c).map_err(|e| crate::Failure::Run(e.to_string()))?;
+        dstc_node::pin_to_cpu(c).map_err(|e| crate::Failure::run(e.to_string()))?;
     }
     let (mut i, mut o) = (std::io::stdin().lock(), std::io::stdout().lock());
     let mut b = [0u8; 1];

@@ -26,7 +26,7 @@ use dstc_rundir::output::Summary;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::outdir;
-use crate::Failure;
+use crate::{Failure, ResultExt};
 use plan::Plan;
 use tables::{Baseline, RunResult, RunRow, Set, Tables};
 
@@ -78,19 +78,19 @@ pub fn run(a: &CompareArgs) -> Result<(), Failure> {
 
 fn check_args(a: &CompareArgs) -> Result<(), Failure> {
     if !(a.tolerance_pct.is_finite() && a.tolerance_pct > 0.0) {
-        return Err(Failure::Input(format!(
+        return Err(Failure::input(format!(
             "--tolerance-pct must be > 0 (got {})",
             a.tolerance_pct
         )));
     }
     if !(a.disturbance_scale.is_finite() && a.disturbance_scale >= 0.0) {
-        return Err(Failure::Input(format!(
+        return Err(Failure::input(format!(
             "--disturbance-scale must be ≥ 0 (got {})",
             a.disturbance_scale
         )));
     }
     if a.jobs < 1 {
-        return Err(Failure::Input("--jobs must be ≥ 1".into()));
+        return Err(Failure::input("--jobs must be ≥ 1"));
     }
     Ok(())
 }
@@ -119,13 +119,13 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     check_args(a)?;
     let (base, base_file) = match &a.scenario {
         Some(p) => {
-            let s = Scenario::load(p).map_err(|e| Failure::Input(e.to_string()))?;
-            let abs = std::fs::canonicalize(p).map_err(|e| Failure::Input(format!("{}: {e}", p.display())))?;
+            let s = Scenario::load(p).or_input()?;
+            let abs = std::fs::canonicalize(p).map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
             (s, Some(abs))
         }
         None => (Scenario::default(), None),
     };
-    let resolved = base.resolve().map_err(|e| Failure::Input(e.to_string()))?;
+    let resolved = base.resolve().or_input()?;
     // Every mechanism runs across processes, `--jobs` at a time: refuse a swarm that cannot,
     // before the in-process tuning spends minutes on it.
     crate::limits::check_memory(base.agents, a.jobs, crate::limits::available_memory_bytes())?;
@@ -136,8 +136,8 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         dstc_node::raise_open_files_limit(),
     )?;
     if base.comm_delay_steps == 0 {
-        return Err(Failure::Input(
-            "comm_delay_steps = 0 cannot run across processes (compare runs every mechanism multi-process)".into(),
+        return Err(Failure::input(
+            "comm_delay_steps = 0 cannot run across processes (compare runs every mechanism multi-process)",
         ));
     }
     let focus = tune::focus_uav(base.agents) - 1;
@@ -149,16 +149,16 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-    let interrupted = || Failure::Interrupted("interrupted; no comparison written".into());
+    let interrupted = || Failure::interrupted("interrupted; no comparison written");
 
     // 1. The fair baseline, in-process: DSTCM's accuracy is the target.
     let reg = Registry::builtin();
-    let lookup = |m: &str| reg.lookup(m).map_err(|e| Failure::Input(e.to_string()));
+    let lookup = |m: &str| reg.lookup(m).or_input();
     pb.set_message("tuning the weights in-process");
     let t_tune = Instant::now();
     let reference = tune::evaluate(&tune::with(&base, lookup(REFERENCE)?, None)?)?;
     if let Some(t) = reference.diverged_at_s {
-        return Err(Failure::Run(format!(
+        return Err(Failure::run(format!(
             "DSTCM diverges on scenario {} at t = {t:.3} s; there is no accuracy to match",
             base.name
         )));
@@ -179,7 +179,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         hs.into_iter()
             .map(|h| {
                 h.join()
-                    .unwrap_or_else(|_| Err(Failure::Run("the tuning thread panicked".into())))
+                    .unwrap_or_else(|_| Err(Failure::run("the tuning thread panicked")))
             })
             .collect::<Result<Vec<_>, _>>()
     })?;
@@ -230,7 +230,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     pb.set_length(jobs.len() as u64);
     pb.set_position(0);
     let t_runs = Instant::now();
-    let exe = std::env::current_exe().map_err(|e| Failure::Run(format!("cannot locate swarm: {e}")))?;
+    let exe = std::env::current_exe().map_err(|e| Failure::run(format!("cannot locate swarm: {e}")))?;
     let done = runs::run_all(&exe, &jobs, a.jobs, &logs, &stop, pb)?;
     let t_read = Instant::now();
 
@@ -273,7 +273,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
             .collect::<Result<Vec<_>, _>>();
         let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), Failure>>| {
             h.join()
-                .unwrap_or_else(|_| Err(Failure::Run("figures: the rendering thread panicked".into())))
+                .unwrap_or_else(|_| Err(Failure::run("figures: the rendering thread panicked")))
         };
         (join(fa), join(fb), results)
     });
@@ -284,8 +284,8 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     for r in [fig_a, fig_b] {
         match r {
             Ok(()) => {}
-            Err(Failure::Run(m) | Failure::Input(m)) => return Err(Failure::Run(format!("figures failed: {m}"))),
-            Err(f @ Failure::Interrupted(_)) => return Err(f),
+            Err(f) if f.is_interrupted() => return Err(f),
+            Err(f) => return Err(Failure::run(format!("figures failed: {f}"))),
         }
     }
     gather_figures(&staged.tmp.join(".fig-run"), &figdir, "")?;
@@ -312,7 +312,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         };
         let row = tables::run_row(r, focus, reference);
         if !row.messages.counts_agree {
-            return Err(Failure::Run(format!(
+            return Err(Failure::run(format!(
                 "the {} run's message counts disagree: sent {}, received {:?}, dropped {}, triggers {}",
                 r.name,
                 row.messages.broadcasts_sent,
@@ -323,7 +323,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         }
         rows.insert(r.name.clone(), row);
     }
-    let get = |n: &str| -> Result<&RunRow, Failure> { rows.get(n).ok_or_else(|| Failure::Run(format!("no {n} run"))) };
+    let get = |n: &str| -> Result<&RunRow, Failure> { rows.get(n).ok_or_else(|| Failure::run(format!("no {n} run"))) };
     let dstcm = get("dstcm")?;
     let baseline = tunings
         .iter()
@@ -377,7 +377,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     t.wall_s = wall.elapsed().as_secs_f64();
     let is_paper = base == Scenario::default();
     std::fs::write(staged.tmp.join("report.md"), report_md::render(&t, &figs, is_paper))?;
-    let json = serde_json::to_string_pretty(&t).map_err(|e| Failure::Run(format!("cannot encode tables: {e}")))?;
+    let json = serde_json::to_string_pretty(&t).map_err(|e| Failure::run(format!("cannot encode tables: {e}")))?;
     std::fs::write(staged.tmp.join("tables.json"), json + "\n")?;
     let text = report_md::stdout_table(&t);
     let dir = staged.commit()?;
@@ -388,17 +388,17 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
 fn read_run(p: &Plan, d: &runs::Done, dir: &Path) -> Result<RunResult, Failure> {
     let read = |f: &str| {
         std::fs::read_to_string(dir.join(f))
-            .map_err(|e| Failure::Run(format!("the {} run: cannot read {f}: {e}", p.name)))
+            .map_err(|e| Failure::run(format!("the {} run: cannot read {f}: {e}", p.name)))
     };
     let summary: Summary = serde_json::from_str(&read("summary.json")?)
-        .map_err(|e| Failure::Run(format!("the {} run: summary.json: {e}", p.name)))?;
+        .map_err(|e| Failure::run(format!("the {} run: summary.json: {e}", p.name)))?;
     // The adjacency and parameters of what the run actually ran.
     let resolved = Scenario::from_toml(
         &read("scenario.toml")?,
         &dir.join("scenario.toml").display().to_string(),
     )
     .and_then(|s| s.resolve())
-    .map_err(|e| Failure::Run(format!("the {} run: {e}", p.name)))?;
+    .map_err(|e| Failure::run(format!("the {} run: {e}", p.name)))?;
     let traj = traj::analyse(&dir.join("trajectory.csv"), &resolved)?;
     Ok(RunResult {
         name: p.name.clone(),

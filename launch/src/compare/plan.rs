@@ -8,7 +8,7 @@ use dstc_core::trigger::{Entry, Registry};
 
 use super::tables::{self, Set};
 use super::tune::{self, Tuning};
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// One run of the plan.
 pub struct Plan {
@@ -32,7 +32,7 @@ pub fn disturbed(base: &Scenario, k: f64) -> Scenario {
 }
 
 pub fn write_scenario(dir: &Path, file: &str, s: &Scenario, why: &str) -> Result<PathBuf, Failure> {
-    let text = s.to_toml().map_err(|e| Failure::Run(e.to_string()))?;
+    let text = s.to_toml().or_run()?;
     let p = dir.join(format!("{file}.toml"));
     std::fs::write(&p, format!("# Written by swarm compare: {why}\n{text}"))?;
     Ok(p)
@@ -66,7 +66,7 @@ fn tuned_runs(
     tunings
         .iter()
         .map(|t| {
-            let m = reg.lookup(&t.mechanism).map_err(|e| Failure::Input(e.to_string()))?;
+            let m = reg.lookup(&t.mechanism).or_input()?;
             let mut s = tune::with(base, m, Some(t.weight))?;
             s.name = format!("{}-{}-tuned", base.name, m.name());
             let name = format!("{prefix}{}-tuned", m.name());

@@ -123,7 +123,7 @@ fn spawn(exe: &Path, job: &Job, logs: &Path) -> Result<Child, Failure> {
         .stdout(log.try_clone()?)
         .stderr(log);
     cmd.spawn()
-        .map_err(|e| Failure::Run(format!("cannot start the {} run ({}): {e}", job.name, exe.display())))
+        .map_err(|e| Failure::run(format!("cannot start the {} run ({}): {e}", job.name, exe.display())))
 }
 
 /// Runs `jobs` with `exe` (swarm), at most `parallel` at a time, in order; returns one
@@ -147,7 +147,7 @@ pub fn run_all(
     while !pending.is_empty() || !children.0.is_empty() {
         if stop.load(Ordering::SeqCst) {
             children.stop_all();
-            return Err(Failure::Interrupted("interrupted; no comparison written".into()));
+            return Err(Failure::interrupted("interrupted; no comparison written"));
         }
         while children.0.len() < parallel.max(1) {
             let Some(next) = pending.pop_front() else { break };
@@ -185,7 +185,7 @@ pub fn run_all(
                     }
                     let why = error_line(&log, status);
                     children.stop_all();
-                    return Err(Failure::Run(format!("the {} run failed: {why}", job.name)));
+                    return Err(Failure::run(format!("the {} run failed: {why}", job.name)));
                 }
             };
             done[r.job] = Some(Done {
@@ -200,7 +200,7 @@ pub fn run_all(
     }
     done.into_iter()
         .zip(jobs)
-        .map(|(d, j)| d.ok_or_else(|| Failure::Run(format!("the {} run did not finish", j.name))))
+        .map(|(d, j)| d.ok_or_else(|| Failure::run(format!("the {} run did not finish", j.name))))
         .collect()
 }
 
@@ -252,7 +252,7 @@ mod tests {
         assert!(d.join("run-flaky.attempt1.log").exists());
         let always = sh("always", "echo 'error: plant died' >&2; exit 1", &d.join("a"));
         match run_all(sh_exe, &[always], 1, &d, &stop, &pb) {
-            Err(Failure::Run(m)) => assert_eq!(m, "the always run failed: plant died"),
+            Err(f) if !f.is_input() => assert_eq!(f.to_string(), "the always run failed: plant died"),
             other => panic!("{other:?}"),
         }
         let bad = sh("bad", "echo 'error: --out x: exists' >&2; exit 2", &d.join("b"));

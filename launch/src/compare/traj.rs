@@ -178,7 +178,7 @@ impl Openings {
 
 /// Reads `trajectory.csv` of a run of `r` once, streaming.
 pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
-    let failed = |e: ReadError| Failure::Run(e.chain());
+    let failed = |e: ReadError| Failure::run(e.chain());
     let mut rows = TrajectoryReader::open(path).map_err(failed)?;
     let s = &r.scenario;
     let n = s.agents;
@@ -198,7 +198,7 @@ pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
         let (k, uav) = (row.step, row.uav as usize);
         if uav < 1 || uav > n {
             let line = rows.line();
-            return Err(Failure::Run(format!(
+            return Err(Failure::run(format!(
                 "{}: line {line}: UAV {uav} outside 1..={n}",
                 path.display()
             )));

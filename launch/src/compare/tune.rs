@@ -19,7 +19,7 @@ use dstc_protocol::run_in_process;
 use serde::Serialize;
 
 use super::traj::{SyncMetric, SyncTotals};
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// The in-process results compare needs.
 #[derive(Clone, Debug)]
@@ -68,14 +68,14 @@ impl StepSink for Sink {
 
 /// Runs `s` in-process.
 pub fn evaluate(s: &Scenario) -> Result<Eval, Failure> {
-    let r = s.resolve().map_err(|e| Failure::Input(e.to_string()))?;
+    let r = s.resolve().or_input()?;
     let sc = &r.scenario;
     let mut sink = Sink {
         metrics: SwarmMetrics::new(sc.agents, sc.dt, sc.metrics.window_s, sc.metrics.settle_band, r.steps),
         sync: SyncMetric::of(&r),
         e: vec![[0.0; 4]; sc.agents],
     };
-    let res = run_in_process(&r, &[], &mut sink, |_| {}).map_err(|e| Failure::Run(format!("in-process run: {e}")))?;
+    let res = run_in_process(&r, &[], &mut sink, |_| {}).map_err(|e| Failure::run(format!("in-process run: {e}")))?;
     Ok(Eval {
         metrics: sink.metrics.finish(),
         broadcasts_sent: res.broadcasts_sent,
@@ -198,7 +198,7 @@ pub fn with(base: &Scenario, m: &Entry, weight: Option<f64>) -> Result<Scenario,
     let mut s = base.clone();
     s.mechanism = MechanismName::from_static(m.name());
     if let Some(w) = weight {
-        s.set_weight(m, w).map_err(|e| Failure::Input(e.to_string()))?;
+        s.set_weight(m, w).or_input()?;
     }
     Ok(s)
 }
@@ -206,8 +206,8 @@ pub fn with(base: &Scenario, m: &Entry, weight: Option<f64>) -> Result<Scenario,
 /// The value of `m`'s tunable weight in `s`.
 pub fn weight_of(s: &Scenario, m: &Entry) -> Result<f64, Failure> {
     s.weight(m)
-        .map_err(|e| Failure::Input(e.to_string()))?
-        .ok_or_else(|| Failure::Input(format!("{} declares no tunable weight", m.name())))
+        .or_input()?
+        .ok_or_else(|| Failure::input(format!("{} declares no tunable weight", m.name())))
 }
 
 /// Finds the value of `mechanism`'s declared weight from which on, toward more messages, it
@@ -218,7 +218,7 @@ pub fn weight_of(s: &Scenario, m: &Entry) -> Result<f64, Failure> {
 pub fn tune(base: &Scenario, mechanism: &Entry, target: &Target, stop: &AtomicBool) -> Result<Tuning, Failure> {
     let at = |w: f64| -> Result<Point, Failure> {
         if stop.load(Ordering::SeqCst) {
-            return Err(Failure::Interrupted("interrupted while tuning".into()));
+            return Err(Failure::interrupted("interrupted while tuning"));
         }
         Ok(target.point(w, &evaluate(&with(base, mechanism, Some(w))?)?))
     };

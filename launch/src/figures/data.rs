@@ -178,12 +178,12 @@ impl Run {
 }
 
 fn input(path: &Path, why: impl std::fmt::Display) -> Failure {
-    Failure::Input(format!("{}: {why}", path.display()))
+    Failure::input(format!("{}: {why}", path.display()))
 }
 
 /// A run file that cannot be read is bad input; the message names the file and the line.
 fn read_error(e: ReadError) -> Failure {
-    Failure::Input(e.chain())
+    Failure::input(e.chain())
 }
 
 /// Fails unless `dir` is a directory with the files of a run.
@@ -427,17 +427,17 @@ mod tests {
         let d = scratch("bad");
         let p = d.join("trajectory.csv");
         write(&p, &[header(), row(0, 1, &[]).replacen("0,", "x,", 1)]);
-        let Err(Failure::Input(m)) = read_trajectory(&p, 1, 1, &[1]) else {
+        let Some(m) = crate::error::input_message(read_trajectory(&p, 1, 1, &[1])) else {
             panic!("expected an input error");
         };
         assert!(m.contains("trajectory.csv") && m.contains("line 2"), "{m}");
         write(&p, &["step,t,uav".to_string()]);
-        let Err(Failure::Input(m)) = read_trajectory(&p, 1, 1, &[1]) else {
+        let Some(m) = crate::error::input_message(read_trajectory(&p, 1, 1, &[1])) else {
             panic!("expected an input error");
         };
         assert!(m.contains("header lacks column"), "{m}");
         write(&p, &[header(), row(0, 7, &[])]);
-        assert!(matches!(read_trajectory(&p, 3, 1, &[1, 2, 3]), Err(Failure::Input(_))));
+        assert!(matches!(read_trajectory(&p, 3, 1, &[1, 2, 3]), Err(f) if f.is_input()));
         let _ = std::fs::remove_dir_all(&d);
     }
 
@@ -459,7 +459,7 @@ mod tests {
         assert_eq!(tr[0][0], vec![(0.0, 0.0)]);
         assert_eq!(tr[1][3], vec![(0.0, -0.5), (0.015, 0.25)]);
         write(&p, &["step,t,uav,channel,value".into(), "0,0.0,1,thrust,0.0".into()]);
-        assert!(matches!(read_triggers(&p, &[1]), Err(Failure::Input(_))));
+        assert!(matches!(read_triggers(&p, &[1]), Err(f) if f.is_input()));
         let _ = std::fs::remove_dir_all(&d);
     }
 }

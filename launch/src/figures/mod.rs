@@ -49,7 +49,7 @@ pub fn render_run(run_dir: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Failur
 pub fn render_compare(runs: &[(String, PathBuf)], out_dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     style::register_fonts()?;
     if runs.is_empty() {
-        return Err(Failure::Input("figures: no runs to compare".into()));
+        return Err(Failure::input("figures: no runs to compare"));
     }
     let loaded = runs
         .iter()
@@ -154,7 +154,7 @@ mod tests {
         }
         assert!(render_compare(&[], &out).is_err());
         let bad = vec![("x".to_string(), d.join("nope"))];
-        assert!(matches!(render_compare(&bad, &out), Err(Failure::Input(_))));
+        assert!(matches!(render_compare(&bad, &out), Err(f) if f.is_input()));
         let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -35,7 +35,7 @@ impl Sink {
     /// Creates `dir` (and its parents).
     pub fn create(dir: &Path) -> Result<Self, Failure> {
         std::fs::create_dir_all(dir)
-            .map_err(|e| Failure::Input(format!("{}: cannot create the figures directory: {e}", dir.display())))?;
+            .map_err(|e| Failure::input(format!("{}: cannot create the figures directory: {e}", dir.display())))?;
         Ok(Self {
             dir: dir.to_path_buf(),
             files: Vec::new(),
@@ -60,7 +60,7 @@ impl Sink {
 }
 
 fn failed(path: &Path, e: DrawError) -> Failure {
-    Failure::Run(format!("rendering {}: {e}", path.display()))
+    Failure::run(format!("rendering {}: {e}", path.display()))
 }
 
 /// `figure!(sink, "name", (w, h), |root| draw(&root, …))` renders one figure in both formats.
@@ -92,7 +92,7 @@ pub(crate) use figure;
 /// replacing an older directory there; on failure nothing is left behind.
 pub fn replace_dir<T>(out: &Path, render: impl FnOnce(&Path) -> Result<T, Failure>) -> Result<T, Failure> {
     if out.exists() && !out.is_dir() {
-        return Err(Failure::Input(format!(
+        return Err(Failure::input(format!(
             "{}: exists and is not a directory",
             out.display()
         )));
@@ -100,25 +100,25 @@ pub fn replace_dir<T>(out: &Path, render: impl FnOnce(&Path) -> Result<T, Failur
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
-        .ok_or_else(|| Failure::Input(format!("{}: not a directory name", out.display())))?;
+        .ok_or_else(|| Failure::input(format!("{}: not a directory name", out.display())))?;
     let parent = match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&parent)
-        .map_err(|e| Failure::Input(format!("{}: cannot create: {e}", parent.display())))?;
+        .map_err(|e| Failure::input(format!("{}: cannot create: {e}", parent.display())))?;
     let pid = std::process::id();
     let tmp = parent.join(format!(".{name}.tmp-{pid}"));
     let _ = std::fs::remove_dir_all(&tmp);
     let result = render(&tmp).and_then(|v| {
         let old = parent.join(format!(".{name}.old-{pid}"));
         if out.exists() {
-            std::fs::rename(out, &old).map_err(|e| Failure::Run(format!("{}: cannot replace: {e}", out.display())))?;
+            std::fs::rename(out, &old).map_err(|e| Failure::run(format!("{}: cannot replace: {e}", out.display())))?;
         }
         if let Err(e) = std::fs::rename(&tmp, out) {
             // Put the old figures back rather than leave none.
             let _ = std::fs::rename(&old, out);
-            return Err(Failure::Run(format!(
+            return Err(Failure::run(format!(
                 "{}: cannot move the figures into place: {e}",
                 out.display()
             )));
@@ -160,7 +160,7 @@ mod tests {
         let r: Result<(), Failure> = replace_dir(&out, |tmp| {
             std::fs::create_dir_all(tmp)?;
             std::fs::write(tmp.join("half.png"), b"x")?;
-            Err(Failure::Input("bad".into()))
+            Err(Failure::input("bad"))
         });
         assert!(r.is_err());
         assert!(out.join("new.png").exists(), "old figures kept");

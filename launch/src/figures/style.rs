@@ -33,7 +33,7 @@ pub fn register_fonts() -> Result<(), Failure> {
     if *ok {
         Ok(())
     } else {
-        Err(Failure::Run("figures: the bundled font could not be loaded".into()))
+        Err(Failure::run("figures: the bundled font could not be loaded"))
     }
 }
 

@@ -11,7 +11,7 @@ use dstc_core::scenario::Resolved;
 use dstc_node as node;
 
 use super::{binary, new_run_id, spawn, supervise, KillLog, Proc, Respawn, STOP_GRACE};
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// One process of a run before it is started: its name (`coordinator`, `plant`, `agent-<id>`
 /// or `agents-<first>-<last>`), its binary and its arguments.
@@ -144,10 +144,7 @@ impl Launch {
         let n = r.scenario.agents;
         let bins = Bins::find()?;
         let scenario_file = dir.join("scenario.toml");
-        std::fs::write(
-            &scenario_file,
-            r.scenario.to_toml().map_err(|e| Failure::Run(e.to_string()))?,
-        )?;
+        std::fs::write(&scenario_file, r.scenario.to_toml().or_run()?)?;
         let logs = dir.join("logs");
         std::fs::create_dir_all(&logs)?;
         let run_id = new_run_id();
