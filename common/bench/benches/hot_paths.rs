@@ -116,7 +116,7 @@ fn plant(c: &mut Criterion) {
     let k = 1000;
     let state = rp.states[k];
     let (mut ctl, nbv, _) = rp.controller();
-    let _ = ctl.sense(k as u64, k as f64 * s.dt, &state, &rp.commands[k]);
+    let _ = ctl.sense(k as u64, k as f64 * s.dt, &state, &rp.commands[k], &nbv);
     let (u, _) = ctl.act(&nbv);
     let zero = Vector3::zeros();
     let mut g = c.benchmark_group("plant");
@@ -156,7 +156,7 @@ fn agent(c: &mut Criterion) {
                     k = 0;
                 }
                 inbox.release(k as u64, &mut nbv);
-                let out = ctl.sense(k as u64, k as f64 * dt, &rp.states[k], &rp.commands[k]);
+                let out = ctl.sense(k as u64, k as f64 * dt, &rp.states[k], &rp.commands[k], &nbv);
                 let (u, tel) = ctl.act(&nbv);
                 for bc in &rp.inbound[k] {
                     inbox.push(*bc);
@@ -413,7 +413,7 @@ fn agent_cold(c: &mut Criterion) {
                 let (ctl, nbv, inbox) = (&mut a.0, &mut a.1, &mut a.2);
                 let t0 = std::time::Instant::now();
                 inbox.release(k as u64, nbv);
-                let out = ctl.sense(k as u64, k as f64 * dt, &rp.states[k], &rp.commands[k]);
+                let out = ctl.sense(k as u64, k as f64 * dt, &rp.states[k], &rp.commands[k], nbv);
                 let (u, tel) = ctl.act(nbv);
                 let m = ControlsMsg {
                     header: Header {

@@ -57,11 +57,11 @@ fn agent_and_plant_steps_do_not_allocate() {
         let cmd = s.commands.at(t);
         for (i, a) in agents.iter_mut().enumerate() {
             a.inbox.release(k, &mut a.neighbours);
-            let (b, u, _) = a
+            out[i] = a
                 .controller
-                .step(k, t, &plant.states()[i], &cmd, &a.neighbours)
+                .sense(k, t, &plant.states()[i], &cmd, &a.neighbours)
                 .unwrap();
-            out[i] = b;
+            let (u, _) = a.controller.act(&a.neighbours);
             controls[i] = u;
         }
         for b in out.iter().filter(|b| !b.is_empty()) {

@@ -1,13 +1,14 @@
-//! A mechanism defined here, outside the library, registered at run time and flown in-process:
-//! the relative-threshold rule of docs/mechanisms.md.
+//! Mechanisms defined here, outside the library, registered at run time and flown in-process:
+//! the relative-threshold rule of docs/mechanisms.md, and one that reads its neighbours.
 
 use dstc_core::scenario::{Resolved, Scenario, ScenarioError};
 use dstc_core::sim::{Outcome, Trace};
 use dstc_core::trigger::{
-    Context, Entry, InvalidParam, Meta, Registry, Toward, TriggerMechanism, TriggerOutcome, Weight,
+    Context, Entry, InvalidParam, Meta, NoParams, Registry, Toward, TriggerMechanism, TriggerOutcome, Weight,
 };
 use dstc_protocol::run_in_process;
 use serde::{Deserialize, Serialize};
+use std::sync::Mutex;
 
 /// Fires when the signal has moved from its last broadcast by more than a fraction `ρ` of it
 /// plus a floor `ε`: `|x − x̂| > ρ·|x̂| + ε`. Always fires at its first evaluation.
@@ -181,4 +182,117 @@ fn its_weight_is_what_compare_would_tune() {
     );
     assert!(printed.contains("relthreshold (§9)"));
     assert_eq!(Scenario::from_toml(&printed, "printed").unwrap(), Scenario::default());
+}
+
+/// What a [`Listener`] saw at one evaluation: the step, the channel, and per neighbour
+/// `(j, a_ij, x̂_j)` from its context.
+#[derive(Clone, Debug)]
+struct Seen {
+    k: u64,
+    channel: usize,
+    neighbours: Vec<(u32, f64, f64)>,
+}
+
+/// Every evaluation of every [`Listener`] of the run in progress (only one test runs it).
+static SEEN: Mutex<Vec<Seen>> = Mutex::new(Vec::new());
+
+/// Fires on channel `c` at the steps `k` with `(k + c) % 5 == 0`, and writes down the
+/// neighbour values its context carries.
+#[derive(Clone, Debug)]
+struct Listener {
+    channel: usize,
+}
+
+impl TriggerMechanism for Listener {
+    const NAME: &'static str = "listener";
+    const META: Meta = Meta {
+        display: "LISTEN",
+        summary: "every 5 steps, staggered by channel; records the neighbours it sees",
+        colour: [0, 0, 0],
+        weight: None,
+        consensus: true,
+        params: &[],
+    };
+    type Params = NoParams;
+
+    fn new(_: &NoParams, channel: usize, _dt: f64) -> Self {
+        Self { channel }
+    }
+
+    fn evaluate(&mut self, cx: &Context<'_>) -> TriggerOutcome {
+        assert_eq!(cx.channel, self.channel);
+        let nb = cx.neighbours.expect("the controller gives the held neighbour values");
+        let neighbours = nb.ids().iter().zip(nb.iter()).map(|(&j, (w, h))| (j, w, h)).collect();
+        SEEN.lock().unwrap().push(Seen {
+            k: cx.k,
+            channel: cx.channel,
+            neighbours,
+        });
+        TriggerOutcome::monitored((cx.k + cx.channel as u64).is_multiple_of(5))
+    }
+}
+
+/// The value of channel `c` that neighbour `j` last broadcast and that is due at step `k`
+/// (sent at a step `≤ k − max(delay, 1)`: with no delay the values of step `k` arrive after
+/// the sense phase), or 0 if none is.
+fn last_broadcast(trace: &Trace, j: u32, c: usize, k: u64, delay: u64) -> f64 {
+    trace
+        .broadcasts
+        .iter()
+        .filter(|b| b.uav == j && b.mask & (1 << c) != 0 && b.step + delay.max(1) <= k)
+        .max_by_key(|b| b.step)
+        .map_or(0.0, |b| b.values[c])
+}
+
+#[test]
+fn a_mechanism_sees_the_values_its_neighbours_last_broadcast() {
+    let reg = Registry::builtin()
+        .clone()
+        .with(Entry::of::<Listener>())
+        .expect("a new name");
+    for (delay, drop) in [(1, 0.0), (0, 0.0), (3, 0.3)] {
+        let text =
+            format!("mechanism = \"listener\"\nt_end = 1.0\ncomm_delay_steps = {delay}\ncomm_drop_prob = {drop}\n");
+        let r = Scenario::from_toml(&text, "listener.toml")
+            .expect("the scenario parses")
+            .resolve_with(&reg)
+            .expect("resolves");
+        SEEN.lock().unwrap().clear();
+        let mut trace = Trace::new(&r);
+        let res = run_in_process(&r, &[], &mut trace, |_| {}).expect("in-memory run");
+        assert_eq!(res.outcome, Outcome::Completed);
+        let seen = std::mem::take(&mut *SEEN.lock().unwrap());
+        let agents = r.scenario.agents as u64;
+        assert_eq!(
+            seen.len() as u64,
+            agents * 4 * (r.steps + 1),
+            "every agent, channel and step"
+        );
+        let mut nonzero = 0;
+        for s in &seen {
+            // The neighbour list of the agent that evaluated, with its graph weights.
+            let ids: Vec<u32> = s.neighbours.iter().map(|n| n.0).collect();
+            let weights: Vec<f64> = s.neighbours.iter().map(|n| n.1).collect();
+            assert!(
+                r.graph
+                    .neighbours
+                    .iter()
+                    .any(|g| g.iter().map(|n| n.0).eq(ids.iter().copied())
+                        && g.iter().map(|n| n.1).eq(weights.iter().copied())),
+                "{s:?} is no agent's neighbour list"
+            );
+            for &(j, _, held) in &s.neighbours {
+                let want = last_broadcast(&trace, j, s.channel, s.k, delay);
+                assert_eq!(held.to_bits(), want.to_bits(), "delay {delay}: {s:?}, neighbour {j}");
+                nonzero += (held != 0.0) as usize;
+            }
+        }
+        assert!(
+            nonzero > seen.len(),
+            "delay {delay}: mostly non-zero held values ({nonzero})"
+        );
+        if drop > 0.0 {
+            assert!(res.broadcasts_dropped > 0, "some values were lost at the sender");
+        }
+    }
 }

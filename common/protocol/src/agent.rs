@@ -212,8 +212,9 @@ impl AgentHost {
     }
 
     /// Sense phase of hosted agent `slot` at step `k` from its own state: due broadcasts are
-    /// released into the held values, the controller senses, and what its mechanism fired is
-    /// broadcast (not at the final row). Returns the channel of a constraint violation, if any.
+    /// released into the held values, the controller senses (its mechanism's contexts see those
+    /// held values and their weights), and what its mechanism fired is broadcast (not at the
+    /// final row). Returns the channel of a constraint violation, if any.
     pub fn sense<O: AgentOutput>(
         &mut self,
         slot: usize,
@@ -230,7 +231,7 @@ impl AgentHost {
         let h = &mut self.agents[slot];
         h.slot.inbox.release(k, &mut h.slot.neighbours);
         h.violation = None;
-        match h.slot.controller.sense(k, t, state, &self.cmd) {
+        match h.slot.controller.sense(k, t, state, &self.cmd, &h.slot.neighbours) {
             Ok(mut b) => {
                 if !last {
                     for (c, n) in h.report.broadcasts.iter_mut().enumerate() {

@@ -1,7 +1,7 @@
 //! The distributed controller of one UAV (model.md §6–§7) and the **agent step** of §13, split in
 //! its two causal phases: [`AgentController::sense`] (transforms, virtual rate, triggers —
 //! steps 2–3) and [`AgentController::act`] (thrust and surfaces from the held neighbour values,
-//! adaptive laws — step 4).
+//! adaptive laws — step 4). Both read the neighbour values held at their phase.
 
 mod commands;
 mod inbox;
@@ -109,7 +109,7 @@ struct Sensing<'a> {
     omega_d: Vector3<f64>,
     sigma_v: f64,
     s_omega: [f64; 3],
-    nb: Option<&'a NeighbourValues>,
+    nb: &'a NeighbourValues,
     params: &'a ControllerParams,
     lambda_max: f64,
     phi_hat_v: f64,
@@ -122,7 +122,7 @@ impl<'a> Sensing<'a> {
     fn context<'b>(&'b self, c: usize, value: f64, bound: &'b dyn Fn() -> f64) -> Context<'b> {
         let mut cx = Context::new(self.k, self.t, self.dt, c, value, bound);
         cx.transform = &self.ch[c];
-        cx.neighbours = self.nb.map(|nb| nb.channel(c));
+        cx.neighbours = Some(self.nb.channel(c));
         cx
     }
 
@@ -207,32 +207,16 @@ impl AgentController {
     }
 
     /// Steps 2–3 of §13 at step `k`, time `t`: air data, the four channel transforms (advancing
-    /// their boundaries), the virtual rate `ω_d`, the rate error, and the triggers. Returns the
-    /// broadcast of this step (possibly empty) or the violated channel. The triggers see no
-    /// neighbour values ([`Context::neighbours`] is `None`); [`Self::sense_with`] gives them.
-    pub fn sense(&mut self, k: u64, t: f64, s: &UavState, cmd: &Commands) -> Result<Broadcast, Violation> {
-        self.sense_inner(k, t, s, cmd, None)
-    }
-
-    /// [`Self::sense`] with the neighbour values held now, for mechanisms that read them.
-    pub fn sense_with(
+    /// their boundaries), the virtual rate `ω_d`, the rate error, and the triggers, whose
+    /// contexts carry the neighbour values held in `nb` now ([`Context::neighbours`]). Returns
+    /// the broadcast of this step (possibly empty) or the violated channel.
+    pub fn sense(
         &mut self,
         k: u64,
         t: f64,
         s: &UavState,
         cmd: &Commands,
         nb: &NeighbourValues,
-    ) -> Result<Broadcast, Violation> {
-        self.sense_inner(k, t, s, cmd, Some(nb))
-    }
-
-    fn sense_inner(
-        &mut self,
-        k: u64,
-        t: f64,
-        s: &UavState,
-        cmd: &Commands,
-        nb: Option<&NeighbourValues>,
     ) -> Result<Broadcast, Violation> {
         let dt = self.dt;
         let aero = Aerodynamics::of(&self.airframe, s);
@@ -433,21 +417,6 @@ impl AgentController {
             },
             telemetry,
         )
-    }
-
-    /// The full agent step (sense, then act) for a delivery delay ≥ 1, where the held values
-    /// do not depend on this step's broadcasts.
-    pub fn step(
-        &mut self,
-        k: u64,
-        t: f64,
-        s: &UavState,
-        cmd: &Commands,
-        nb: &NeighbourValues,
-    ) -> Result<(Broadcast, Controls, Telemetry), Violation> {
-        let b = self.sense_with(k, t, s, cmd, nb)?;
-        let (u, tel) = self.act(nb);
-        Ok((b, u, tel))
     }
 }
 

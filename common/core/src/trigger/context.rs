@@ -23,9 +23,9 @@ pub struct Context<'a> {
     /// The channel's transform at this step: raw and shifted error, the boundaries `L`, `U`
     /// (the performance envelope), and the transformed error `υ`.
     pub transform: &'a ChannelOutput,
-    /// The neighbours' held values of this channel with their weights `a_ij`; `None` when the
-    /// driver called [`crate::control::AgentController::sense`], which has none to give
-    /// (`sense_with` and `step` give them).
+    /// The neighbours' held values of this channel with their weights `a_ij`, as the agent
+    /// holds them when it senses (what arrived by then, zero-order hold). The controller always
+    /// gives them; `None` only in a context built with [`Context::new`] outside it.
     pub neighbours: Option<Neighbours<'a>>,
     bound: &'a dyn Fn() -> f64,
 }
@@ -101,6 +101,11 @@ impl<'a> Neighbours<'a> {
 
     pub fn is_empty(&self) -> bool {
         self.all.ids().is_empty()
+    }
+
+    /// The neighbours' UAV ids, in graph order (the order of [`Self::iter`]).
+    pub fn ids(&self) -> &'a [u32] {
+        self.all.ids()
     }
 
     /// `(a_ij, x̂_j)` of every neighbour `j`, in graph order.
