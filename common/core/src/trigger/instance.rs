@@ -31,7 +31,7 @@ impl Clone for Box<dyn DynMechanism> {
 
 /// The built-ins by value, dispatched by a `match`; any other mechanism boxed.
 #[derive(Clone, Debug)]
-enum Rule {
+pub(crate) enum Rule {
     Dstcm(Dstcm),
     Detcm(Detcm),
     Setcm(Setcm),
@@ -48,27 +48,13 @@ pub struct Trigger {
 }
 
 impl Trigger {
-    fn of(rule: Rule) -> Self {
+    /// The trigger running `rule`, nothing broadcast yet.
+    pub(crate) fn of(rule: Rule) -> Self {
         Self { rule, held: 0.0 }
     }
 
     pub(crate) fn boxed(m: Box<dyn DynMechanism>) -> Self {
         Self::of(Rule::Boxed(m))
-    }
-    pub(crate) fn dstcm(m: Dstcm) -> Self {
-        Self::of(Rule::Dstcm(m))
-    }
-    pub(crate) fn detcm(m: Detcm) -> Self {
-        Self::of(Rule::Detcm(m))
-    }
-    pub(crate) fn setcm(m: Setcm) -> Self {
-        Self::of(Rule::Setcm(m))
-    }
-    pub(crate) fn periodic(m: Periodic) -> Self {
-        Self::of(Rule::Periodic(m))
-    }
-    pub(crate) fn silent(m: Silent) -> Self {
-        Self::of(Rule::Silent(m))
     }
 
     /// Evaluates the mechanism on `cx` with this signal's held value in `cx.held`; on a fire

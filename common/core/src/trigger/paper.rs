@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::instance::Rule;
 use super::{Context, Meta, NoParams, ParamTable, Toward, Trigger, TriggerMechanism, TriggerOutcome, Weight};
 use crate::math;
 
@@ -131,26 +132,36 @@ impl TriggerMechanism for Dstcm {
     }
 
     fn into_trigger(self) -> Trigger {
-        Trigger::dstcm(self)
+        Trigger::of(Rule::Dstcm(self))
     }
 }
 
-/// Dynamic event-triggered (§9.4): fires when `σ₁ξ² ≥ ζ + Θ(x̂)`, `ξ = x̂ − x`, with the
-/// dynamic variable `ζ̇ = −ϖζ − σ₁ξ² + Θ(x̂)` (Euler, after the decision).
+/// The event-triggered rules (§9.3, §9.4): fire when `σ₁ξ² ≥ ζ + Θ(x̂)`, `ξ = x̂ − x`. With
+/// `DYNAMIC` (DETCM) `ζ` is the dynamic variable `ζ̇ = −ϖζ − σ₁ξ² + Θ(x̂)` (Euler, after the
+/// decision, from `ζ(0)`); without it (SETCM) there is no `ζ`: the rule is `σ₁ξ² ≥ Θ(x̂)`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Detcm {
+pub struct EventTriggered<const DYNAMIC: bool> {
     p: TriggerParams,
     dt: f64,
     zeta: f64,
     first: bool,
 }
 
-impl TriggerMechanism for Detcm {
-    const NAME: &'static str = "detcm";
+/// Dynamic event-triggered (§9.4).
+pub type Detcm = EventTriggered<true>;
+/// Static event-triggered (§9.3).
+pub type Setcm = EventTriggered<false>;
+
+impl<const DYNAMIC: bool> TriggerMechanism for EventTriggered<DYNAMIC> {
+    const NAME: &'static str = if DYNAMIC { "detcm" } else { "setcm" };
     const META: Meta = Meta {
-        display: "DETCM",
-        summary: "dynamic event-triggered (§9.4)",
-        colour: [31, 119, 180],
+        display: if DYNAMIC { "DETCM" } else { "SETCM" },
+        summary: if DYNAMIC {
+            "dynamic event-triggered (§9.4)"
+        } else {
+            "static event-triggered (§9.3)"
+        },
+        colour: if DYNAMIC { [31, 119, 180] } else { [44, 160, 44] },
         weight: Some(SIGMA1),
         consensus: true,
         params: &[],
@@ -171,99 +182,54 @@ impl TriggerMechanism for Detcm {
     fn evaluate(&mut self, cx: &Context<'_>) -> TriggerOutcome {
         let (p, x) = (self.p, cx.x);
         let xi = cx.held - x;
-        let fired = self.first || p.sigma1 * xi * xi >= self.zeta + p.theta(cx.held);
-        let held = if fired { x } else { cx.held };
+        let threshold = if DYNAMIC {
+            self.zeta + p.theta(cx.held)
+        } else {
+            p.theta(cx.held)
+        };
+        let fired = self.first || p.sigma1 * xi * xi >= threshold;
         self.first = false;
-        let xi = held - x;
-        self.zeta += self.dt * (-p.varpi * self.zeta - p.sigma1 * xi * xi + p.theta(held));
+        if DYNAMIC {
+            let held = if fired { x } else { cx.held };
+            let xi = held - x;
+            self.zeta += self.dt * (-p.varpi * self.zeta - p.sigma1 * xi * xi + p.theta(held));
+        }
         TriggerOutcome::monitored(fired)
     }
 
     fn into_trigger(self) -> Trigger {
-        Trigger::detcm(self)
+        let Self { p, dt, zeta, first } = self;
+        Trigger::of(if DYNAMIC {
+            Rule::Detcm(Detcm { p, dt, zeta, first })
+        } else {
+            Rule::Setcm(Setcm { p, dt, zeta, first })
+        })
     }
 }
 
-/// Static event-triggered (§9.3): fires when `σ₁ξ² ≥ Θ(x̂)`, `ξ = x̂ − x`.
+/// The rules that do not look at the signal: with `EVERY_STEP`, time-triggered at every step
+/// (§9.2, `periodic`); without, never broadcasting, the consensus terms zero (`none`, the
+/// control experiment).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Setcm {
-    p: TriggerParams,
-    first: bool,
-}
-
-impl TriggerMechanism for Setcm {
-    const NAME: &'static str = "setcm";
-    const META: Meta = Meta {
-        display: "SETCM",
-        summary: "static event-triggered (§9.3)",
-        colour: [44, 160, 44],
-        weight: Some(SIGMA1),
-        consensus: true,
-        params: &[],
-    };
-    const TABLE: ParamTable = ParamTable::Shared;
-    type Params = TriggerParams;
-
-    fn new(p: &TriggerParams, _channel: usize, _dt: f64) -> Self {
-        Self { p: *p, first: true }
-    }
-
-    #[inline]
-    fn evaluate(&mut self, cx: &Context<'_>) -> TriggerOutcome {
-        let p = &self.p;
-        let xi = cx.held - cx.x;
-        let fired = self.first || p.sigma1 * xi * xi >= p.theta(cx.held);
-        self.first = false;
-        TriggerOutcome::monitored(fired)
-    }
-
-    fn into_trigger(self) -> Trigger {
-        Trigger::setcm(self)
-    }
-}
+pub struct Fixed<const EVERY_STEP: bool>;
 
 /// Time-triggered at every step (§9.2).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Periodic;
-
-impl TriggerMechanism for Periodic {
-    const NAME: &'static str = "periodic";
-    const META: Meta = Meta {
-        display: "periodic",
-        summary: "time-triggered at every step (§9.2)",
-        colour: [20, 20, 20],
-        weight: None,
-        consensus: true,
-        params: &[],
-    };
-    type Params = NoParams;
-
-    fn new(_: &NoParams, _channel: usize, _dt: f64) -> Self {
-        Self
-    }
-
-    #[inline]
-    fn evaluate(&mut self, _: &Context<'_>) -> TriggerOutcome {
-        TriggerOutcome::monitored(true)
-    }
-
-    fn into_trigger(self) -> Trigger {
-        Trigger::periodic(self)
-    }
-}
-
+pub type Periodic = Fixed<true>;
 /// Never broadcasts; the consensus terms are zero (control experiment).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Silent;
+pub type Silent = Fixed<false>;
 
-impl TriggerMechanism for Silent {
-    const NAME: &'static str = "none";
+impl<const EVERY_STEP: bool> TriggerMechanism for Fixed<EVERY_STEP> {
+    const NAME: &'static str = if EVERY_STEP { "periodic" } else { "none" };
     const META: Meta = Meta {
-        display: "none",
-        summary: "never broadcasts; the consensus terms are zero (control experiment)",
-        colour: [148, 103, 189],
+        display: Self::NAME,
+        summary: if EVERY_STEP {
+            "time-triggered at every step (§9.2)"
+        } else {
+            "never broadcasts; the consensus terms are zero (control experiment)"
+        },
+        colour: if EVERY_STEP { [20, 20, 20] } else { [148, 103, 189] },
         weight: None,
-        consensus: false,
+        consensus: EVERY_STEP,
         params: &[],
     };
     type Params = NoParams;
@@ -274,11 +240,19 @@ impl TriggerMechanism for Silent {
 
     #[inline]
     fn evaluate(&mut self, _: &Context<'_>) -> TriggerOutcome {
-        TriggerOutcome::default()
+        if EVERY_STEP {
+            TriggerOutcome::monitored(true)
+        } else {
+            TriggerOutcome::default()
+        }
     }
 
     fn into_trigger(self) -> Trigger {
-        Trigger::silent(self)
+        Trigger::of(if EVERY_STEP {
+            Rule::Periodic(Fixed)
+        } else {
+            Rule::Silent(Fixed)
+        })
     }
 }
 
