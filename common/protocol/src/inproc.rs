@@ -261,7 +261,7 @@ impl<S: StepSink> PlantOutput for PlantSide<'_, S> {
         Ok(())
     }
     fn row(&mut self, k: u64, r: &Row<'_>, last: bool) -> std::io::Result<()> {
-        self.rec.step(k, r.states, r.tels, r.controls, r.alive, last)
+        self.rec.step(k, r, last)
     }
 }
 

@@ -11,6 +11,7 @@
 use dstc_core::control::Telemetry;
 use dstc_core::model::{Controls, UavState};
 use dstc_core::scenario::{Failsafe, Resolved};
+pub use dstc_core::sim::Row;
 use dstc_core::sim::{breakdown, Breakdown, Divergence, Plant};
 
 use crate::msg::{Command, ControlsMsg};
@@ -51,14 +52,6 @@ pub trait PlantWork {
     /// Every control of the step is in: the states of the next step go out
     /// ([`PlantRole::finish_step`]).
     fn finish_step<O: PlantOutput>(&mut self, out: &mut O) -> Result<StepEnd, O::Error>;
-}
-
-/// One step of every UAV: the states at `t_k` and what the agents (or the failsafe) computed.
-pub struct Row<'a> {
-    pub states: &'a [UavState],
-    pub tels: &'a [Telemetry],
-    pub controls: &'a [Controls],
-    pub alive: &'a [bool],
 }
 
 /// How a step ended.

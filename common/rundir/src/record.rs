@@ -9,7 +9,7 @@ use dstc_core::metrics::ChannelMetrics;
 use dstc_core::metrics::SwarmMetrics;
 use dstc_core::model::{Controls, UavState};
 use dstc_core::scenario::Resolved;
-use dstc_core::sim::{Outcome, RunResult, StepSink};
+use dstc_core::sim::{Outcome, Row, RunResult, StepSink};
 use serde::{Deserialize, Serialize};
 
 /// Paths of the files of a run directory.
@@ -83,8 +83,29 @@ impl TrajectoryRecorder {
         }
     }
 
-    /// Records step `k` of every UAV; the final row (`last`) is not part of the metrics, which
+    /// Records the row of step `k`; the final row (`last`) is not part of the metrics, which
     /// sample `k = 0..steps−1` (§11.1).
+    pub fn row(&mut self, k: u64, row: &Row<'_>, last: bool) -> std::io::Result<()> {
+        let Row {
+            states,
+            tels,
+            controls,
+            alive,
+        } = *row;
+        for (i, s) in states.iter().enumerate() {
+            let uav = i as u32 + 1;
+            match &mut self.rows {
+                Rows::Direct(w) => w.row(k, uav, s, &tels[i], &controls[i])?,
+                Rows::Spooled(w) => w.row(k, uav, s, &tels[i], &controls[i])?,
+            }
+            if !last && alive[i] {
+                self.metrics.add(uav, k, &tels[i]);
+            }
+        }
+        Ok(())
+    }
+
+    /// [`Self::row`] from the row's slices, as the plant driver calls it.
     pub fn record(
         &mut self,
         k: u64,
@@ -94,17 +115,13 @@ impl TrajectoryRecorder {
         alive: &[bool],
         last: bool,
     ) -> std::io::Result<()> {
-        for (i, s) in states.iter().enumerate() {
-            let uav = i as u32 + 1;
-            match &mut self.rows {
-                Rows::Direct(w) => w.row(k, uav, s, &tels[i], &controls[i])?,
-                Rows::Spooled(w) => w.row(k, uav, s, &tels[i], &controls[i])?,
-            }
-            if !last && alive[i] {
-                self.metrics.add(i as u32 + 1, k, &tels[i]);
-            }
-        }
-        Ok(())
+        let row = Row {
+            states,
+            tels,
+            controls,
+            alive,
+        };
+        self.row(k, &row, last)
     }
 
     pub fn finish(self) -> std::io::Result<TrajectoryReport> {
@@ -163,16 +180,8 @@ impl Recorder {
 }
 
 impl StepSink for Recorder {
-    fn step(
-        &mut self,
-        k: u64,
-        states: &[UavState],
-        tels: &[Telemetry],
-        controls: &[Controls],
-        alive: &[bool],
-        last: bool,
-    ) -> std::io::Result<()> {
-        self.traj.record(k, states, tels, controls, alive, last)
+    fn step(&mut self, k: u64, row: &Row<'_>, last: bool) -> std::io::Result<()> {
+        self.traj.row(k, row, last)
     }
 
     fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()> {

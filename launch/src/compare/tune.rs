@@ -9,11 +9,10 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use dstc_core::control::{Broadcast, Telemetry};
+use dstc_core::control::Broadcast;
 use dstc_core::metrics::{ChannelMetrics, SwarmMetrics};
-use dstc_core::model::{Controls, UavState};
 use dstc_core::scenario::Scenario;
-use dstc_core::sim::{Outcome, StepSink};
+use dstc_core::sim::{Outcome, Row, StepSink};
 use dstc_core::trigger::{Entry, MechanismName, Toward};
 use dstc_protocol::run_in_process;
 use serde::Serialize;
@@ -40,20 +39,12 @@ struct Sink {
 }
 
 impl StepSink for Sink {
-    fn step(
-        &mut self,
-        k: u64,
-        _: &[UavState],
-        tels: &[Telemetry],
-        _: &[Controls],
-        alive: &[bool],
-        last: bool,
-    ) -> std::io::Result<()> {
+    fn step(&mut self, k: u64, row: &Row<'_>, last: bool) -> std::io::Result<()> {
         if last {
             return Ok(());
         }
-        for (i, tel) in tels.iter().enumerate() {
-            if alive[i] {
+        for (i, tel) in row.tels.iter().enumerate() {
+            if row.alive[i] {
                 self.metrics.add(i as u32 + 1, k, tel);
             }
             self.e[i] = tel.e;

@@ -8,7 +8,7 @@ mod sink;
 
 pub use fault::{failsafe_controls, orphan_telemetry, DropFilter, FaultKind, FaultRecord, Kill, Restart};
 pub use plant::Plant;
-pub use sink::{NullSink, StepSink, Trace};
+pub use sink::{NullSink, Row, StepSink, Trace};
 
 use serde::{Deserialize, Serialize};
 

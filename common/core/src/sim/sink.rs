@@ -3,19 +3,22 @@ use crate::metrics::SwarmMetrics;
 use crate::model::{Controls, UavState};
 use crate::scenario::Resolved;
 
+/// One step of every UAV (index `i` is UAV `i + 1`): the states at `t_k` and what the agents
+/// (or the failsafe) computed from them.
+#[derive(Clone, Copy, Debug)]
+pub struct Row<'a> {
+    pub states: &'a [UavState],
+    pub tels: &'a [Telemetry],
+    pub controls: &'a [Controls],
+    /// Per UAV: its agent is alive (a dead one's row is the failsafe's).
+    pub alive: &'a [bool],
+}
+
 /// Where a run's steps and broadcasts go.
 pub trait StepSink {
-    /// Step `k` of every UAV: states at `t_k` and what the agents computed from them. `last`
-    /// marks the final row (`k = steps`), which has no integration after it.
-    fn step(
-        &mut self,
-        k: u64,
-        states: &[UavState],
-        tels: &[Telemetry],
-        controls: &[Controls],
-        alive: &[bool],
-        last: bool,
-    ) -> std::io::Result<()>;
+    /// The row of step `k`. `last` marks the final row (`k = steps`), which has no integration
+    /// after it.
+    fn step(&mut self, k: u64, row: &Row<'_>, last: bool) -> std::io::Result<()>;
     /// A broadcast, as it leaves its sender.
     fn broadcast(&mut self, b: &Broadcast) -> std::io::Result<()>;
 }
@@ -25,15 +28,7 @@ pub trait StepSink {
 pub struct NullSink;
 
 impl StepSink for NullSink {
-    fn step(
-        &mut self,
-        _: u64,
-        _: &[UavState],
-        _: &[Telemetry],
-        _: &[Controls],
-        _: &[bool],
-        _: bool,
-    ) -> std::io::Result<()> {
+    fn step(&mut self, _: u64, _: &Row<'_>, _: bool) -> std::io::Result<()> {
         Ok(())
     }
     fn broadcast(&mut self, _: &Broadcast) -> std::io::Result<()> {
@@ -60,18 +55,10 @@ impl Trace {
 }
 
 impl StepSink for Trace {
-    fn step(
-        &mut self,
-        k: u64,
-        states: &[UavState],
-        tels: &[Telemetry],
-        _: &[Controls],
-        alive: &[bool],
-        last: bool,
-    ) -> std::io::Result<()> {
-        for (i, tel) in tels.iter().enumerate() {
-            self.rows.push((k, i as u32 + 1, states[i], *tel));
-            if !last && alive[i] {
+    fn step(&mut self, k: u64, row: &Row<'_>, last: bool) -> std::io::Result<()> {
+        for (i, tel) in row.tels.iter().enumerate() {
+            self.rows.push((k, i as u32 + 1, row.states[i], *tel));
+            if !last && row.alive[i] {
                 self.metrics.add(i as u32 + 1, k, tel);
             }
         }
