@@ -47,7 +47,8 @@ pub trait AgentOutput {
 /// What an agent driver asks of the agents it hosts, whatever their work: the real role
 /// ([`AgentHost`]: controllers and triggering mechanisms) and the floor's
 /// [`crate::null::NullAgents`] (the same messages on the same schedule of ports, no work) both
-/// implement it, so one driver runs either. The methods are [`AgentHost`]'s, with its meaning.
+/// implement it, so one driver runs either. [`AgentHost`]'s implementation says what each method
+/// does in a real run.
 pub trait AgentWork {
     /// The step the host runs next.
     fn step_index(&self) -> u64;
@@ -144,71 +145,9 @@ impl AgentHost {
         }
     }
 
-    /// The step the host runs next.
-    pub fn step_index(&self) -> u64 {
-        self.k
-    }
-
-    /// The UAV ids hosted, in slot order.
-    pub fn ids(&self) -> impl Iterator<Item = u32> + '_ {
-        self.agents.iter().map(|h| h.slot.controller.id())
-    }
-
-    /// Number of hosted agents.
-    pub fn len(&self) -> usize {
-        self.agents.len()
-    }
-
-    /// Whether the host has no agents.
-    pub fn is_empty(&self) -> bool {
-        self.agents.is_empty()
-    }
-
     /// The neighbours hosted agent `slot` listens to (ids, in graph order).
     pub fn neighbours(&self, slot: usize) -> &[u32] {
         self.agents[slot].slot.neighbours.ids()
-    }
-
-    /// A command of the coordinator for step `step`. Membership changes of step `k` come
-    /// before its release and take effect at once.
-    pub fn on_command(&mut self, step: u64, c: &Command) -> Result<Released, Refused> {
-        match *c {
-            Command::Stop { .. } => Ok(Released::Stop),
-            Command::Start => Ok(Released::No),
-            Command::Step { last } if step == self.k => Ok(Released::Step { last }),
-            Command::Members { dead } if step == self.k => {
-                self.agents.iter_mut().for_each(|h| h.slot.neighbours.remove(dead));
-                Ok(Released::No)
-            }
-            Command::Joined { id } if step == self.k => {
-                for h in self.agents.iter_mut().filter(|h| h.slot.controller.id() != id) {
-                    h.slot.neighbours.restore(id, &h.graph);
-                }
-                Ok(Released::No)
-            }
-            _ => Err(Refused::Command),
-        }
-    }
-
-    /// A broadcast read from neighbour `from`'s service for hosted agent `slot`: kept in its
-    /// inbox until due (model.md §9.1) if it is `from`'s own, of a step not after this one,
-    /// and from a current neighbour; refused (and counted) if it is not what the service
-    /// promises.
-    pub fn receive(&mut self, slot: usize, from: u32, b: &Broadcast) -> Result<(), Refused> {
-        let h = &mut self.agents[slot];
-        if b.uav != from || b.uav == h.slot.controller.id() || b.step > self.k {
-            h.report.rejected += 1;
-            return Err(Refused::Broadcast);
-        }
-        if h.slot.neighbours.ids().contains(&b.uav) {
-            h.slot.inbox.push(*b);
-        }
-        Ok(())
-    }
-
-    /// Counts a sample the driver could not decode against hosted agent `slot`.
-    pub fn reject(&mut self, slot: usize) {
-        self.agents[slot].report.rejected += 1;
     }
 
     /// Sense phase of hosted agent `slot` at step `k` from its own state: due broadcasts are
@@ -287,24 +226,6 @@ impl AgentHost {
         Ok(())
     }
 
-    /// [`Self::sense`] then [`Self::act`] for one agent (any delivery delay of 1 or more).
-    pub fn step<O: AgentOutput>(
-        &mut self,
-        slot: usize,
-        state: &UavState,
-        last: bool,
-        out: &mut O,
-    ) -> Result<bool, O::Error> {
-        let violated = self.sense(slot, state, last, out)?;
-        self.act(slot, out)?;
-        Ok(violated.is_some())
-    }
-
-    /// Every hosted agent has run step `k`: the host moves to `k + 1`.
-    pub fn finish_step(&mut self) {
-        self.k += 1;
-    }
-
     /// Whether hosted agent `slot` has left the swarm (in-process kills).
     pub fn is_dead(&self, slot: usize) -> bool {
         self.agents[slot].dead
@@ -331,24 +252,64 @@ impl AgentHost {
 }
 
 impl AgentWork for AgentHost {
+    /// The step the host runs next.
     fn step_index(&self) -> u64 {
-        AgentHost::step_index(self)
+        self.k
     }
+
+    /// Number of hosted agents.
     fn len(&self) -> usize {
-        AgentHost::len(self)
+        self.agents.len()
     }
+
+    /// The UAV ids hosted, in slot order.
     fn ids(&self) -> impl Iterator<Item = u32> + '_ {
-        AgentHost::ids(self)
+        self.agents.iter().map(|h| h.slot.controller.id())
     }
+
+    /// A command of the coordinator for step `step`. Membership changes of step `k` come
+    /// before its release and take effect at once.
     fn on_command(&mut self, step: u64, c: &Command) -> Result<Released, Refused> {
-        AgentHost::on_command(self, step, c)
+        match *c {
+            Command::Stop { .. } => Ok(Released::Stop),
+            Command::Start => Ok(Released::No),
+            Command::Step { last } if step == self.k => Ok(Released::Step { last }),
+            Command::Members { dead } if step == self.k => {
+                self.agents.iter_mut().for_each(|h| h.slot.neighbours.remove(dead));
+                Ok(Released::No)
+            }
+            Command::Joined { id } if step == self.k => {
+                for h in self.agents.iter_mut().filter(|h| h.slot.controller.id() != id) {
+                    h.slot.neighbours.restore(id, &h.graph);
+                }
+                Ok(Released::No)
+            }
+            _ => Err(Refused::Command),
+        }
     }
+
+    /// A broadcast read from neighbour `from`'s service for hosted agent `slot`: kept in its
+    /// inbox until due (model.md §9.1) if it is `from`'s own, of a step not after this one,
+    /// and from a current neighbour; refused (and counted) if it is not what the service
+    /// promises.
     fn receive(&mut self, slot: usize, from: u32, b: &Broadcast) -> Result<(), Refused> {
-        AgentHost::receive(self, slot, from, b)
+        let h = &mut self.agents[slot];
+        if b.uav != from || b.uav == h.slot.controller.id() || b.step > self.k {
+            h.report.rejected += 1;
+            return Err(Refused::Broadcast);
+        }
+        if h.slot.neighbours.ids().contains(&b.uav) {
+            h.slot.inbox.push(*b);
+        }
+        Ok(())
     }
+
+    /// Counts a sample the driver could not decode against hosted agent `slot`.
     fn reject(&mut self, slot: usize) {
-        AgentHost::reject(self, slot)
+        self.agents[slot].report.rejected += 1;
     }
+
+    /// [`Self::sense`] then [`Self::act`] for one agent (any delivery delay of 1 or more).
     fn step<O: AgentOutput>(
         &mut self,
         slot: usize,
@@ -356,10 +317,14 @@ impl AgentWork for AgentHost {
         last: bool,
         out: &mut O,
     ) -> Result<bool, O::Error> {
-        AgentHost::step(self, slot, state, last, out)
+        let violated = self.sense(slot, state, last, out)?;
+        self.act(slot, out)?;
+        Ok(violated.is_some())
     }
+
+    /// Every hosted agent has run step `k`: the host moves to `k + 1`.
     fn finish_step(&mut self) {
-        AgentHost::finish_step(self)
+        self.k += 1;
     }
 }
 

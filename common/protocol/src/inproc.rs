@@ -10,10 +10,10 @@ use dstc_core::model::UavState;
 use dstc_core::scenario::Resolved;
 use dstc_core::sim::{FaultRecord, Kill, Outcome, Restart, RunResult, StepSink};
 
-use crate::agent::{AgentHost, AgentOutput};
+use crate::agent::{AgentHost, AgentOutput, AgentWork};
 use crate::coordinator::{CoordinatorOutput, CoordinatorRole, Wake};
 use crate::msg::{Command, ControlsMsg};
-use crate::plant::{PlantOutput, PlantRole, Row, StepEnd};
+use crate::plant::{PlantOutput, PlantRole, PlantWork, Row, StepEnd};
 
 /// Runs a resolved scenario in one process and hands every step to `rec`. `kills` simulates
 /// agent deaths at step boundaries exactly as the multi-process run sees them: from the kill
@@ -42,8 +42,10 @@ pub fn run_with_faults(
     let n = r.scenario.agents;
     let mut roles = Roles {
         coordinator: CoordinatorRole::new(n, r.steps),
-        plant: PlantRole::new(r),
-        host: AgentHost::new(r, 0, 1..=n as u32, &[], 0),
+        crew: Crew {
+            plant: PlantRole::new(r),
+            host: AgentHost::new(r, 0, 1..=n as u32, &[], 0),
+        },
     };
     let mut wires = Wires {
         broadcasts: Vec::with_capacity(n),
@@ -58,7 +60,7 @@ pub fn run_with_faults(
         let last = k == r.steps;
         // Phase 1: every live agent senses its own state and decides its broadcasts.
         wires.broadcasts.clear();
-        let Roles { plant, host, .. } = &mut roles;
+        let Crew { plant, host } = &mut roles.crew;
         for (i, state) in plant.states().iter().enumerate().filter(|(i, _)| plant.alive()[*i]) {
             let Ok(_) = host.sense(i, state, last, &mut wires);
         }
@@ -66,23 +68,24 @@ pub fn run_with_faults(
         roles.deliver(k, &wires.broadcasts, rec)?;
         // Phase 2: controls from the values held now (or the violation), to the plant.
         wires.controls.clear();
-        for i in (0..n).filter(|&i| roles.plant.alive()[i]) {
-            let Ok(()) = roles.host.act(i, &mut wires);
+        let Crew { plant, host } = &mut roles.crew;
+        for i in (0..n).filter(|&i| plant.alive()[i]) {
+            let Ok(()) = host.act(i, &mut wires);
         }
         for m in &wires.controls {
-            let _ = roles.plant.on_controls(m);
+            let _ = plant.on_controls(m);
         }
         let mut out = PlantSide {
             rec: &mut *rec,
             coordinator: &mut roles.coordinator,
         };
-        match roles.plant.finish_step(&mut out)? {
+        match roles.crew.plant.finish_step(&mut out)? {
             StepEnd::Next => {}
             StepEnd::Done => break,
             StepEnd::Diverged(d) => return Ok(roles.finish(faults, Outcome::Diverged(d), t0)),
         }
         roles.coordinator.step_done();
-        roles.host.finish_step();
+        roles.crew.host.finish_step();
         if k % 100 == 0 {
             progress(k);
         }
@@ -94,6 +97,11 @@ pub fn run_with_faults(
 /// The three roles of a run, driven in one process.
 struct Roles {
     coordinator: CoordinatorRole,
+    crew: Crew,
+}
+
+/// The roles the coordinator commands: its commands reach the plant and the agents at once.
+struct Crew {
     plant: PlantRole,
     host: AgentHost,
 }
@@ -101,8 +109,8 @@ struct Roles {
 impl Roles {
     /// The coordinator starts the run; the plant's states of step 0 are its first.
     fn start(&mut self, rec: &mut impl StepSink) -> std::io::Result<()> {
-        let Ok(()) = self.coordinator.start(&mut cmds_of(&mut self.plant, &mut self.host));
-        self.plant.start(&mut PlantSide {
+        let Ok(()) = self.coordinator.start(&mut self.crew);
+        self.crew.plant.start(&mut PlantSide {
             rec,
             coordinator: &mut self.coordinator,
         })
@@ -112,17 +120,15 @@ impl Roles {
     /// restarts of `k` take their UAVs back. Every new controller is built from the membership
     /// before this boundary's rejoins, then each rejoin is announced in id order.
     fn boundary(&mut self, r: &Resolved, k: u64, restarts: &[Restart], faults: &mut [FaultRecord]) {
-        let Ok(_) = self.coordinator.boundary(&mut cmds_of(&mut self.plant, &mut self.host));
+        let Ok(_) = self.coordinator.boundary(&mut self.crew);
         let mut rejoining: Vec<u32> = restarts.iter().filter(|x| x.step == k).map(|x| x.agent).collect();
         if !rejoining.is_empty() {
             rejoining.sort_unstable();
             for &id in &rejoining {
-                self.host.rejoin(r, id as usize - 1, self.coordinator.gone());
+                self.crew.host.rejoin(r, id as usize - 1, self.coordinator.gone());
             }
             // A restart of an agent that has not left is refused, as across processes.
-            let Ok(accepted) = self
-                .coordinator
-                .rejoin(&rejoining, &mut cmds_of(&mut self.plant, &mut self.host));
+            let Ok(accepted) = self.coordinator.rejoin(&rejoining, &mut self.crew);
             if accepted.is_ok() {
                 for &id in &rejoining {
                     if let Some(f) = faults.iter_mut().rev().find(|f| f.agent == id) {
@@ -131,7 +137,7 @@ impl Roles {
                 }
             }
         }
-        let Ok(()) = self.coordinator.release(&mut cmds_of(&mut self.plant, &mut self.host));
+        let Ok(()) = self.coordinator.release(&mut self.crew);
     }
 
     /// The kills of step `k`: the plant flies those UAVs under the failsafe from this step on
@@ -139,9 +145,10 @@ impl Roles {
     fn kill(&mut self, k: u64, kills: &[Kill], faults: &mut Vec<FaultRecord>) {
         for kill in kills.iter().filter(|x| x.step == k) {
             let i = kill.agent as usize - 1;
-            if self.plant.alive()[i] {
-                self.host.kill(i);
-                self.plant.confirm_dead(kill.agent);
+            let Crew { plant, host } = &mut self.crew;
+            if plant.alive()[i] {
+                host.kill(i);
+                plant.confirm_dead(kill.agent);
                 faults.push(FaultRecord {
                     agent: kill.agent,
                     kind: dstc_core::sim::FaultKind::Killed,
@@ -161,9 +168,10 @@ impl Roles {
         for b in broadcasts {
             let sender = b.uav as usize - 1;
             // The graph is undirected: whoever the sender listens to also hears it.
-            for idx in 0..self.host.neighbours(sender).len() {
-                let j = self.host.neighbours(sender)[idx];
-                let _ = self.host.receive(j as usize - 1, b.uav, b);
+            let host = &mut self.crew.host;
+            for idx in 0..host.neighbours(sender).len() {
+                let j = host.neighbours(sender)[idx];
+                let _ = host.receive(j as usize - 1, b.uav, b);
             }
             self.coordinator.on_broadcast(b.uav, k, b);
         }
@@ -175,11 +183,11 @@ impl Roles {
             outcome,
             loop_s: t0.elapsed().as_secs_f64(),
             faults,
-            alive: self.plant.alive().to_vec(),
+            alive: self.crew.plant.alive().to_vec(),
             broadcasts_sent: 0,
             broadcasts_dropped: 0,
         };
-        for rep in self.host.reports() {
+        for rep in self.crew.host.reports() {
             res.broadcasts_sent += rep.broadcasts.iter().sum::<u64>();
             res.broadcasts_dropped += rep.dropped;
         }
@@ -187,17 +195,7 @@ impl Roles {
     }
 }
 
-fn cmds_of<'a>(plant: &'a mut PlantRole, host: &'a mut AgentHost) -> Commands<'a> {
-    Commands { plant, host }
-}
-
-/// The coordinator's commands reach the plant and the agents at once.
-struct Commands<'a> {
-    plant: &'a mut PlantRole,
-    host: &'a mut AgentHost,
-}
-
-impl CoordinatorOutput for Commands<'_> {
+impl CoordinatorOutput for Crew {
     type Error = Infallible;
     fn command(&mut self, step: u64, c: Command) -> Result<(), Infallible> {
         // The plant's answer to a rejoin (the states again) needs no delivery in process.

@@ -15,6 +15,7 @@ pub mod inproc;
 pub mod msg;
 pub mod null;
 pub mod plant;
+mod roster;
 mod suspicion;
 
 pub use agent::{AgentHost, AgentOutput, AgentReport, AgentWork, Released};
@@ -22,4 +23,5 @@ pub use coordinator::{CoordinatorOutput, CoordinatorRole, CoordinatorTally, Stat
 pub use inproc::{run_in_process, run_with_faults};
 pub use null::{NullAgents, NullPlant};
 pub use plant::{PlantOutput, PlantRole, PlantTally, PlantWork, Row, StepEnd};
+pub use roster::StepRoster;
 pub use suspicion::Suspicion;

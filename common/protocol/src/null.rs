@@ -13,6 +13,7 @@ use dstc_core::model::UavState;
 use crate::agent::{AgentOutput, AgentWork, Refused, Released};
 use crate::msg::{Command, ControlsMsg, Header};
 use crate::plant::{PlantOutput, PlantWork, Stale, StepEnd};
+use crate::roster::StepRoster;
 
 /// Whether agent `id` publishes a broadcast at `step` on the floor's schedule: every `every`
 /// steps, staggered by id (0: never).
@@ -125,13 +126,8 @@ pub struct NullPlant {
     steps: u64,
     k: u64,
     states: Vec<UavState>,
-    alive: Vec<bool>,
-    /// Per UAV: its control of this step is in (or its agent is dead).
-    got: Vec<bool>,
-    have: usize,
-    /// Agents whose control said nothing fired (the quiet set of the next states).
-    quiet: Vec<bool>,
-    dead_now: Vec<u32>,
+    /// Whose control of this step is in, who is alive, quiet, newly dead.
+    roster: StepRoster,
     stopped: bool,
 }
 
@@ -142,22 +138,9 @@ impl NullPlant {
             steps,
             k: 0,
             states: vec![UavState::from_array(&[0.0; 12]); agents],
-            alive: vec![true; agents],
-            got: vec![false; agents],
-            have: 0,
-            quiet: vec![false; agents],
-            dead_now: Vec::new(),
+            roster: StepRoster::new(agents),
             stopped: false,
         }
-    }
-
-    fn begin_step(&mut self) {
-        for (g, a) in self.got.iter_mut().zip(&self.alive) {
-            *g = !a;
-        }
-        self.have = self.alive.iter().filter(|a| !**a).count();
-        self.quiet.fill(false);
-        self.dead_now.clear();
     }
 }
 
@@ -169,7 +152,7 @@ impl PlantWork for NullPlant {
         self.stopped
     }
     fn start<O: PlantOutput>(&mut self, out: &mut O) -> Result<(), O::Error> {
-        self.begin_step();
+        self.roster.begin_step();
         out.states(0, &self.states, &[], &[])
     }
     fn on_command<O: PlantOutput>(&mut self, step: u64, c: &Command, out: &mut O) -> Result<bool, O::Error> {
@@ -177,12 +160,7 @@ impl PlantWork for NullPlant {
             Command::Stop { .. } => self.stopped = true,
             Command::Step { .. } if step == self.k => return Ok(true),
             Command::Joined { id } if step == self.k => {
-                let i = id as usize - 1;
-                if !self.alive[i] {
-                    self.alive[i] = true;
-                    self.got[i] = false;
-                    self.have -= 1;
-                }
+                self.roster.rejoin(id);
                 out.states(self.k, &self.states, &[], &[])?;
             }
             _ => {}
@@ -190,41 +168,21 @@ impl PlantWork for NullPlant {
         Ok(false)
     }
     fn on_controls(&mut self, m: &ControlsMsg) -> Result<(), Stale> {
-        let i = m.header.sender as usize - 1;
-        if m.header.step != self.k || self.got[i] {
-            return Err(Stale);
-        }
-        self.got[i] = true;
-        self.have += 1;
-        self.quiet[i] = m.telemetry.fired_mask == 0 && m.violation.is_none();
-        Ok(())
+        self.roster.take(self.k, m).map(drop)
     }
-    fn complete(&self) -> bool {
-        self.have == self.alive.len()
-    }
-    fn missing(&self) -> impl Iterator<Item = u32> + '_ {
-        self.got
-            .iter()
-            .enumerate()
-            .filter(|(_, g)| !**g)
-            .map(|(i, _)| i as u32 + 1)
+    fn roster(&self) -> &StepRoster {
+        &self.roster
     }
     fn confirm_dead(&mut self, id: u32) {
-        let i = id as usize - 1;
-        if self.alive[i] && !self.got[i] {
-            self.alive[i] = false;
-            self.got[i] = true;
-            self.have += 1;
-            self.dead_now.push(id);
-        }
+        self.roster.confirm_dead(id);
     }
     fn finish_step<O: PlantOutput>(&mut self, out: &mut O) -> Result<StepEnd, O::Error> {
         if self.k == self.steps {
             return Ok(StepEnd::Done);
         }
-        out.states(self.k + 1, &self.states, &self.dead_now, &self.quiet)?;
+        out.states(self.k + 1, &self.states, self.roster.dead_now(), self.roster.quiet())?;
         self.k += 1;
-        self.begin_step();
+        self.roster.begin_step();
         Ok(StepEnd::Next)
     }
 }

@@ -15,6 +15,7 @@ pub use dstc_core::sim::Row;
 use dstc_core::sim::{breakdown, Breakdown, Divergence, Plant};
 
 use crate::msg::{Command, ControlsMsg};
+use crate::roster::StepRoster;
 
 /// Where the plant's messages and rows go.
 pub trait PlantOutput {
@@ -30,7 +31,7 @@ pub trait PlantOutput {
 /// What a plant driver asks of the plant, whatever its work: the real role ([`PlantRole`]:
 /// every UAV's model, the trajectory rows) and the floor's [`crate::null::NullPlant`] (states
 /// of the real size, nothing integrated, nothing recorded) both implement it, so one driver
-/// runs either. The methods are [`PlantRole`]'s, with its meaning.
+/// runs either. [`PlantRole`]'s implementation says what each method does in a real run.
 pub trait PlantWork {
     /// The step the plant is waiting for.
     fn step_index(&self) -> u64;
@@ -43,10 +44,16 @@ pub trait PlantWork {
     fn on_command<O: PlantOutput>(&mut self, step: u64, c: &Command, out: &mut O) -> Result<bool, O::Error>;
     /// An agent's control of the current step ([`PlantRole::on_controls`]).
     fn on_controls(&mut self, m: &ControlsMsg) -> Result<(), Stale>;
+    /// Who the current step waits for, who is alive, quiet, newly dead.
+    fn roster(&self) -> &StepRoster;
     /// Whether every UAV has its control of this step.
-    fn complete(&self) -> bool;
+    fn complete(&self) -> bool {
+        self.roster().complete()
+    }
     /// The agents whose control of this step is still missing (1-based ids).
-    fn missing(&self) -> impl Iterator<Item = u32> + '_;
+    fn missing(&self) -> impl Iterator<Item = u32> + '_ {
+        self.roster().missing()
+    }
     /// Agent `id` is dead ([`PlantRole::confirm_dead`]).
     fn confirm_dead(&mut self, id: u32);
     /// Every control of the step is in: the states of the next step go out
@@ -89,19 +96,14 @@ pub struct PlantRole {
     k: u64,
     controls: Vec<Controls>,
     tels: Vec<Telemetry>,
-    alive: Vec<bool>,
-    /// Per UAV: its control of this step is in (or its agent is dead).
-    got: Vec<bool>,
-    have: usize,
-    /// Agents whose control said that nothing fired (the quiet set of the next states).
-    quiet: Vec<bool>,
+    /// Whose control of this step is in, who is alive, quiet, newly dead.
+    roster: StepRoster,
     /// UAVs already integrated to the next step.
     advanced: Vec<bool>,
     /// The states of step `k`, kept for its row while the next ones go out.
     row: Vec<UavState>,
     /// The lowest id that reported a constraint violation at this step, and its channel.
     violation: Option<(u32, u8)>,
-    dead_now: Vec<u32>,
     stopped: bool,
     pub tally: PlantTally,
 }
@@ -120,22 +122,13 @@ impl PlantRole {
             k: 0,
             controls: vec![Controls::default(); n],
             tels: vec![Telemetry::default(); n],
-            alive: vec![true; n],
-            got: vec![false; n],
-            have: 0,
-            quiet: vec![false; n],
+            roster: StepRoster::new(n),
             advanced: vec![false; n],
             row,
             violation: None,
-            dead_now: Vec::new(),
             stopped: false,
             tally: PlantTally::default(),
         }
-    }
-
-    /// The step the plant is waiting for.
-    pub fn step_index(&self) -> u64 {
-        self.k
     }
 
     /// The states of every UAV at the current step.
@@ -145,37 +138,59 @@ impl PlantRole {
 
     /// Per UAV: its agent is alive.
     pub fn alive(&self) -> &[bool] {
-        &self.alive
+        self.roster.alive()
+    }
+
+    /// A new step: every live agent's control awaited, nothing integrated or violated yet.
+    fn begin_step(&mut self) {
+        self.roster.begin_step();
+        self.advanced.fill(false);
+        self.violation = None;
+    }
+
+    /// The states of `step`; with `news`, this step's deaths and quiet set with them.
+    fn publish<O: PlantOutput>(&mut self, out: &mut O, step: u64, news: bool) -> Result<(), O::Error> {
+        let (dead, quiet): (&[u32], &[bool]) = if news {
+            (self.roster.dead_now(), self.roster.quiet())
+        } else {
+            (&[], &[])
+        };
+        out.states(step, self.plant.states(), dead, quiet)?;
+        self.tally.states_sent += 1;
+        Ok(())
+    }
+}
+
+impl PlantWork for PlantRole {
+    /// The step the plant is waiting for.
+    fn step_index(&self) -> u64 {
+        self.k
     }
 
     /// Whether a stop came from the coordinator.
-    pub fn stopped(&self) -> bool {
+    fn stopped(&self) -> bool {
         self.stopped
     }
 
     /// The run starts: the states of step 0 go out.
-    pub fn start<O: PlantOutput>(&mut self, out: &mut O) -> Result<(), O::Error> {
+    fn start<O: PlantOutput>(&mut self, out: &mut O) -> Result<(), O::Error> {
         self.begin_step();
-        self.publish(out, 0, &[], false)
+        self.publish(out, 0, false)
     }
 
     /// A command of the coordinator. Returns true for the release of the current step. A
     /// restarted agent takes its UAV back from this step: it needs the states of this step,
     /// published before it existed, so they go out again.
-    pub fn on_command<O: PlantOutput>(&mut self, step: u64, c: &Command, out: &mut O) -> Result<bool, O::Error> {
+    fn on_command<O: PlantOutput>(&mut self, step: u64, c: &Command, out: &mut O) -> Result<bool, O::Error> {
         match *c {
             Command::Stop { .. } => self.stopped = true,
             Command::Step { .. } if step == self.k => return Ok(true),
             Command::Joined { id } if step == self.k => {
-                let i = id as usize - 1;
-                if !self.alive[i] {
-                    self.alive[i] = true;
-                    self.got[i] = false;
-                    self.have -= 1;
+                if self.roster.rejoin(id) {
                     self.tally.rejoined.push((id, self.k));
                 }
                 // The quiet set of step k − 1 is spent: the newcomer reads everything.
-                self.publish(out, self.k, &[], false)?;
+                self.publish(out, self.k, false)?;
             }
             _ => {}
         }
@@ -184,17 +199,10 @@ impl PlantRole {
 
     /// An agent's control. One per live agent and step is taken; a good one is integrated at
     /// once, so only the last one's RK4 step is left when the step's controls are complete.
-    pub fn on_controls(&mut self, m: &ControlsMsg) -> Result<(), Stale> {
-        let i = m.header.sender as usize - 1;
-        if m.header.step != self.k || self.got[i] {
-            self.tally.rejected += 1;
-            return Err(Stale);
-        }
-        self.got[i] = true;
-        self.have += 1;
+    fn on_controls(&mut self, m: &ControlsMsg) -> Result<(), Stale> {
+        let i = self.roster.take(self.k, m).inspect_err(|_| self.tally.rejected += 1)?;
         self.controls[i] = m.controls;
         self.tels[i] = m.telemetry;
-        self.quiet[i] = m.telemetry.fired_mask == 0 && m.violation.is_none();
         // A bad control ends the run in `finish_step`; a good one can fly now.
         if self.k < self.steps && m.violation.is_none() && m.controls.is_finite() {
             self.plant.advance(self.k, i, &m.controls);
@@ -209,42 +217,27 @@ impl PlantRole {
         Ok(())
     }
 
-    /// Whether every UAV has its control of this step.
-    pub fn complete(&self) -> bool {
-        self.have == self.alive.len()
-    }
-
-    /// The agents whose control of this step is still missing (1-based ids).
-    pub fn missing(&self) -> impl Iterator<Item = u32> + '_ {
-        self.got
-            .iter()
-            .enumerate()
-            .filter(|(_, g)| !**g)
-            .map(|(i, _)| i as u32 + 1)
+    fn roster(&self) -> &StepRoster {
+        &self.roster
     }
 
     /// Agent `id` is dead: from this step on its UAV flies under the failsafe, and the next
     /// states announce it.
-    pub fn confirm_dead(&mut self, id: u32) {
-        let i = id as usize - 1;
-        if self.alive[i] && !self.got[i] {
-            self.alive[i] = false;
-            self.got[i] = true;
-            self.have += 1;
-            self.dead_now.push(id);
-        }
+    fn confirm_dead(&mut self, id: u32) {
+        self.roster.confirm_dead(id);
     }
 
     /// Every control of step `k` is in: the failsafe for orphans, then the states of `k + 1`
     /// go out and the row of `k` is recorded (the agents already compute `k + 1` meanwhile).
-    pub fn finish_step<O: PlantOutput>(&mut self, out: &mut O) -> Result<StepEnd, O::Error> {
+    fn finish_step<O: PlantOutput>(&mut self, out: &mut O) -> Result<StepEnd, O::Error> {
         let k = self.k;
-        self.tally.controls_received += self.alive.iter().filter(|a| **a).count() as u64;
+        let alive = self.roster.alive();
+        self.tally.controls_received += alive.iter().filter(|a| **a).count() as u64;
         if let Some((uav, c)) = self.violation {
             return Ok(StepEnd::Diverged(breakdown(uav, Breakdown::Constraint(c), k, self.dt)));
         }
         let cmd = self.commands.at(k as f64 * self.dt);
-        for i in (0..self.alive.len()).filter(|&i| !self.alive[i]) {
+        for i in (0..alive.len()).filter(|&i| !alive[i]) {
             (self.controls[i], self.tels[i]) = self.plant.orphan(i, self.failsafe, &cmd, &self.controls[i]);
         }
         if let Some(i) = self.controls.iter().position(|u| !u.is_finite()) {
@@ -260,28 +253,26 @@ impl PlantRole {
                 states: self.plant.states(),
                 tels: &self.tels,
                 controls: &self.controls,
-                alive: &self.alive,
+                alive,
             };
             out.row(k, &row, true)?;
             return Ok(StepEnd::Done);
         }
         self.row.copy_from_slice(self.plant.states());
         // The rest (UAVs under the failsafe), then every UAV moves to k + 1 at once.
-        for i in (0..self.alive.len()).filter(|&i| !self.advanced[i]) {
+        for i in (0..self.advanced.len()).filter(|&i| !self.advanced[i]) {
             self.plant.advance(k, i, &self.controls[i]);
         }
         self.plant.commit();
         let bad = self.plant.states().iter().position(|x| !x.is_finite());
-        let dead = std::mem::take(&mut self.dead_now);
         if bad.is_none() {
-            self.publish(out, k + 1, &dead, true)?;
+            self.publish(out, k + 1, true)?;
         }
-        self.dead_now = dead;
         let row = Row {
             states: &self.row,
             tels: &self.tels,
             controls: &self.controls,
-            alive: &self.alive,
+            alive: self.roster.alive(),
         };
         out.row(k, &row, false)?;
         if let Some(i) = bad {
@@ -295,53 +286,5 @@ impl PlantRole {
         self.k += 1;
         self.begin_step();
         Ok(StepEnd::Next)
-    }
-
-    fn begin_step(&mut self) {
-        for (g, a) in self.got.iter_mut().zip(&self.alive) {
-            *g = !a;
-        }
-        self.have = self.alive.iter().filter(|a| !**a).count();
-        self.quiet.fill(false);
-        self.advanced.fill(false);
-        self.violation = None;
-        self.dead_now.clear();
-    }
-
-    fn publish<O: PlantOutput>(&mut self, out: &mut O, step: u64, dead: &[u32], quiet: bool) -> Result<(), O::Error> {
-        let q: &[bool] = if quiet { &self.quiet } else { &[] };
-        out.states(step, self.plant.states(), dead, q)?;
-        self.tally.states_sent += 1;
-        Ok(())
-    }
-}
-
-impl PlantWork for PlantRole {
-    fn step_index(&self) -> u64 {
-        PlantRole::step_index(self)
-    }
-    fn stopped(&self) -> bool {
-        PlantRole::stopped(self)
-    }
-    fn start<O: PlantOutput>(&mut self, out: &mut O) -> Result<(), O::Error> {
-        PlantRole::start(self, out)
-    }
-    fn on_command<O: PlantOutput>(&mut self, step: u64, c: &Command, out: &mut O) -> Result<bool, O::Error> {
-        PlantRole::on_command(self, step, c, out)
-    }
-    fn on_controls(&mut self, m: &ControlsMsg) -> Result<(), Stale> {
-        PlantRole::on_controls(self, m)
-    }
-    fn complete(&self) -> bool {
-        PlantRole::complete(self)
-    }
-    fn missing(&self) -> impl Iterator<Item = u32> + '_ {
-        PlantRole::missing(self)
-    }
-    fn confirm_dead(&mut self, id: u32) {
-        PlantRole::confirm_dead(self, id)
-    }
-    fn finish_step<O: PlantOutput>(&mut self, out: &mut O) -> Result<StepEnd, O::Error> {
-        PlantRole::finish_step(self, out)
     }
 }
