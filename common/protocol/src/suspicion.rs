@@ -10,10 +10,10 @@ use std::time::Duration;
 /// are merely slow: a large swarm, grouped agents, a first step on cold caches, or a loaded
 /// machine. The window is the largest of:
 /// - the floor (`swarm-plant --suspect-ms`, 5 ms), which is the detection latency of a small swarm;
-/// - [`SLACK`] × the slowest recent step (release to last control), as a maximum that decays by
+/// - `SLACK` × the slowest recent step (release to last control), as a maximum that decays by
 ///   1/64 per step;
 /// - after a check that found nobody dead, twice the window that set it off. This also decays
-///   by 1/64 per step, and the first step starts with [`START_FLOORS`] × the floor.
+///   by 1/64 per step, and the first step starts with `START_FLOORS` × the floor.
 ///
 /// The window is capped at `cap`, so that a check still comes well before the step's deadline.
 #[derive(Clone, Debug)]
