@@ -1,4 +1,12 @@
-//! The iceoryx2 implementation of the transport seam.
+//! The iceoryx2 implementation of the transport seam: the process's node ([`Endpoint`]), the
+//! services it opens and the ports it creates on them. The ports themselves are in [`ports`]
+//! (publish-subscribe, notifier) and [`waiter`] (the listener and its deadline).
+
+mod ports;
+mod waiter;
+
+pub use ports::{Notifier, Publisher, Subscriber};
+pub use waiter::Waiter;
 
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
@@ -10,12 +18,12 @@ use iceoryx2::prelude::{
     AllocationStrategy, BackpressureStrategy, NodeBuilder, NodeName, PortFactory as _, ServiceName, SignalHandlingMode,
 };
 
-use super::config::TransportConfig;
-use super::error::TransportError;
-use super::flavor::{Flavor, Futex};
-use super::logging::init_logging;
-use super::signals;
-use super::{PortCounts, Role, Topic, WaitOutcome, WaitPolicy, Wake};
+use crate::config::TransportConfig;
+use crate::error::TransportError;
+use crate::flavor::{Flavor, Futex};
+use crate::logging::init_logging;
+use crate::signals;
+use crate::{PortCounts, Role, Topic, WaitPolicy, Wake};
 
 type Svc<F> = <F as Flavor>::Service;
 type PubSubFactory<F> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc<F>, [u8], u64>;
@@ -63,6 +71,33 @@ fn shm_root() -> Option<iceoryx2::prelude::Path> {
         .is_dir()
         .then(|| iceoryx2::prelude::Path::new(ROOT).ok())
         .flatten()
+}
+
+/// How a failed port creation on `service` reads: which port, and iceoryx2's error.
+fn port_error<'a, E: std::fmt::Debug>(service: &'a str, port: &'static str) -> impl FnOnce(E) -> TransportError + 'a {
+    move |e| TransportError::PortCreate {
+        service: service.to_string(),
+        port,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// The publishers and subscribers now on a publish-subscribe service.
+fn pubsub_counts<F: Flavor>(factory: &PubSubFactory<F>) -> PortCounts {
+    let d = factory.dynamic_config();
+    PortCounts {
+        senders: d.number_of_publishers(),
+        receivers: d.number_of_subscribers(),
+    }
+}
+
+/// The notifiers and listeners now on an event service.
+fn event_counts<F: Flavor>(factory: &EventFactory<F>) -> PortCounts {
+    let d = factory.dynamic_config();
+    PortCounts {
+        senders: d.number_of_notifiers(),
+        receivers: d.number_of_listeners(),
+    }
 }
 
 fn signal_mode(cfg: &TransportConfig) -> SignalHandlingMode {
@@ -275,18 +310,8 @@ impl<F: Flavor> Endpoint<F> {
                 }
             })
             .create()
-            .map_err(|e| TransportError::PortCreate {
-                service: service.clone(),
-                port: "publisher",
-                detail: format!("{e:?}"),
-            })?;
-        Ok(Publisher {
-            service,
-            max_len: l.max_slice_len,
-            scratch: vec![0; l.max_slice_len],
-            port,
-            factory,
-        })
+            .map_err(port_error(&service, "publisher"))?;
+        Ok(Publisher::new(service, l.max_slice_len, port, factory))
     }
 
     /// A subscriber on `topic`; it receives what is published after it was created (plus
@@ -298,12 +323,8 @@ impl<F: Flavor> Endpoint<F> {
             .subscriber_builder()
             .buffer_size(l.buffer_size)
             .create()
-            .map_err(|e| TransportError::PortCreate {
-                service: service.clone(),
-                port: "subscriber",
-                detail: format!("{e:?}"),
-            })?;
-        Ok(Subscriber { service, port, factory })
+            .map_err(port_error(&service, "subscriber"))?;
+        Ok(Subscriber::new(service, port, factory))
     }
 
     /// A notifier on the event service `wake`.
@@ -312,12 +333,8 @@ impl<F: Flavor> Endpoint<F> {
         let port = factory
             .notifier_builder()
             .create()
-            .map_err(|e| TransportError::PortCreate {
-                service: service.clone(),
-                port: "notifier",
-                detail: format!("{e:?}"),
-            })?;
-        Ok(Notifier { service, port, factory })
+            .map_err(port_error(&service, "notifier"))?;
+        Ok(Notifier::new(service, port, factory))
     }
 
     /// A waiter (a listener) on the event service `wake`, blocking by default.
@@ -326,293 +343,13 @@ impl<F: Flavor> Endpoint<F> {
         let listener = factory
             .listener_builder()
             .create()
-            .map_err(|e| TransportError::PortCreate {
-                service: service.clone(),
-                port: "listener",
-                detail: format!("{e:?}"),
-            })?;
-        Ok(Waiter {
+            .map_err(port_error(&service, "listener"))?;
+        Ok(Waiter::new(
             service,
             factory,
-            policy: WaitPolicy::Block,
-            handle_signals: self.cfg.handle_signals,
+            WaitPolicy::Block,
+            self.cfg.handle_signals,
             listener,
-        })
-    }
-}
-
-/// Sends byte messages on one topic.
-pub struct Publisher<F: Flavor = Futex> {
-    service: String,
-    max_len: usize,
-    /// Where messages are encoded before the exact number of bytes is loaned: encoding
-    /// straight into a sample loaned at the longest length would zero-fill (and so pull into
-    /// the cache and dirty) kilobytes of shared memory per send that nobody reads.
-    scratch: Vec<u8>,
-    port: IoxPublisher<F>,
-    factory: PubSubFactory<F>,
-}
-
-impl<F: Flavor> Publisher<F> {
-    /// The service name, `<run-id>/<topic>`.
-    pub fn service(&self) -> &str {
-        &self.service
-    }
-
-    /// Longest message this publisher can send.
-    pub fn max_len(&self) -> usize {
-        self.max_len
-    }
-
-    /// Current number of publishers and subscribers on the service.
-    pub fn counts(&self) -> PortCounts {
-        let d = self.factory.dynamic_config();
-        PortCounts {
-            senders: d.number_of_publishers(),
-            receivers: d.number_of_subscribers(),
-        }
-    }
-
-    /// Lets `write` encode into a `capacity`-byte buffer (it returns how many bytes it wrote),
-    /// then loans exactly those bytes in shared memory and sends them. Allocates nothing per
-    /// message. Returns the number of subscribers reached.
-    pub fn send_with<E>(
-        &mut self,
-        capacity: usize,
-        write: impl FnOnce(&mut [u8]) -> Result<usize, E>,
-    ) -> Result<usize, TransportError>
-    where
-        E: Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
-    {
-        if capacity > self.max_len {
-            return Err(TransportError::MessageTooLong {
-                service: self.service.clone(),
-                len: capacity,
-                max: self.max_len,
-            });
-        }
-        let written = write(&mut self.scratch[..capacity]).map_err(|e| TransportError::Encode {
-            service: self.service.clone(),
-            source: e.into(),
-        })?;
-        if written > capacity {
-            return Err(TransportError::EncodedTooLong {
-                service: self.service.clone(),
-                written,
-                capacity,
-            });
-        }
-        loan_and_send::<F>(&self.port, &self.service, &self.scratch[..written])
-    }
-
-    /// Sends a copy of `bytes`. Returns the number of subscribers reached.
-    pub fn send(&mut self, bytes: &[u8]) -> Result<usize, TransportError> {
-        if bytes.len() > self.max_len {
-            return Err(TransportError::MessageTooLong {
-                service: self.service.clone(),
-                len: bytes.len(),
-                max: self.max_len,
-            });
-        }
-        loan_and_send::<F>(&self.port, &self.service, bytes)
-    }
-}
-
-/// Loans `bytes.len()` bytes on `port`, copies `bytes` in and sends them (the length travels
-/// in the user header).
-fn loan_and_send<F: Flavor>(port: &IoxPublisher<F>, service: &str, bytes: &[u8]) -> Result<usize, TransportError> {
-    let sample = port.loan_slice_uninit(bytes.len()).map_err(|e| TransportError::Loan {
-        service: service.to_string(),
-        len: bytes.len(),
-        detail: format!("{e:?}"),
-    })?;
-    let mut sample = sample.write_from_slice(bytes);
-    *sample.user_header_mut() = bytes.len() as u64;
-    sample.send().map_err(|e| TransportError::Send {
-        service: service.to_string(),
-        detail: format!("{e:?}"),
-    })
-}
-
-/// Receives byte messages on one topic.
-pub struct Subscriber<F: Flavor = Futex> {
-    service: String,
-    port: IoxSubscriber<F>,
-    factory: PubSubFactory<F>,
-}
-
-impl<F: Flavor> Subscriber<F> {
-    /// The service name, `<run-id>/<topic>`.
-    pub fn service(&self) -> &str {
-        &self.service
-    }
-
-    /// Current number of publishers and subscribers on the service.
-    pub fn counts(&self) -> PortCounts {
-        let d = self.factory.dynamic_config();
-        PortCounts {
-            senders: d.number_of_publishers(),
-            receivers: d.number_of_subscribers(),
-        }
-    }
-
-    /// Calls `f` with every message available now (per publisher in send order), returns how
-    /// many there were. The slice is valid only during the call.
-    pub fn drain(&mut self, mut f: impl FnMut(&[u8])) -> Result<usize, TransportError> {
-        self.drain_until(|bytes| {
-            f(bytes);
-            false
-        })
-    }
-
-    /// As [`Self::drain`], but stops after the message for which `f` returns true (the rest
-    /// stays for the next call): a reader that has what it came for saves the receive that
-    /// would only find the queue empty. Returns how many messages `f` saw.
-    pub fn drain_until(&mut self, mut f: impl FnMut(&[u8]) -> bool) -> Result<usize, TransportError> {
-        let mut count = 0;
-        loop {
-            match self.port.receive() {
-                Ok(Some(sample)) => {
-                    let payload = sample.payload();
-                    let len = usize::try_from(*sample.user_header())
-                        .unwrap_or(usize::MAX)
-                        .min(payload.len());
-                    count += 1;
-                    if f(&payload[..len]) {
-                        return Ok(count);
-                    }
-                }
-                Ok(None) => return Ok(count),
-                Err(e) => {
-                    return Err(TransportError::Receive {
-                        service: self.service.clone(),
-                        detail: format!("{e:?}"),
-                    })
-                }
-            }
-        }
-    }
-}
-
-/// Wakes every [`Waiter`] of one event service.
-pub struct Notifier<F: Flavor = Futex> {
-    service: String,
-    port: IoxNotifier<F>,
-    factory: EventFactory<F>,
-}
-
-impl<F: Flavor> Notifier<F> {
-    /// The service name, `<run-id>/wake/<target>`.
-    pub fn service(&self) -> &str {
-        &self.service
-    }
-
-    /// Current number of notifiers and listeners on the service.
-    pub fn counts(&self) -> PortCounts {
-        let d = self.factory.dynamic_config();
-        PortCounts {
-            senders: d.number_of_notifiers(),
-            receivers: d.number_of_listeners(),
-        }
-    }
-
-    /// Wakes all listeners; returns how many were notified.
-    pub fn notify(&self) -> Result<usize, TransportError> {
-        self.port.notify().map_err(|e| TransportError::Notify {
-            service: self.service.clone(),
-            detail: format!("{e:?}"),
-        })
-    }
-}
-
-/// How long one kernel wait lasts at most before the waiter looks at its termination flag
-/// again: a SIGINT/SIGTERM normally ends the wait at once (EINTR), this only bounds the case
-/// where the signal landed just before the wait began.
-const SIGNAL_CHECK_PERIOD: Duration = Duration::from_millis(50);
-
-/// Waits for notifications of one event service, with an accurate deadline (with [`Futex`], a
-/// futex wait: see [`super::futex`]; with [`super::Socket`], iceoryx2's own listener wait).
-pub struct Waiter<F: Flavor = Futex> {
-    service: String,
-    factory: EventFactory<F>,
-    policy: WaitPolicy,
-    /// Whether SIGINT/SIGTERM end a wait (`TransportConfig::handle_signals`).
-    handle_signals: bool,
-    listener: IoxListener<F>,
-}
-
-impl<F: Flavor> Waiter<F> {
-    /// The service name, `<run-id>/wake/<target>`.
-    pub fn service(&self) -> &str {
-        &self.service
-    }
-
-    /// Current number of notifiers and listeners on the service.
-    pub fn counts(&self) -> PortCounts {
-        let d = self.factory.dynamic_config();
-        PortCounts {
-            senders: d.number_of_notifiers(),
-            receivers: d.number_of_listeners(),
-        }
-    }
-
-    pub fn policy(&self) -> WaitPolicy {
-        self.policy
-    }
-
-    pub fn set_policy(&mut self, policy: WaitPolicy) {
-        self.policy = policy;
-    }
-
-    fn wait_error(&self, what: &str, e: impl std::fmt::Debug) -> TransportError {
-        TransportError::Wait {
-            service: self.service.clone(),
-            detail: format!("{what}: {e:?}"),
-        }
-    }
-
-    /// Consumes every pending notification without blocking; returns how many there were.
-    /// No system call: a few atomics in shared memory.
-    pub fn drain(&mut self) -> Result<u64, TransportError> {
-        self.listener
-            .try_wait(|_| {})
-            .map_err(|e| self.wait_error("try_wait", e))
-    }
-
-    /// Waits until a notification arrives (consuming all pending ones) or `timeout` passes.
-    /// Notifications sent before the call are not lost: they make it return at once.
-    pub fn wait(&mut self, timeout: Duration) -> Result<WaitOutcome, TransportError> {
-        let start = Instant::now();
-        if self.drain()? > 0 {
-            return Ok(WaitOutcome::Notified);
-        }
-        if let WaitPolicy::SpinThenBlock(spin) = self.policy {
-            let spin = spin.min(timeout);
-            while start.elapsed() < spin {
-                std::thread::yield_now();
-                if self.drain()? > 0 {
-                    return Ok(WaitOutcome::Notified);
-                }
-            }
-        }
-        loop {
-            // Before every sleep (not every poll: it takes a mutex): a SIGINT/SIGTERM that
-            // came while this process computed would otherwise be seen only after a slice.
-            if self.handle_signals && signals::requested() {
-                return Ok(WaitOutcome::Interrupted);
-            }
-            let elapsed = start.elapsed();
-            if elapsed >= timeout {
-                return Ok(WaitOutcome::TimedOut);
-            }
-            let slice = (timeout - elapsed).min(SIGNAL_CHECK_PERIOD);
-            match self.listener.timed_wait(|_| {}, slice) {
-                Ok(0) => {}
-                Ok(_) => return Ok(WaitOutcome::Notified),
-                // EINTR: SIGINT/SIGTERM end the wait; any other signal just restarts it.
-                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
-                Err(e) => return Err(self.wait_error("timed_wait", e)),
-            }
-        }
+        ))
     }
 }
