@@ -1,11 +1,85 @@
-//! What both CSV readers share: lines with their numbers, the header's columns by name, and
-//! field parsing with errors that name the file, the line and the column.
+//! What both CSV readers share: the reader itself ([`CsvReader`]: open, header, the row loop),
+//! lines with their numbers, the header's columns by name, and field parsing with errors that
+//! name the file, the line and the column.
 
-use std::io::BufRead;
+use std::fs::File;
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use super::ReadError;
+
+/// Reads one of the run directory's CSV files row by row (see the [module](super) for what it
+/// checks). `T` is the file's row: [`TrajectoryReader`](super::TrajectoryReader) and
+/// [`TriggerReader`](super::TriggerReader) are this reader of their rows.
+pub struct CsvReader<T, R = BufReader<File>> {
+    lines: Lines<R>,
+    header: Header,
+    /// The columns the row is made of, in the order `parse` numbers them (errors name them).
+    names: Vec<String>,
+    parse: ParseRow<T>,
+    failed: bool,
+}
+
+/// Makes a row of one line: its wanted fields come from [`Header::fields`], each named by
+/// `names[w]` (the reader's columns).
+pub(super) type ParseRow<T> = fn(header: &mut Header, line: &str, at: &At, names: &[String]) -> Result<T, ReadError>;
+
+/// Opens `path` for a reader, with a read buffer of `capacity` bytes.
+pub(super) fn open_file(path: &Path, capacity: usize) -> Result<BufReader<File>, ReadError> {
+    let f = File::open(path).map_err(|source| ReadError::Open {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(BufReader::with_capacity(capacity, f))
+}
+
+impl<T, R: BufRead> CsvReader<T, R> {
+    /// Reads the header (which must have every column of `names`) from `r`; `path` is the name
+    /// errors give the file.
+    pub(super) fn with(r: R, path: &Path, names: Vec<String>, parse: ParseRow<T>) -> Result<Self, ReadError> {
+        let mut lines = Lines::new(r, path);
+        let header = Header::read(&mut lines, &names)?;
+        Ok(Self {
+            lines,
+            header,
+            names,
+            parse,
+            failed: false,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        self.lines.path()
+    }
+
+    /// 1-based number of the line of the row last returned.
+    pub fn line(&self) -> u64 {
+        self.lines.line()
+    }
+
+    /// The next row, `None` at the end of the file.
+    pub fn next_row(&mut self) -> Result<Option<T>, ReadError> {
+        let Some((line, at)) = self.lines.next()? else {
+            return Ok(None);
+        };
+        (self.parse)(&mut self.header, line, at, &self.names).map(Some)
+    }
+}
+
+/// The rows in file order; after an error, nothing more.
+impl<T, R: BufRead> Iterator for CsvReader<T, R> {
+    type Item = Result<T, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        let r = self.next_row();
+        self.failed = r.is_err();
+        r.transpose()
+    }
+}
 
 /// Where a reader is: the file and the 1-based number of the line it holds.
 pub(super) struct At {

@@ -26,6 +26,7 @@ mod triggers;
 mod tests;
 
 pub use crate::channel::Channel;
+pub use csv::CsvReader;
 pub use trajectory::{field_index, uav_rows, TrajectoryReader, TrajectoryRow};
 pub use triggers::{TriggerReader, TriggerRow};
 

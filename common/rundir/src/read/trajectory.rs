@@ -7,7 +7,7 @@ use std::path::Path;
 use dstc_core::control::Telemetry;
 use dstc_core::model::{Controls, UavState};
 
-use super::csv::{Header, Lines};
+use super::csv::{open_file, At, CsvReader, Header};
 use super::ReadError;
 use crate::output::{row_fields, trajectory_header, RowFields, ROW_FIELDS};
 
@@ -76,82 +76,39 @@ pub fn field_index(name: &str) -> Option<usize> {
 }
 
 /// Reads `trajectory.csv` row by row (see the [module](super) for what it checks).
-pub struct TrajectoryReader<R = BufReader<File>> {
-    lines: Lines<R>,
-    header: Header,
-    /// The writer's columns: `step`, `t`, `uav`, then the [`RowFields`].
-    names: Vec<String>,
-    failed: bool,
-}
+pub type TrajectoryReader<R = BufReader<File>> = CsvReader<TrajectoryRow, R>;
 
 impl TrajectoryReader {
     /// Opens `path` and reads its header.
     pub fn open(path: &Path) -> Result<Self, ReadError> {
-        let f = File::open(path).map_err(|source| ReadError::Open {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::new(BufReader::with_capacity(1 << 20, f), path)
+        Self::new(open_file(path, 1 << 20)?, path)
     }
 }
 
 impl<R: BufRead> TrajectoryReader<R> {
-    /// Reads the header from `r`; `path` is the name errors give the file.
+    /// Reads the header from `r`; `path` is the name errors give the file. The columns are the
+    /// writer's: `step`, `t`, `uav`, then the [`RowFields`].
     pub fn new(r: R, path: &Path) -> Result<Self, ReadError> {
         let names: Vec<String> = trajectory_header().split(',').map(str::to_string).collect();
         debug_assert_eq!(names.len(), 3 + ROW_FIELDS);
-        let mut lines = Lines::new(r, path);
-        let header = Header::read(&mut lines, &names)?;
-        Ok(Self {
-            lines,
-            header,
-            names,
-            failed: false,
-        })
-    }
-
-    pub fn path(&self) -> &Path {
-        self.lines.path()
-    }
-
-    /// 1-based number of the line of the row last returned.
-    pub fn line(&self) -> u64 {
-        self.lines.line()
-    }
-
-    /// The next row, `None` at the end of the file.
-    pub fn next_row(&mut self) -> Result<Option<TrajectoryRow>, ReadError> {
-        let Some((line, at)) = self.lines.next()? else {
-            return Ok(None);
-        };
-        let names = &self.names;
-        let (mut step, mut t, mut uav) = (0, 0.0, 0);
-        let mut f = [0.0; ROW_FIELDS];
-        self.header.fields(line, at, |w, text| {
-            match w {
-                0 => step = at.int(&names[0], text)?,
-                1 => t = at.float(&names[1], text)?,
-                2 => uav = at.int(&names[2], text)?,
-                _ => f[w - 3] = at.float(&names[w], text)?,
-            }
-            Ok(())
-        })?;
-        Ok(Some(TrajectoryRow::from_fields(step, t, uav, &f)))
+        CsvReader::with(r, path, names, parse_row)
     }
 }
 
-/// The rows in file order; after an error, nothing more.
-impl<R: BufRead> Iterator for TrajectoryReader<R> {
-    type Item = Result<TrajectoryRow, ReadError>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        if self.failed {
-            return None;
+/// One line of `trajectory.csv` as its row.
+fn parse_row(header: &mut Header, line: &str, at: &At, names: &[String]) -> Result<TrajectoryRow, ReadError> {
+    let (mut step, mut t, mut uav) = (0, 0.0, 0);
+    let mut f = [0.0; ROW_FIELDS];
+    header.fields(line, at, |w, text| {
+        match w {
+            0 => step = at.int(&names[0], text)?,
+            1 => t = at.float(&names[1], text)?,
+            2 => uav = at.int(&names[2], text)?,
+            _ => f[w - 3] = at.float(&names[w], text)?,
         }
-        let r = self.next_row();
-        self.failed = r.is_err();
-        r.transpose()
-    }
+        Ok(())
+    })?;
+    Ok(TrajectoryRow::from_fields(step, t, uav, &f))
 }
 
 /// Every row of UAV `uav` in `trajectory.csv`, in step order (one pass over the file).
