@@ -8,7 +8,7 @@ mod trajectory;
 mod triggers;
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 
 pub use spool::{TrajectorySpool, SPOOL_RECORD};
 pub use summary::{

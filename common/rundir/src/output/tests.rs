@@ -5,13 +5,13 @@ use super::*;
 use dstc_core::control::Telemetry;
 use dstc_core::model::{Controls, UavState};
 
-/// A fresh scratch directory (removed by the test).
-fn scratch(tag: &str) -> std::path::PathBuf {
+/// A fresh scratch directory (removed by the test), for the tests of the writers and the readers.
+pub(crate) fn scratch(tag: &str) -> std::path::PathBuf {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos())
         .unwrap_or(0);
-    let d = std::env::temp_dir().join(format!("dstc-output-{tag}-{}-{nanos}", std::process::id()));
+    let d = std::env::temp_dir().join(format!("dstc-rundir-{tag}-{}-{nanos}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
 }

@@ -3,22 +3,12 @@ use std::path::{Path, PathBuf};
 use proptest::prelude::*;
 
 use super::*;
+use crate::output::tests::scratch;
 use crate::output::{
     row_fields, trajectory_header, DivergenceChannel, FaultKind, FaultRecord, Mode, RowFields, Status, Timing,
     TrajectoryWriter, TriggerLog, ROW_FIELDS,
 };
 use dstc_core::sim::Divergence;
-
-/// A fresh scratch directory (removed by the test).
-fn scratch(tag: &str) -> PathBuf {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    let d = std::env::temp_dir().join(format!("dstc-read-{tag}-{}-{nanos}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// Same bits, or both NaN (the file says `NaN`, whatever the payload).
 fn same(a: f64, b: f64) -> bool {
@@ -59,7 +49,7 @@ proptest! {
     /// What `TrajectoryWriter` writes reads back with the same bits, step, UAV and time.
     #[test]
     fn written_rows_read_back_bit_identical(rows in rows(), dt in 1e-6..1.0f64) {
-        let d = scratch("prop");
+        let d = scratch("read-prop");
         let path = d.join("trajectory.csv");
         write_rows(&path, dt, &rows);
         let back: Vec<TrajectoryRow> = TrajectoryReader::open(&path).unwrap().collect::<Result<_, _>>().unwrap();
@@ -137,7 +127,7 @@ fn read_all(path: &Path) -> Result<Vec<TrajectoryRow>, ReadError> {
 /// Cut anywhere, a file reads as the rows before the cut or fails naming the cut line.
 #[test]
 fn a_truncated_file_is_an_error_not_a_panic() {
-    let d = scratch("cut");
+    let d = scratch("read-cut");
     let path = small_file(&d);
     let bytes = std::fs::read(&path).unwrap();
     let ends: Vec<usize> = (0..bytes.len()).filter(|&i| bytes[i] == b'\n').map(|i| i + 1).collect();
@@ -163,7 +153,7 @@ fn a_truncated_file_is_an_error_not_a_panic() {
 /// Any byte of a file replaced by a bad one: an error or a row, never a panic.
 #[test]
 fn a_corrupt_file_never_panics() {
-    let d = scratch("corrupt");
+    let d = scratch("read-corrupt");
     let path = small_file(&d);
     let bytes = std::fs::read(&path).unwrap();
     let bad = d.join("bad.csv");
@@ -265,7 +255,7 @@ fn columns_are_found_by_name() {
 
 #[test]
 fn uav_rows_are_one_uav_in_step_order() {
-    let d = scratch("uav");
+    let d = scratch("read-uav");
     let path = small_file(&d);
     let rows = uav_rows(&path, 2).unwrap();
     assert_eq!(
@@ -279,7 +269,7 @@ fn uav_rows_are_one_uav_in_step_order() {
 
 #[test]
 fn trigger_rows_read_back_as_written() {
-    let d = scratch("triggers");
+    let d = scratch("read-triggers");
     let path = d.join("triggers.csv");
     let mut log = TriggerLog::create(&path, 3, 0.005).unwrap();
     let written = [
@@ -352,7 +342,7 @@ fn summary_enums_keep_their_strings() {
     ] {
         assert!(text.contains(want), "{want} not in {text}");
     }
-    let d = scratch("summary");
+    let d = scratch("read-summary");
     let path = d.join("summary.json");
     std::fs::write(&path, &text).unwrap();
     assert_eq!(summary(&path).unwrap(), s);
