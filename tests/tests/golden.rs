@@ -7,38 +7,12 @@
 
 use swarm_tests::*;
 
-/// `(name, arguments of swarm run, trajectory_sha256)`.
+/// `(name, arguments of swarm run, trajectory_sha256)` of the cases with arguments of their own.
 const GOLDEN: &[(&str, &[&str], &str)] = &[
     (
         "paper",
         &[],
         "7e49f30d5d386ef8c9a71613f0e1ccc6223c85c95e237745afc23bfd979116e9",
-    ),
-    (
-        "dstcm-10s",
-        &["--mechanism", "dstcm", "--t-end", "10"],
-        "991606b9e6ab76f03f127e40851fb61a24612380519d2821257818f221d1287e",
-    ),
-    (
-        "detcm-10s",
-        &["--mechanism", "detcm", "--t-end", "10"],
-        "2faabe9dde9a691a23a49d8c594c9e6b8068b7a9f1de27bb1ca4edc4296ff180",
-    ),
-    // At the paper's σ₁ SETCM fires only at t = 0, as DETCM does: the same trajectory.
-    (
-        "setcm-10s",
-        &["--mechanism", "setcm", "--t-end", "10"],
-        "2faabe9dde9a691a23a49d8c594c9e6b8068b7a9f1de27bb1ca4edc4296ff180",
-    ),
-    (
-        "periodic-10s",
-        &["--mechanism", "periodic", "--t-end", "10"],
-        "badf84229bc3c0c705c3b4401fdf37305aa9894729322a019e9d89b16ddc5564",
-    ),
-    (
-        "none-10s",
-        &["--mechanism", "none", "--t-end", "10"],
-        "a18ee6b4b45e693ae2f4ab43faf53dd27210f77f78e5fa6724057b0d6f6dca96",
     ),
     (
         "ring100",
@@ -83,12 +57,50 @@ const GOLDEN: &[(&str, &[&str], &str)] = &[
     ),
 ];
 
+/// `(mechanism, trajectory_sha256)`: the paper scenario flown for 10 s with each mechanism, the
+/// case `<mechanism>-10s` (`--mechanism <mechanism> --t-end 10`).
+const MECHANISMS_10S: &[(&str, &str)] = &[
+    (
+        "dstcm",
+        "991606b9e6ab76f03f127e40851fb61a24612380519d2821257818f221d1287e",
+    ),
+    (
+        "detcm",
+        "2faabe9dde9a691a23a49d8c594c9e6b8068b7a9f1de27bb1ca4edc4296ff180",
+    ),
+    // At the paper's σ₁ SETCM fires only at t = 0, as DETCM does: the same trajectory.
+    (
+        "setcm",
+        "2faabe9dde9a691a23a49d8c594c9e6b8068b7a9f1de27bb1ca4edc4296ff180",
+    ),
+    (
+        "periodic",
+        "badf84229bc3c0c705c3b4401fdf37305aa9894729322a019e9d89b16ddc5564",
+    ),
+    (
+        "none",
+        "a18ee6b4b45e693ae2f4ab43faf53dd27210f77f78e5fa6724057b0d6f6dca96",
+    ),
+];
+
+/// Every golden case: [`GOLDEN`], then [`MECHANISMS_10S`].
+fn cases() -> Vec<(String, Vec<&'static str>, &'static str)> {
+    let own = GOLDEN
+        .iter()
+        .map(|&(name, args, sha)| (name.to_string(), args.to_vec(), sha));
+    let mechanisms = MECHANISMS_10S
+        .iter()
+        .map(|&(m, sha)| (format!("{m}-10s"), vec!["--mechanism", m, "--t-end", "10"], sha));
+    own.chain(mechanisms).collect()
+}
+
 /// Runs every golden case in `mode` (extra arguments of swarm run) and reports all that moved.
 fn check_golden(tag: &str, mode: &[&str]) {
     require_binaries();
     let dir = Scratch::new(tag);
     let mut moved = Vec::new();
-    for (name, args, want) in GOLDEN {
+    let cases = cases();
+    for (name, args, want) in &cases {
         let mut full: Vec<&str> = mode.to_vec();
         full.extend_from_slice(args);
         let run = swarm_run(&dir.join(name), &full);
@@ -107,7 +119,7 @@ fn check_golden(tag: &str, mode: &[&str]) {
         moved.is_empty(),
         "{} of {} golden runs moved:\n{}",
         moved.len(),
-        GOLDEN.len(),
+        cases.len(),
         moved.join("\n")
     );
 }

@@ -6,13 +6,13 @@
 use swarm_tests::*;
 
 /// Runs `args` multi-process and in-process and checks:
-/// 1. modes and status; `trajectory_sha256` equal in both modes;
+/// 1. modes and status; `trajectory_sha256` equal in both modes ([`modes_and_bits`]);
 /// 2. broadcasts_sent == broadcasts_received_by_coordinator == rows of triggers.csv ==
 ///    in-process broadcasts_sent == sum of per-UAV per-channel triggers; controls ==
-///    (steps+1)*agents; states == steps+1; triggers.csv equal as a multiset of rows;
+///    (steps+1)*agents; states == steps+1; triggers.csv equal as a multiset of rows ([`counts`]);
 /// 3. `trajectory_sha256` recomputed from trajectory.csv equals the summary's;
 /// 4. trajectory.csv byte for byte the in-process one (whether the plant formats its rows in
-///    the loop or after it: `--trajectory-writes`), and no spool left.
+///    the loop or after it: `--trajectory-writes`), and no spool left (3 and 4: [`files`]).
 fn check_identity(tag: &str, args: &[&str], agents: u64) {
     require_binaries();
     let dir = Scratch::new(tag);
@@ -20,61 +20,76 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
     let mut ip_args = vec!["--in-process"];
     ip_args.extend_from_slice(args);
     let ip = swarm_run(&dir.join("in"), &ip_args);
-    let (m, i) = (&mp.summary, &ip.summary);
-    let mut fails: Vec<String> = Vec::new();
-    let mut check = |ok: bool, what: String| {
-        if !ok {
-            fails.push(what);
-        }
-    };
+    let mut fails = Fails::default();
+    modes_and_bits(&mut fails, &mp.summary, &ip.summary, agents);
+    counts(&mut fails, &mp, &ip, agents);
+    files(&mut fails, &mp, &ip, agents);
+    assert!(
+        fails.0.is_empty(),
+        "{} check(s) failed:\n - {}\n{}",
+        fails.0.len(),
+        fails.0.join("\n - "),
+        mp.context()
+    );
+}
 
-    // 1. Modes, status, bit-identity.
-    check(
-        str_field(m, "mode") == "multi-process",
-        format!("multi-process mode field is {:?}", m["mode"]),
-    );
-    check(
-        str_field(i, "mode") == "in-process",
-        format!("in-process mode field is {:?}", i["mode"]),
-    );
-    check(
-        str_field(m, "status") == "completed",
-        format!("multi-process status is {:?}", m["status"]),
-    );
-    check(
-        str_field(i, "status") == "completed",
-        format!("in-process status is {:?}", i["status"]),
-    );
+/// The checks that failed, one sentence each.
+#[derive(Default)]
+struct Fails(Vec<String>);
+
+impl Fails {
+    fn check(&mut self, ok: bool, what: String) {
+        if !ok {
+            self.0.push(what);
+        }
+    }
+}
+
+/// 1. Modes, status, bit-identity of the summaries `m` (multi-process) and `i` (in-process).
+fn modes_and_bits(f: &mut Fails, m: &serde_json::Value, i: &serde_json::Value, agents: u64) {
+    for (mode, s) in [("multi-process", m), ("in-process", i)] {
+        f.check(
+            str_field(s, "mode") == mode,
+            format!("{mode} mode field is {:?}", s["mode"]),
+        );
+        f.check(
+            str_field(s, "status") == "completed",
+            format!("{mode} status is {:?}", s["status"]),
+        );
+    }
     let m_sha = str_field(m, "trajectory_sha256");
     let i_sha = str_field(i, "trajectory_sha256");
-    check(
+    f.check(
         m_sha == i_sha,
         format!("trajectory_sha256 differs: multi-process {m_sha} vs in-process {i_sha}"),
     );
-    check(
+    f.check(
         u64_field(m, "agents") == agents,
         format!("multi-process agents = {}, expected {agents}", m["agents"]),
     );
-    check(
+    f.check(
         m["steps"] == i["steps"],
         format!(
             "steps differ: multi-process {} vs in-process {}",
             m["steps"], i["steps"]
         ),
     );
-    check(
+    f.check(
         m["constraints_held"] == i["constraints_held"],
         format!(
             "constraints_held differs: {} vs {}",
             m["constraints_held"], i["constraints_held"]
         ),
     );
-    check(
+    f.check(
         m["uavs"] == i["uavs"],
         "per-UAV summaries (alive, channel counts and metrics) differ between the modes".to_string(),
     );
+}
 
-    // 2. Counts agree three ways and with the in-process run.
+/// 2. The counts agree three ways and with the in-process run.
+fn counts(f: &mut Fails, mp: &Run, ip: &Run, agents: u64) {
+    let (m, i) = (&mp.summary, &ip.summary);
     let steps = u64_field(m, "steps");
     let sent = u64_field(m, "messages/broadcasts_sent");
     let received = u64_field(m, "messages/broadcasts_received_by_coordinator");
@@ -82,15 +97,15 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
     let (i_header, i_rows) = trigger_rows(&ip.triggers());
     let ip_sent = u64_field(i, "messages/broadcasts_sent");
     let per_uav = per_uav_trigger_sum(m);
-    check(
+    f.check(
         m_header == "step,t,uav,channel,value",
         format!("multi-process triggers.csv header is {m_header:?}"),
     );
-    check(
+    f.check(
         m_header == i_header,
         format!("triggers.csv headers differ: {m_header:?} vs {i_header:?}"),
     );
-    check(
+    f.check(
         sent == received && sent == m_rows.len() as u64 && sent == ip_sent && sent == per_uav,
         format!(
             "broadcast counts disagree: broadcasts_sent {sent}, broadcasts_received_by_coordinator {received}, \
@@ -98,7 +113,7 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
             m_rows.len()
         ),
     );
-    check(
+    f.check(
         i_rows.len() as u64 == ip_sent,
         format!(
             "in-process triggers.csv has {} rows but broadcasts_sent is {ip_sent}",
@@ -106,7 +121,7 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
         ),
     );
     let controls = u64_field(m, "messages/controls");
-    check(
+    f.check(
         controls == (steps + 1) * agents,
         format!(
             "controls = {controls}, expected (steps+1)*agents = {}",
@@ -114,13 +129,13 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
         ),
     );
     let states = u64_field(m, "messages/states");
-    check(
+    f.check(
         states == steps + 1,
         format!("states = {states}, expected steps+1 = {}", steps + 1),
     );
     let (ms, is) = (multiset(&m_rows), multiset(&i_rows));
     if ms != is {
-        check(
+        f.check(
             false,
             format!(
                 "triggers.csv rows differ between the modes; only multi-process: {:?}; only in-process: {:?}",
@@ -129,21 +144,26 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
             ),
         );
     }
-    check(
+    f.check(
         m["messages"]["periodic_equivalent"] == i["messages"]["periodic_equivalent"],
         format!(
             "periodic_equivalent differs: {} vs {}",
             m["messages"]["periodic_equivalent"], i["messages"]["periodic_equivalent"]
         ),
     );
+}
 
+/// 3. The hash is the hash of the file; 4. the file is the in-process one.
+fn files(f: &mut Fails, mp: &Run, ip: &Run, agents: u64) {
+    let m = &mp.summary;
+    let (m_sha, steps) = (str_field(m, "trajectory_sha256"), u64_field(m, "steps"));
     // 3. The hash is the hash of the file.
     let (csv_sha, rows) = trajectory_hash(&mp.trajectory());
-    check(
+    f.check(
         csv_sha == m_sha,
         format!("trajectory_sha256 {m_sha} but trajectory.csv hashes to {csv_sha}"),
     );
-    check(
+    f.check(
         rows as u64 == (steps + 1) * agents,
         format!(
             "trajectory.csv has {rows} rows, expected (steps+1)*agents = {}",
@@ -154,29 +174,34 @@ fn check_identity(tag: &str, args: &[&str], agents: u64) {
     // 4. The same file.
     match first_difference(&mp.trajectory(), &ip.trajectory()) {
         Ok(None) => {}
-        Ok(Some(at)) => check(
+        Ok(Some(at)) => f.check(
             false,
             format!("trajectory.csv differs between the modes from byte {at}"),
         ),
-        Err(e) => check(false, format!("comparing trajectory.csv: {e}")),
+        Err(e) => f.check(false, format!("comparing trajectory.csv: {e}")),
     }
-    check(
+    f.check(
         !mp.trajectory().with_extension("spool").exists(),
         "the plant's trajectory.spool is left".into(),
     );
-
-    assert!(
-        fails.is_empty(),
-        "{} check(s) failed:\n - {}\n{}",
-        fails.len(),
-        fails.join("\n - "),
-        mp.context()
-    );
 }
 
-#[test]
-fn paper_dstcm_multi_process_equals_in_process() {
-    check_identity("id-dstcm", &["--mechanism", "dstcm"], 3);
+/// One test per mechanism: the paper scenario (3 UAVs) flown with it, both ways.
+macro_rules! paper_with_each_mechanism {
+    ($($test:ident: $mechanism:literal),* $(,)?) => {$(
+        #[test]
+        fn $test() {
+            check_identity(concat!("id-", $mechanism), &["--mechanism", $mechanism], 3);
+        }
+    )*};
+}
+
+paper_with_each_mechanism! {
+    paper_dstcm_multi_process_equals_in_process: "dstcm",
+    paper_detcm_multi_process_equals_in_process: "detcm",
+    paper_setcm_multi_process_equals_in_process: "setcm",
+    paper_periodic_multi_process_equals_in_process: "periodic",
+    paper_none_multi_process_equals_in_process: "none",
 }
 
 /// The plant spools the rows and formats them after the last step: the same file.
@@ -217,26 +242,6 @@ fn first_difference(a: &std::path::Path, b: &std::path::Path) -> std::io::Result
         }
         at += na as u64;
     }
-}
-
-#[test]
-fn paper_detcm_multi_process_equals_in_process() {
-    check_identity("id-detcm", &["--mechanism", "detcm"], 3);
-}
-
-#[test]
-fn paper_setcm_multi_process_equals_in_process() {
-    check_identity("id-setcm", &["--mechanism", "setcm"], 3);
-}
-
-#[test]
-fn paper_periodic_multi_process_equals_in_process() {
-    check_identity("id-periodic", &["--mechanism", "periodic"], 3);
-}
-
-#[test]
-fn paper_none_multi_process_equals_in_process() {
-    check_identity("id-none", &["--mechanism", "none"], 3);
 }
 
 #[test]

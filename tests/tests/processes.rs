@@ -58,6 +58,31 @@ impl Census {
         self.snapshots += 1;
     }
 
+    /// Asserts that nothing the `what` (launched by `launcher`) created in iceoryx2's
+    /// directories exists any more: no entry named after one of its pids, and no service record
+    /// of its run ids. Service records carry no pid: a service whose creator was killed half-way
+    /// (a signal before iceoryx2's handler was installed) left its record behind, found by its
+    /// name.
+    fn assert_nothing_left_in_iceoryx2(&self, launcher: i32, what: &str, ctx: &str) {
+        let leaked = iox2_entries_of_pids(&self.pids(launcher));
+        assert!(
+            leaked.is_empty(),
+            "{} iceoryx2 entries created by the {what}'s processes (up to {} seen while it ran) still exist: {:?}{ctx}",
+            leaked.len(),
+            self.max_owned_iox2,
+            &leaked[..leaked.len().min(10)]
+        );
+        for run_id in &self.run_ids {
+            let records = iox2_service_records_of_run(run_id);
+            assert!(
+                records.is_empty(),
+                "{} iceoryx2 service records of the {what} {run_id} still exist: {:?}{ctx}",
+                records.len(),
+                &records[..records.len().min(10)]
+            );
+        }
+    }
+
     /// The launcher and every child seen so far.
     fn pids(&self, launcher: i32) -> BTreeSet<u32> {
         self.seen
@@ -198,19 +223,7 @@ fn census_of_a_paced_ten_uav_run() {
         census.max_owned_iox2 > 0,
         "no iceoryx2 entry named after the run's pids was seen while it ran — the leak check would be blind{ctx}"
     );
-    let leaked = iox2_entries_of_pids(&census.pids(pid));
-    assert!(
-        leaked.is_empty(),
-        "{} iceoryx2 entries created by the run's processes (up to {} while it ran) still exist after it exited: {:?}{ctx}",
-        leaked.len(),
-        census.max_owned_iox2,
-        &leaked[..leaked.len().min(10)]
-    );
-    let records = iox2_service_records_of_run(&run_id);
-    assert!(
-        records.is_empty(),
-        "iceoryx2 service records of run {run_id} left behind: {records:?}{ctx}"
-    );
+    census.assert_nothing_left_in_iceoryx2(pid, "run", &ctx);
 }
 
 #[test]
@@ -428,25 +441,7 @@ fn interrupt_run(tag: &str, args: &[&str], agents: usize, ready: impl Fn(&Census
             "trajectory.csv lines (header + summary.json's trajectory_rows){ctx}"
         );
     }
-    let leaked = iox2_entries_of_pids(&census.pids(pid));
-    assert!(
-        leaked.is_empty(),
-        "{} iceoryx2 entries created by the interrupted run's processes (up to {} seen while it ran) still exist: {:?}{ctx}",
-        leaked.len(),
-        census.max_owned_iox2,
-        &leaked[..leaked.len().min(10)]
-    );
-    // Service records carry no pid: a service whose creator was killed half-way (a signal
-    // before iceoryx2's handler was installed) left its record behind, found by its name.
-    for run_id in &census.run_ids {
-        let records = iox2_service_records_of_run(run_id);
-        assert!(
-            records.is_empty(),
-            "{} iceoryx2 service records of the interrupted run {run_id} still exist: {:?}{ctx}",
-            records.len(),
-            &records[..records.len().min(10)]
-        );
-    }
+    census.assert_nothing_left_in_iceoryx2(pid, "interrupted run", &ctx);
 }
 
 #[test]
