@@ -12,6 +12,7 @@ use clap::Parser;
 use dstc_core::control::Broadcast;
 use dstc_core::model::UavState;
 use dstc_core::scenario::Resolved;
+use dstc_core::trigger::Registry;
 use dstc_node::{FlavorArg, NodeArgs};
 use dstc_protocol::msg::{is_quiet, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, StatesKind, StatesMsg};
 use dstc_protocol::{AgentHost, AgentOutput, AgentReport, AgentWork, NullAgents, Released};
@@ -84,9 +85,15 @@ struct Io<'a, F: Flavor> {
     rejected: u64,
 }
 
-/// Runs this role's process until the run ends.
+/// Runs this role's process until the run ends (the built-in mechanisms).
 pub fn run(a: &AgentArgs) -> Result<()> {
-    let r = a.node.resolve().context("scenario")?;
+    run_with(a, Registry::builtin())
+}
+
+/// [`run`] with the scenario resolved against `registry`: the agents fly a mechanism
+/// registered there (the plant and the coordinator of the run must resolve against it too).
+pub fn run_with(a: &AgentArgs, registry: &Registry) -> Result<()> {
+    let r = a.node.resolve_with(registry).context("scenario")?;
     let n = r.scenario.agents;
     let count = a.count.max(1) as u32;
     let last_id = a.id.saturating_add(count - 1);

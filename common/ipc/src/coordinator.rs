@@ -11,6 +11,7 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use dstc_core::control::Broadcast;
 use dstc_core::scenario::Resolved;
+use dstc_core::trigger::Registry;
 use dstc_node::{unix_s, FlavorArg, NodeArgs};
 use dstc_protocol::coordinator::Wake as RoleWake;
 use dstc_protocol::msg::{AgentMsg, Command, ControlMsg, Expect, Header, StatesKind, StatesMsg, COORDINATOR};
@@ -126,12 +127,17 @@ struct End<K> {
     keep: K,
 }
 
-/// Runs this role's process until the run ends.
+/// Runs this role's process until the run ends (a scenario of the built-in mechanisms).
 pub fn run(a: &CoordinatorArgs) -> Result<()> {
+    run_with(a, Registry::builtin())
+}
+
+/// [`run`] with the scenario resolved against `registry`, as the agents of the run resolve it.
+pub fn run_with(a: &CoordinatorArgs, registry: &Registry) -> Result<()> {
     if !(a.realtime.is_finite() && a.realtime >= 0.0) {
         bail!("--realtime must be ≥ 0 (got {})", a.realtime);
     }
-    let r = a.node.resolve().context("scenario")?;
+    let r = a.node.resolve_with(registry).context("scenario")?;
     if a.warmup_steps > 0 && !a.node.null_work {
         bail!("--warmup-steps times the floor: it needs --null-work");
     }

@@ -6,6 +6,11 @@
 //! `swarm-coordinator`, `swarm-plant` and `swarm-agent` are these drivers behind their
 //! command lines.
 //!
+//! Each module's `run` resolves the run's scenario against the built-in mechanisms; its
+//! `run_with` takes the registry to resolve against, so a program (or a test) that registers a
+//! mechanism of its own can fly it across processes — every role of the run given the same
+//! registry.
+//!
 //! Each driver is generic over the transport's flavour (`dstc_transport::Flavor`) and over the
 //! work of its role (`dstc_protocol::AgentWork`, `PlantWork`): with the hidden `--null-work`
 //! the same code runs the null roles of `dstc_protocol::null` — the IPC floor `swarm bench`

@@ -12,6 +12,7 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use dstc_core::model::UavState;
 use dstc_core::scenario::Resolved;
+use dstc_core::trigger::Registry;
 use dstc_node::{unix_s, FlavorArg, NodeArgs};
 use dstc_protocol::msg::{Command, ControlMsg, ControlsMsg, Expect, StatesKind, StatesMsg};
 use dstc_protocol::{NullPlant, PlantOutput, PlantRole, PlantWork, Row, StepEnd, Suspicion};
@@ -106,9 +107,14 @@ impl<F: Flavor, R: Rows> PlantOutput for Ports<F, R> {
     }
 }
 
-/// Runs this role's process until the run ends.
+/// Runs this role's process until the run ends (a scenario of the built-in mechanisms).
 pub fn run(a: &PlantArgs) -> Result<()> {
-    let r = a.node.resolve().context("scenario")?;
+    run_with(a, Registry::builtin())
+}
+
+/// [`run`] with the scenario resolved against `registry`, as the agents of the run resolve it.
+pub fn run_with(a: &PlantArgs, registry: &Registry) -> Result<()> {
+    let r = a.node.resolve_with(registry).context("scenario")?;
     match (a.node.null_work, a.node.flavor) {
         (false, FlavorArg::Futex) => {
             let files = RunFiles::new(&a.node.dir);

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use dstc_core::scenario::{Resolved, Scenario, ScenarioError};
+use dstc_core::trigger::Registry;
 use dstc_transport::TransportConfig;
 
 /// Arguments every process of a run takes (documented in docs/protocol.md).
@@ -71,9 +72,15 @@ impl NodeArgs {
     pub fn startup_timeout(&self) -> Duration {
         Duration::from_millis(self.startup_timeout_ms)
     }
-    /// Loads and resolves the scenario; every process gets the same graph and initial states.
+    /// Loads and resolves the scenario against the built-in mechanisms; every process gets the
+    /// same graph and initial states.
     pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
-        Scenario::load(&self.scenario)?.resolve()
+        self.resolve_with(Registry::builtin())
+    }
+    /// [`NodeArgs::resolve`] against `registry` (a mechanism registered at run time: every
+    /// process of the run must resolve against the same registry).
+    pub fn resolve_with(&self, registry: &Registry) -> Result<Resolved, ScenarioError> {
+        Scenario::load(&self.scenario)?.resolve_with(registry)
     }
     /// Prepares the process: dies with its parent (SIGTERM on the parent's death, so a killed
     /// launcher leaves no orphans), then applies `--pin-cpu`.
