@@ -4,17 +4,20 @@
 //! `swarm-coordinator`) found next to the test executable, and read the run directories they
 //! write. Every spawned process is owned by a [`Proc`] guard that kills and reaps it (and the
 //! processes it started) when dropped, so a failing test leaves nothing running; every wait has
-//! a deadline.
+//! a deadline. [`ThreadRun`] runs the binaries' drivers (`dstc-ipc`) on threads of the test
+//! process instead, for what a binary cannot do (fly a mechanism the test registers).
 
 mod files;
 mod iox2;
 mod procs;
 mod run;
+mod threads;
 
 pub use files::*;
 pub use iox2::*;
 pub use procs::*;
 pub use run::*;
+pub use threads::*;
 
 use std::fs;
 use std::path::{Path, PathBuf};
