@@ -201,6 +201,12 @@ fn census_of_a_paced_ten_uav_run() {
     assert_eq!(str_field(&run.summary, "mode"), "multi-process", "{ctx}");
     assert_eq!(u64_field(&run.summary, "agents"), 10, "{ctx}");
 
+    assert_a_clean_exit(&census, pid, &run_id, &ctx);
+}
+
+/// After a run that exited 0: none of its children runs, and nothing of it is left in shared
+/// memory or iceoryx2's directories (with a check that the census could see iceoryx2 at all).
+fn assert_a_clean_exit(census: &Census, pid: i32, run_id: &str, ctx: &str) {
     // Nothing left running.
     let children: Vec<ProcStat> = census.seen.values().cloned().collect();
     let left = wait_gone(&children, Duration::from_secs(1));
@@ -210,7 +216,7 @@ fn census_of_a_paced_ten_uav_run() {
     );
 
     // Nothing left in shared memory or the iceoryx2 directory.
-    let by_id = shm_entries_containing(&run_id);
+    let by_id = shm_entries_containing(run_id);
     assert!(
         by_id.is_empty(),
         "/dev/shm entries naming run {run_id} left behind: {by_id:?}{ctx}"
@@ -223,7 +229,7 @@ fn census_of_a_paced_ten_uav_run() {
         census.max_owned_iox2 > 0,
         "no iceoryx2 entry named after the run's pids was seen while it ran — the leak check would be blind{ctx}"
     );
-    census.assert_nothing_left_in_iceoryx2(pid, "run", &ctx);
+    census.assert_nothing_left_in_iceoryx2(pid, "run", ctx);
 }
 
 #[test]
