@@ -16,11 +16,13 @@ use dstc_core::trigger::Registry;
 use dstc_node::{FlavorArg, NodeArgs};
 use dstc_protocol::msg::{is_quiet, AgentMsg, Command, ControlMsg, ControlsMsg, Expect, StatesKind, StatesMsg};
 use dstc_protocol::{AgentHost, AgentOutput, AgentReport, AgentWork, NullAgents, Released};
-use dstc_rundir::report::{agent_report_path, write_report};
+use dstc_rundir::report::{agent_report_path, write_report, AgentFile, Wakeups};
 use dstc_transport::{
     Endpoint, Flavor, Futex, Notifier, Publisher, Role, Socket, Subscriber, Topic, TransportError, WaitOutcome, Waiter,
     Wake,
 };
+
+use crate::wakes::WakeCount;
 
 /// One UAV agent of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -83,6 +85,8 @@ struct Io<'a, F: Flavor> {
     wake: Waiter<F>,
     /// Samples of the shared subscriptions that failed their checks (reported by the first).
     rejected: u64,
+    /// The step loop's wake-ups (from the end of the start-up on).
+    wakes: WakeCount,
 }
 
 /// Runs this role's process until the run ends (the built-in mechanisms).
@@ -111,8 +115,8 @@ pub fn run_with(a: &AgentArgs, registry: &Registry) -> Result<()> {
     match (a.node.null_work, a.node.flavor) {
         (false, FlavorArg::Futex) => {
             let mut host = AgentHost::new(&r, run, ids, &a.dead, first_step);
-            let rejected = drive::<Futex, _>(a, &r, &mut host)?;
-            write_reports(a, &host, rejected)
+            let (rejected, wakeups) = drive::<Futex, _>(a, &r, &mut host)?;
+            write_reports(a, &host, rejected, wakeups)
         }
         (false, FlavorArg::Socket) => bail!("--flavor socket is the floor's reference: it needs --null-work"),
         (true, flavor) => {
@@ -127,14 +131,16 @@ pub fn run_with(a: &AgentArgs, registry: &Registry) -> Result<()> {
 }
 
 /// Every hosted agent's `agent-<id>.json`; the first also counts the shared subscriptions'
-/// rejected samples.
-fn write_reports(a: &AgentArgs, host: &AgentHost, rejected: u64) -> Result<()> {
+/// rejected samples and holds the process's wake-ups.
+fn write_reports(a: &AgentArgs, host: &AgentHost, rejected: u64, wakeups: Wakeups) -> Result<()> {
     let reports: Vec<AgentReport> = host.reports().cloned().collect();
-    for (i, mut rep) in reports.into_iter().enumerate() {
+    for (i, report) in reports.into_iter().enumerate() {
+        let mut file = AgentFile { report, wakeups: None };
         if i == 0 {
-            rep.rejected += rejected;
+            file.report.rejected += rejected;
+            file.wakeups = Some(wakeups);
         }
-        write_report(&agent_report_path(&a.node.dir, rep.id), &rep)?;
+        write_report(&agent_report_path(&a.node.dir, file.report.id), &file)?;
     }
     Ok(())
 }
@@ -185,6 +191,8 @@ fn open<'a, F: Flavor>(a: &'a AgentArgs, r: &Resolved, ids: &[u32]) -> Result<(P
         run,
         agents: r.scenario.agents as u32,
     };
+    // Begun again once the start-up is over.
+    let wakes = WakeCount::begin(plant.sent(), wake.counted());
     let io = Io {
         a,
         ex,
@@ -193,13 +201,14 @@ fn open<'a, F: Flavor>(a: &'a AgentArgs, r: &Resolved, ids: &[u32]) -> Result<(P
         plant,
         wake,
         rejected: 0,
+        wakes,
     };
     Ok((ports, io))
 }
 
 /// The step loop of the hosted agents, whatever their work; returns the rejected samples of
-/// the shared subscriptions.
-fn drive<F: Flavor, W: AgentWork>(a: &AgentArgs, r: &Resolved, host: &mut W) -> Result<u64> {
+/// the shared subscriptions and the loop's wake-ups.
+fn drive<F: Flavor, W: AgentWork>(a: &AgentArgs, r: &Resolved, host: &mut W) -> Result<(u64, Wakeups)> {
     let ids: Vec<u32> = host.ids().collect();
     let (mut ports, mut io) = open::<F>(a, r, &ids)?;
     // Start-up: the waiter is our last port; once the coordinator counts it, it starts the run.
@@ -208,6 +217,7 @@ fn drive<F: Flavor, W: AgentWork>(a: &AgentArgs, r: &Resolved, host: &mut W) -> 
     if a.rejoin_at.is_none() {
         early_release = wait_start(&mut io)?;
     }
+    io.wakes = WakeCount::begin(io.plant.sent(), io.wake.counted());
     let mut own: Vec<Option<UavState>> = vec![None; host.len()];
     // The quiet set of this step's states (see `StatesMsg`): whose services need no read.
     let mut quiet: Vec<u8> = Vec::new();
@@ -229,6 +239,7 @@ fn drive<F: Flavor, W: AgentWork>(a: &AgentArgs, r: &Resolved, host: &mut W) -> 
             }
         };
         let _step = tracing::debug_span!("step", k).entered();
+        io.wakes.step();
         read_states(&mut io, host, &mut own, &mut quiet)?;
         let mut violated = false;
         for (slot, state) in own.iter().enumerate() {
@@ -242,7 +253,7 @@ fn drive<F: Flavor, W: AgentWork>(a: &AgentArgs, r: &Resolved, host: &mut W) -> 
         }
         host.finish_step();
     }
-    Ok(io.rejected)
+    Ok((io.rejected, io.wakes.end(io.plant.sent(), io.wake.counted())))
 }
 
 /// Waits for the coordinator's start. Returns the release of step 0 if it came in the same
@@ -287,7 +298,8 @@ fn wait_release<F: Flavor, W: AgentWork>(io: &mut Io<'_, F>, host: &mut W, read_
     let step_timeout = io.a.node.step_timeout();
     let deadline = Instant::now() + step_timeout;
     loop {
-        if !std::mem::take(read_first) {
+        let woken = !std::mem::take(read_first);
+        if woken {
             let left = deadline.saturating_duration_since(Instant::now());
             match io.wake.wait(left)? {
                 WaitOutcome::Notified => {}
@@ -300,13 +312,16 @@ fn wait_release<F: Flavor, W: AgentWork>(io: &mut Io<'_, F>, host: &mut W, read_
         let mut released = Released::No;
         let (ex, rejected) = (&io.ex, &mut io.rejected);
         // Membership changes of step k come before its release: stop at the release.
-        io.control.drain_until(|bytes| {
+        let read = io.control.drain_until(|bytes| {
             match ControlMsg::decode(bytes, ex).map(|m| host.on_command(m.header.step, &m.command)) {
                 Ok(Ok(r)) => released = r,
                 Ok(Err(_)) | Err(_) => *rejected += 1,
             }
             released != Released::No
         })?;
+        if woken && read == 0 {
+            io.wakes.nothing_new();
+        }
         if released != Released::No {
             return Ok(released);
         }

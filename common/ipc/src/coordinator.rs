@@ -24,6 +24,7 @@ use dstc_transport::{
 };
 
 use crate::floor::StepTimes;
+use crate::wakes::WakeCount;
 
 /// The coordinator of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
@@ -82,6 +83,13 @@ struct Ports<F: Flavor, K> {
     run: u64,
 }
 
+impl<F: Flavor, K> Ports<F, K> {
+    /// Notifications sent so far, to the agents and to the plant.
+    fn sent(&self) -> u64 {
+        self.agents.sent() + self.plant.sent()
+    }
+}
+
 impl<F: Flavor, K: Keep> CoordinatorOutput for Ports<F, K> {
     type Error = anyhow::Error;
     fn command(&mut self, step: u64, command: Command) -> Result<()> {
@@ -116,6 +124,7 @@ struct Io<'a, F: Flavor> {
     states: &'a mut Subscriber<F>,
     broadcasts: &'a mut [Subscriber<F>],
     wake: &'a mut Waiter<F>,
+    wakes: WakeCount,
 }
 
 /// How a run ended: the step loop's result, the role and the report as they are then, and
@@ -197,14 +206,17 @@ fn drive<F: Flavor, K: Keep>(a: &CoordinatorArgs, r: &Resolved, keep: K) -> Resu
         ex: Expect { run, agents: n as u32 },
         states: &mut states,
         broadcasts: &mut broadcasts,
+        wakes: WakeCount::begin(0, wake.counted()),
         wake: &mut wake,
     };
     wait_for_processes(&mut io, &ports, a.node.agent_processes(n))?;
     role.start(&mut ports)?;
     tracing::info!(agents = n, steps = r.steps, "all processes up; started");
 
+    io.wakes = WakeCount::begin(ports.sent(), io.wake.counted());
     let result = step_loop(&mut io, r, &mut role, &mut ports, &mut rep);
     rep.end_unix_s = unix_s();
+    rep.wakeups = Some(io.wakes.end(ports.sent(), io.wake.counted()));
     // Whatever happened, tell everybody to stop (samples outlive us, so late readers see it).
     let reason = result.is_err() as u8;
     let _ = ports.command(rep.steps_done, Command::Stop { reason });
@@ -255,6 +267,7 @@ fn step_loop<F: Flavor, K: Keep>(
     while role.step_index() <= r.steps {
         let k = role.step_index();
         let _step = tracing::debug_span!("step", k).entered();
+        io.wakes.step();
         ports.keep.step_begins(k);
         if io.a.realtime > 0.0 {
             let due = t0 + Duration::from_secs_f64(k as f64 * dt / io.a.realtime);
@@ -383,9 +396,10 @@ fn rejoin<F: Flavor, K: Keep>(
 /// Waits until the plant published the states of `step` (or says it is done).
 fn wait_states<F: Flavor>(io: &mut Io<'_, F>, role: &mut CoordinatorRole, step: u64) -> Result<()> {
     let deadline = Instant::now() + io.a.node.step_timeout();
+    let mut woken = false;
     loop {
         let mut got = false;
-        io.states.drain(|bytes| match StatesMsg::head(bytes, &io.ex) {
+        let read = io.states.drain(|bytes| match StatesMsg::head(bytes, &io.ex) {
             Ok((h, kind, newly_dead)) => {
                 let quiet = StatesMsg::quiet(bytes, &io.ex).unwrap_or_default();
                 let seen = role.on_states(step, h.step, kind == StatesKind::Done, newly_dead.iter(), quiet);
@@ -393,11 +407,14 @@ fn wait_states<F: Flavor>(io: &mut Io<'_, F>, role: &mut CoordinatorRole, step: 
             }
             Err(_) => role.reject(),
         })?;
+        if woken && read == 0 {
+            io.wakes.nothing_new();
+        }
         if got || role.done() {
             return Ok(());
         }
         match io.wake.wait(deadline.saturating_duration_since(Instant::now()))? {
-            WaitOutcome::Notified => {}
+            WaitOutcome::Notified => woken = true,
             WaitOutcome::TimedOut => bail!(
                 "no states for step {step} from the plant within {:?}",
                 io.a.node.step_timeout()

@@ -20,3 +20,4 @@ pub mod agent;
 pub mod coordinator;
 mod floor;
 pub mod plant;
+mod wakes;

@@ -23,6 +23,8 @@ use dstc_transport::{
     WaitOutcome, Waiter, Wake,
 };
 
+use crate::wakes::WakeCount;
+
 /// The plant process of a swarm run (started by `swarm run`, or by hand — see docs/protocol.md).
 #[derive(Debug, Parser)]
 #[command(name = "swarm-plant", version)]
@@ -188,11 +190,13 @@ fn drive<F: Flavor, W: PlantWork, R: Rows>(
         ex,
         control: &mut control,
         inbound: &mut inbound,
+        wakes: WakeCount::begin(ports.coordinator.sent(), wake.counted()),
         wake: &mut wake,
     };
     loop {
         let k = role.step_index();
         let _step = tracing::debug_span!("step", k).entered();
+        io.wakes.step();
         if !collect_step(&mut io, role, &mut ports, &mut suspicion, &mut rep)? {
             tracing::warn!(step = k, "stopped before the end");
             rep.interrupted = true;
@@ -207,6 +211,7 @@ fn drive<F: Flavor, W: PlantWork, R: Rows>(
             }
         }
     }
+    rep.wakeups = Some(io.wakes.end(ports.coordinator.sent(), io.wake.counted()));
     // Tell the coordinator the step loop is over (it waits for this before it finishes); a
     // deferred trajectory is written after, off the clock of the loop (`timing.render_s`).
     let max_len = ports.states.max_len();
@@ -224,6 +229,7 @@ struct Io<'a, F: Flavor> {
     control: &'a mut Subscriber<F>,
     inbound: &'a mut Subscriber<F>,
     wake: &'a mut Waiter<F>,
+    wakes: WakeCount,
 }
 
 /// Waits for the coordinator's start.
@@ -270,13 +276,18 @@ fn collect_step<F: Flavor, W: PlantWork, R: Rows>(
     let suspect = suspicion.window();
     let mut backoff = suspect;
     let mut checked = false;
+    // Whether the last wait returned with a notification.
+    let mut woken = false;
     loop {
-        drain_commands(io, role, ports, rep, &mut released, &mut deadline)?;
-        io.inbound.drain(|bytes| match ControlsMsg::decode(bytes, &io.ex) {
+        let commands = drain_commands(io, role, ports, rep, &mut released, &mut deadline)?;
+        let controls = io.inbound.drain(|bytes| match ControlsMsg::decode(bytes, &io.ex) {
             // A refusal is counted by the role.
             Ok(m) => drop(role.on_controls(&m)),
             Err(_) => rep.rejected += 1,
         })?;
+        if std::mem::take(&mut woken) && commands + controls == 0 {
+            io.wakes.nothing_new();
+        }
         if role.stopped() {
             return Ok(false);
         }
@@ -312,8 +323,9 @@ fn collect_step<F: Flavor, W: PlantWork, R: Rows>(
             (None, None) => deadline,
         };
         let slice = until.saturating_duration_since(now).min(deadline - now);
-        if io.wake.wait(slice)? == WaitOutcome::Interrupted {
-            return Ok(false);
+        match io.wake.wait(slice)? {
+            WaitOutcome::Interrupted => return Ok(false),
+            outcome => woken = outcome == WaitOutcome::Notified,
         }
     }
     if let (Some(t), false) = (released, checked) {
@@ -323,7 +335,8 @@ fn collect_step<F: Flavor, W: PlantWork, R: Rows>(
 }
 
 /// Drains the control topic into the role (its buffer holds a few steps, so it is drained
-/// every step); the release of the step starts the suspicion clock.
+/// every step); the release of the step starts the suspicion clock. Returns how many
+/// commands there were.
 fn drain_commands<F: Flavor, W: PlantWork, R: Rows>(
     io: &mut Io<'_, F>,
     role: &mut W,
@@ -331,9 +344,9 @@ fn drain_commands<F: Flavor, W: PlantWork, R: Rows>(
     rep: &mut PlantReport,
     released: &mut Option<Instant>,
     deadline: &mut Instant,
-) -> Result<()> {
+) -> Result<usize> {
     let mut failed = None;
-    io.control.drain(|bytes| match ControlMsg::decode(bytes, &io.ex) {
+    let read = io.control.drain(|bytes| match ControlMsg::decode(bytes, &io.ex) {
         Ok(m) => match role.on_command(m.header.step, &m.command, ports) {
             Ok(true) if released.is_none() => {
                 *released = Some(Instant::now());
@@ -346,7 +359,7 @@ fn drain_commands<F: Flavor, W: PlantWork, R: Rows>(
     })?;
     match failed {
         Some(e) => Err(e),
-        None => Ok(()),
+        None => Ok(read),
     }
 }
 

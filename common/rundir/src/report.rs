@@ -11,6 +11,42 @@ use crate::record::TrajectoryReport;
 /// `agent-<id>.json`: what one agent sent (counted by the protocol's agent host).
 pub use dstc_protocol::AgentReport;
 
+/// `agent-<id>.json` as an agent process writes it: the host's [`AgentReport`] and, in the file
+/// of the process's first hosted agent, the process's wake-ups (read as an [`AgentReport`],
+/// the file's `wakeups` is ignored).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct AgentFile {
+    #[serde(flatten)]
+    pub report: AgentReport,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wakeups: Option<Wakeups>,
+}
+
+/// The wake-ups of one process's step loop (the start-up handshake and the final stop are
+/// not counted): the notifications it sent, the waits that returned with one, and of those the
+/// ones after which it found nothing new to read.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Wakeups {
+    /// Steps the loop ran.
+    pub steps: u64,
+    /// Notifications sent (each to every listener of one event service).
+    pub sent: u64,
+    /// Waits that returned with a notification.
+    pub received: u64,
+    /// Of `received`, those that found the notification pending on entry (no sleep).
+    pub pending: u64,
+    /// Of `received`, those after which nothing new was there to read.
+    pub empty: u64,
+}
+
+impl Wakeups {
+    /// `sent`, `received` and `empty` per step.
+    pub fn per_step(&self) -> [f64; 3] {
+        let steps = self.steps.max(1) as f64;
+        [self.sent, self.received, self.empty].map(|x| x as f64 / steps)
+    }
+}
+
 /// `plant.json`: what the plant recorded and counted.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlantReport {
@@ -28,6 +64,9 @@ pub struct PlantReport {
     pub rejoined: Vec<(u32, u64)>,
     /// Stopped before the end (Ctrl-C or a stop from the coordinator).
     pub interrupted: bool,
+    /// The step loop's wake-ups.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wakeups: Option<Wakeups>,
 }
 
 /// An agent death as the plant saw it.
@@ -53,6 +92,9 @@ pub struct CoordinatorReport {
     pub end_unix_s: f64,
     /// Last step completed.
     pub steps_done: u64,
+    /// The step loop's wake-ups.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wakeups: Option<Wakeups>,
 }
 
 impl CoordinatorReport {

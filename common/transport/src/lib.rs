@@ -21,6 +21,9 @@
 //!   an atomic, not a system call. [`Waiter::wait`] sleeps on it with an accurate deadline and
 //!   drains all pending notifications; optionally it first polls with `sched_yield` for a
 //!   bounded time.
+//! * A [`Notifier`] counts the notifications it sent ([`Notifier::sent`]), a [`Waiter`] how its
+//!   waits ended ([`Waiter::counted`], [`WaitCounts`]): the drivers report their wake-ups per
+//!   step from them.
 //! * [`dead_nodes`], [`cleanup_run`] and [`live_nodes`] inspect the nodes of one run.
 //! * SIGINT/SIGTERM (with `TransportConfig::handle_signals`) are caught from the first
 //!   [`Endpoint::open`] on: a later service opening fails with [`TransportError::Interrupted`],
@@ -196,6 +199,29 @@ pub enum WaitPolicy {
     /// processes outnumber cores, and a spinning process steals the core of the one it waits
     /// for.
     SpinThenBlock(std::time::Duration),
+}
+
+/// How the waits of a [`Waiter`] have ended, counted since it was created.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WaitCounts {
+    /// Waits that returned [`WaitOutcome::Notified`].
+    pub notified: u64,
+    /// Of those, the ones that found a notification pending when called: they returned at
+    /// once, without a poll or a sleep.
+    pub pending: u64,
+    /// Waits that returned [`WaitOutcome::TimedOut`].
+    pub timed_out: u64,
+}
+
+impl WaitCounts {
+    /// What was counted after `earlier` (an earlier reading of the same waiter).
+    pub fn since(self, earlier: WaitCounts) -> WaitCounts {
+        WaitCounts {
+            notified: self.notified.saturating_sub(earlier.notified),
+            pending: self.pending.saturating_sub(earlier.pending),
+            timed_out: self.timed_out.saturating_sub(earlier.timed_out),
+        }
+    }
 }
 
 /// Current port counts of a service, for start-up barriers ("are all agents subscribed?").

@@ -199,6 +199,15 @@ fn notify_wakes_a_waiter_on<F: Flavor>(tag: &str) {
     n.notify().expect("notify");
     assert_eq!(w.wait(Duration::from_millis(500)).expect("wait"), WaitOutcome::Notified);
     assert_eq!(w.wait(Duration::from_millis(5)).expect("wait"), WaitOutcome::TimedOut);
+    // both notifications counted where they were sent; one wait, found pending, and the
+    // timeout, where they were received
+    assert_eq!(n.sent(), 2);
+    let pending = WaitCounts {
+        notified: 1,
+        pending: 1,
+        timed_out: 1,
+    };
+    assert_eq!(w.counted(), pending);
 
     // a notification from another node (thread) wakes a blocked waiter
     let cfg2 = cfg.clone();
@@ -213,6 +222,9 @@ fn notify_wakes_a_waiter_on<F: Flavor>(tag: &str) {
     let e = t0.elapsed();
     assert!(e >= Duration::from_millis(25) && e < Duration::from_secs(4), "{e:?}");
     assert_eq!(th.join().expect("thread"), 1);
+    // that one slept
+    let slept = w.counted().since(pending);
+    assert_eq!((slept.notified, slept.pending, slept.timed_out), (1, 0, 0));
 }
 
 /// The futex trigger loses no wake-up under the race it must survive: a notification that

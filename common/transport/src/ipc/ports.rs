@@ -1,5 +1,7 @@
 //! The ports that move bytes and send wake-ups: [`Publisher`], [`Subscriber`], [`Notifier`].
 
+use std::cell::Cell;
+
 use super::{event_counts, pubsub_counts, EventFactory, IoxNotifier, IoxPublisher, IoxSubscriber, PubSubFactory};
 use crate::error::TransportError;
 use crate::flavor::{Flavor, Futex};
@@ -169,11 +171,24 @@ pub struct Notifier<F: Flavor = Futex> {
     service: String,
     port: IoxNotifier<F>,
     factory: EventFactory<F>,
+    /// Notifications sent so far.
+    sent: Cell<u64>,
 }
 
 impl<F: Flavor> Notifier<F> {
     pub(super) fn new(service: String, port: IoxNotifier<F>, factory: EventFactory<F>) -> Self {
-        Self { service, port, factory }
+        Self {
+            service,
+            port,
+            factory,
+            sent: Cell::new(0),
+        }
+    }
+
+    /// Notifications this notifier has sent (each [`Self::notify`] that succeeded, whatever
+    /// the number of listeners it reached).
+    pub fn sent(&self) -> u64 {
+        self.sent.get()
     }
 
     /// The service name, `<run-id>/wake/<target>`.
@@ -188,9 +203,11 @@ impl<F: Flavor> Notifier<F> {
 
     /// Wakes all listeners; returns how many were notified.
     pub fn notify(&self) -> Result<usize, TransportError> {
-        self.port.notify().map_err(|e| TransportError::Notify {
+        let reached = self.port.notify().map_err(|e| TransportError::Notify {
             service: self.service.clone(),
             detail: format!("{e:?}"),
-        })
+        })?;
+        self.sent.set(self.sent.get() + 1);
+        Ok(reached)
     }
 }

@@ -6,7 +6,7 @@ use super::{event_counts, EventFactory, IoxListener};
 use crate::error::TransportError;
 use crate::flavor::{Flavor, Futex};
 use crate::signals;
-use crate::{PortCounts, WaitOutcome, WaitPolicy};
+use crate::{PortCounts, WaitCounts, WaitOutcome, WaitPolicy};
 
 /// How long one kernel wait lasts at most before the waiter looks at its termination flag
 /// again: a SIGINT/SIGTERM normally ends the wait at once (EINTR), this only bounds the case
@@ -22,6 +22,7 @@ pub struct Waiter<F: Flavor = Futex> {
     /// Whether SIGINT/SIGTERM end a wait (`TransportConfig::handle_signals`).
     handle_signals: bool,
     listener: IoxListener<F>,
+    counted: WaitCounts,
 }
 
 impl<F: Flavor> Waiter<F> {
@@ -38,7 +39,13 @@ impl<F: Flavor> Waiter<F> {
             policy,
             handle_signals,
             listener,
+            counted: WaitCounts::default(),
         }
+    }
+
+    /// How the waits of this waiter have ended so far.
+    pub fn counted(&self) -> WaitCounts {
+        self.counted
     }
 
     /// The service name, `<run-id>/wake/<target>`.
@@ -77,10 +84,23 @@ impl<F: Flavor> Waiter<F> {
     /// Waits until a notification arrives (consuming all pending ones) or `timeout` passes.
     /// Notifications sent before the call are not lost: they make it return at once.
     pub fn wait(&mut self, timeout: Duration) -> Result<WaitOutcome, TransportError> {
-        let start = Instant::now();
         if self.drain()? > 0 {
+            self.counted.notified += 1;
+            self.counted.pending += 1;
             return Ok(WaitOutcome::Notified);
         }
+        let outcome = self.wait_for(timeout)?;
+        match outcome {
+            WaitOutcome::Notified => self.counted.notified += 1,
+            WaitOutcome::TimedOut => self.counted.timed_out += 1,
+            WaitOutcome::Interrupted => {}
+        }
+        Ok(outcome)
+    }
+
+    /// [`Self::wait`] once nothing was pending: spins (if the policy says so), then sleeps.
+    fn wait_for(&mut self, timeout: Duration) -> Result<WaitOutcome, TransportError> {
+        let start = Instant::now();
         if let WaitPolicy::SpinThenBlock(spin) = self.policy {
             let spin = spin.min(timeout);
             while start.elapsed() < spin {
