@@ -1,6 +1,7 @@
 //! `swarm` — runs the DSTCM formation-control scenario in-process or across processes.
 
 mod bench;
+mod child;
 mod cli;
 mod compare;
 mod error;

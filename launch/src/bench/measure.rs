@@ -12,9 +12,9 @@ use dstc_protocol::run_in_process;
 use dstc_rundir::output::Summary;
 use serde::{Deserialize, Serialize};
 
-use super::child::{self, Finished};
 use super::floor::FloorLine;
 use super::policy::Policy;
+use crate::child::{self, Child, Finished, Output};
 use crate::{Failure, ResultExt};
 
 /// What one size of run is: N UAVs, the horizon, the graph.
@@ -171,12 +171,35 @@ fn busy_cpu_s() -> Option<f64> {
     Some((at(0) + at(1) + at(2) + at(5) + at(6) + at(7)) / hz)
 }
 
-fn checked(f: Finished, what: &str) -> Result<Finished, Failure> {
-    if f.status.success() {
+/// How long a stopped child gets between SIGTERM and SIGKILL: `swarm run` itself needs 1.5 s
+/// to stop its children the same way.
+const GRACE: Duration = Duration::from_secs(5);
+
+/// This `swarm` again, as a child.
+fn swarm() -> Result<Command, Failure> {
+    let exe = std::env::current_exe().run_context(|| "cannot locate the swarm binary")?;
+    Ok(Command::new(exe))
+}
+
+/// Runs `cmd` as `what` to its end (captured) within `deadline`; a non-zero exit is an error
+/// with the child's own error line.
+fn run(cmd: Command, what: &str, deadline: Duration) -> Result<Finished, Failure> {
+    let f = Child::spawn(cmd, what, Output::Capture, GRACE)?.wait_within(deadline, child::ctrl_c())?;
+    if f.exit.status.success() {
         Ok(f)
     } else {
-        Err(Failure::run(format!("{what}: {}", f.failure_line())))
+        Err(Failure::run(format!("{what}: {}", failure_line(&f))))
     }
+}
+
+/// The last non-empty stderr line (the error line of our binaries), or the exit status.
+fn failure_line(f: &Finished) -> String {
+    f.stderr
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .map(|l| l.trim().to_string())
+        .unwrap_or_else(|| format!("exited with {}", f.exit.status))
 }
 
 /// What the in-process child prints.
@@ -229,14 +252,14 @@ pub fn in_process_child(agents: usize, t_end_s: f64, topology: Option<&str>) -> 
 
 pub fn in_process(c: &Case) -> Result<Sample, Failure> {
     let probe = Probe::start();
-    let mut cmd = Command::new(std::env::current_exe()?);
+    let mut cmd = swarm()?;
     cmd.args(["bench", "--in-process-child", "--agents", &c.agents.to_string()])
         .args(["--t-end", &c.t_end_s.to_string()]);
     if let Some(t) = c.topology_flag() {
         cmd.args(["--topology", &t]);
     }
     let what = format!("in-process run of {} UAVs", c.agents);
-    let f = checked(child::run(cmd, &what, c.deadline)?, &what)?;
+    let f = run(cmd, &what, c.deadline)?;
     let line: InProcessLine = f
         .stdout
         .lines()
@@ -250,19 +273,19 @@ pub fn in_process(c: &Case) -> Result<Sample, Failure> {
         us_per_step: line.loop_s * 1e6 / line.steps.max(1) as f64,
         steps: line.steps,
         loop_s: line.loop_s,
-        wall_s: f.wall_s,
-        cpu_s: f.usage.cpu_s(),
+        wall_s: f.exit.wall_s,
+        cpu_s: f.exit.usage.cpu_s(),
         // Of the timed loop alone: 1.0 = it had a CPU to itself throughout.
         cores: line.loop_cpu_s / line.loop_s.max(1e-9),
         cpu_us_per_step: line.loop_cpu_s * 1e6 / line.steps.max(1) as f64,
-        max_rss_kib: f.usage.max_rss_kib,
+        max_rss_kib: f.exit.usage.max_rss_kib,
         procs: None,
         p50_us: None,
         p99_us: None,
         broadcast_samples: None,
         broadcast_every: None,
         load1: probe.load1,
-        other_cores: probe.other_cores(f.usage.cpu_s(), f.wall_s),
+        other_cores: probe.other_cores(f.exit.usage.cpu_s(), f.exit.wall_s),
     })
 }
 
@@ -272,7 +295,7 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
     let probe = Probe::start();
     let dir = scratch.join(format!("run-{}-{}", c.agents, p.label()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut cmd = Command::new(std::env::current_exe()?);
+    let mut cmd = swarm()?;
     cmd.args(["run", "--quiet", "--agents", &c.agents.to_string()])
         .args(["--agents-per-process", &c.agents_per_process.to_string()])
         .args(["--t-end", &c.t_end_s.to_string()])
@@ -283,7 +306,7 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
         cmd.args(["--topology", &t]);
     }
     let what = format!("swarm run of {} UAVs ({})", c.agents, p.label());
-    let res = child::run(cmd, &what, c.deadline).and_then(|f| checked(f, &what));
+    let res = run(cmd, &what, c.deadline);
     let summary = res.and_then(|f| {
         let text = std::fs::read_to_string(dir.join("summary.json"))
             .map_err(|e| Failure::run(format!("{what}: no summary.json: {e}")))?;
@@ -325,7 +348,7 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
         agents_cpu_s: role_cpu(&|n| n.starts_with("agent")),
         plant_cpu_s: role_cpu(&|n| n == "plant"),
         coordinator_cpu_s: role_cpu(&|n| n == "coordinator"),
-        launcher_cpu_s: (f.usage.cpu_s() - children_cpu).max(0.0),
+        launcher_cpu_s: (f.exit.usage.cpu_s() - children_cpu).max(0.0),
         startup_s: s.timing.startup_s,
     };
     Ok(Sample {
@@ -344,7 +367,7 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
         broadcast_samples: s.messages.broadcast_samples,
         broadcast_every: None,
         load1: probe.load1,
-        other_cores: probe.other_cores(f.usage.cpu_s(), f.wall_s),
+        other_cores: probe.other_cores(f.exit.usage.cpu_s(), f.exit.wall_s),
     })
 }
 
@@ -371,7 +394,7 @@ pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode, scrat
     let probe = Probe::start();
     let dir = scratch.join(format!("floor-{}-{}-{}", c.agents, p.label(), flavor.name()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut cmd = Command::new(std::env::current_exe()?);
+    let mut cmd = swarm()?;
     cmd.args(["bench", "--floor-run", "--agents", &c.agents.to_string()])
         .args(["--steps", &c.steps.to_string()])
         .args(["--agents-per-process", &c.agents_per_process.to_string()])
@@ -385,7 +408,7 @@ pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode, scrat
         cmd.args(["--topology", &t]);
     }
     let what = format!("floor ({}) of {} agents ({})", flavor.name(), c.agents, p.label());
-    let res = child::run(cmd, &what, c.deadline).and_then(|f| checked(f, &what));
+    let res = run(cmd, &what, c.deadline);
     let _ = std::fs::remove_dir_all(&dir);
     let f = res?;
     let line: FloorLine = f
@@ -404,17 +427,17 @@ pub fn floor(c: &Case, p: Policy, broadcast_every: u64, mode: super::Mode, scrat
         us_per_step: line.us_per_step,
         steps: line.steps,
         loop_s: line.us_per_step * line.steps as f64 * 1e-6,
-        wall_s: f.wall_s,
-        cpu_s: f.usage.cpu_s(),
-        cores: f.usage.cpu_s() / f.wall_s.max(1e-9),
-        cpu_us_per_step: f.usage.cpu_s() * 1e6 / (line.steps + FLOOR_WARMUP_STEPS) as f64,
-        max_rss_kib: f.usage.max_rss_kib,
+        wall_s: f.exit.wall_s,
+        cpu_s: f.exit.usage.cpu_s(),
+        cores: f.exit.usage.cpu_s() / f.exit.wall_s.max(1e-9),
+        cpu_us_per_step: f.exit.usage.cpu_s() * 1e6 / (line.steps + FLOOR_WARMUP_STEPS) as f64,
+        max_rss_kib: f.exit.usage.max_rss_kib,
         procs: None,
         p50_us: Some(line.p50_us),
         p99_us: Some(line.p99_us),
         broadcast_samples: None,
         broadcast_every: Some(broadcast_every),
         load1: probe.load1,
-        other_cores: probe.other_cores(f.usage.cpu_s(), f.wall_s),
+        other_cores: probe.other_cores(f.exit.usage.cpu_s(), f.exit.wall_s),
     })
 }

@@ -6,7 +6,6 @@
 //! every placement × wait policy. Writes bench.json, bench.csv and bench-steps.svg/png into
 //! `--out`.
 
-mod child;
 mod floor;
 mod measure;
 mod plot;
@@ -16,7 +15,6 @@ mod stats;
 mod switch;
 
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
@@ -373,7 +371,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     std::fs::create_dir_all(&scratch)?;
     // Ctrl-C: the running child is stopped and reaped (it is in its own process group, so the
     // terminal's SIGINT reaches only us), then we stop.
-    let _ = ctrlc::set_handler(|| child::INTERRUPTED.store(true, Ordering::SeqCst));
+    crate::child::ctrl_c();
 
     let machine = report::Machine::probe(p.cpus);
     eprintln!(

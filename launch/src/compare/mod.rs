@@ -15,8 +15,7 @@ use std::collections::BTreeMap;
 use std::ffi::OsString;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use clap::Args;
@@ -146,9 +145,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         .clone()
         .unwrap_or_else(|| outdir::default_dir("compare", &base.name));
     let staged = outdir::stage(&target)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+    let stop = crate::child::ctrl_c();
     let interrupted = || Failure::interrupted("interrupted; no comparison written");
 
     // 1. The fair baseline, in-process: DSTCM's accuracy is the target.
@@ -172,7 +169,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         let hs: Vec<_> = reg
             .tunable()
             .map(|m: &Entry| {
-                let (base, goal, stop) = (&base, &goal, &*stop);
+                let (base, goal) = (&base, &goal);
                 sc.spawn(move || tune::tune(base, m, goal, stop))
             })
             .collect();
@@ -231,7 +228,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     pb.set_position(0);
     let t_runs = Instant::now();
     let exe = std::env::current_exe().map_err(|e| Failure::run(format!("cannot locate swarm: {e}")))?;
-    let done = runs::run_all(&exe, &jobs, a.jobs, &logs, &stop, pb)?;
+    let done = runs::run_all(&exe, &jobs, a.jobs, &logs, stop, pb)?;
     let t_read = Instant::now();
 
     // 4. Figures (two threads) while this thread reads the runs.

@@ -4,16 +4,16 @@
 //! by stopping its own processes) and reaped before compare returns.
 
 use std::ffi::OsString;
-use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use dstc_rundir::output::Status;
 use indicatif::ProgressBar;
 
-use crate::Failure;
+use crate::child::{self, Child, Exit, Output};
+use crate::{Failure, ResultExt};
 
 /// One child run.
 #[derive(Clone, Debug)]
@@ -56,40 +56,19 @@ const MAX_ATTEMPTS: u32 = 2;
 const STOP_GRACE: Duration = Duration::from_secs(10);
 const POLL: Duration = Duration::from_millis(5);
 
+/// A running job.
 struct Running {
     job: usize,
     child: Child,
-    started: Instant,
 }
 
-/// The running children; stopped and reaped on drop, whatever happened.
+/// The running jobs; stopped and reaped together on drop, whatever happened.
 struct Children(Vec<Running>);
-
-impl Children {
-    fn stop_all(&mut self) {
-        for r in &self.0 {
-            // SAFETY: kill(2) on our own unreaped child's pid.
-            unsafe {
-                libc::kill(r.child.id() as i32, libc::SIGTERM);
-            }
-        }
-        let t = Instant::now();
-        while !self.0.is_empty() && t.elapsed() < STOP_GRACE {
-            self.0
-                .retain_mut(|r| !matches!(r.child.try_wait(), Ok(Some(_)) | Err(_)));
-            std::thread::sleep(POLL);
-        }
-        for r in &mut self.0 {
-            let _ = r.child.kill();
-            let _ = r.child.wait();
-        }
-        self.0.clear();
-    }
-}
 
 impl Drop for Children {
     fn drop(&mut self) {
-        self.stop_all();
+        let mut children: Vec<Child> = self.0.drain(..).map(|r| r.child).collect();
+        child::stop_all(&mut children, STOP_GRACE);
     }
 }
 
@@ -113,17 +92,23 @@ fn diverged(out: &Path) -> bool {
 }
 
 fn spawn(exe: &Path, job: &Job, logs: &Path) -> Result<Child, Failure> {
-    let log = File::create(log_path(logs, &job.name))?;
     let mut cmd = Command::new(exe);
-    // Own process group: a terminal's Ctrl-C reaches compare only, which then stops each
-    // child once, in order.
-    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    cmd.args(&job.args)
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log);
-    cmd.spawn()
-        .map_err(|e| Failure::run(format!("cannot start the {} run ({}): {e}", job.name, exe.display())))
+    cmd.args(&job.args);
+    let log = log_path(logs, &job.name);
+    Child::spawn(cmd, format!("the {} run", job.name), Output::Log(&log), STOP_GRACE)
+}
+
+/// Keeps the log of a failed first attempt and clears its run directory for the second.
+fn retry(job: &Job, attempt: u32, logs: &Path) -> Result<(), Failure> {
+    let (log, kept) = (
+        log_path(logs, &job.name),
+        logs.join(format!("run-{}.attempt{attempt}.log", job.name)),
+    );
+    std::fs::rename(&log, &kept).run_context(|| format!("renaming {} to {}", log.display(), kept.display()))?;
+    if job.out.exists() {
+        std::fs::remove_dir_all(&job.out).run_context(|| format!("removing {}", job.out.display()))?;
+    }
+    Ok(())
 }
 
 /// Runs `jobs` with `exe` (swarm), at most `parallel` at a time, in order; returns one
@@ -146,52 +131,32 @@ pub fn run_all(
     };
     while !pending.is_empty() || !children.0.is_empty() {
         if stop.load(Ordering::SeqCst) {
-            children.stop_all();
             return Err(Failure::interrupted("interrupted; no comparison written"));
         }
         while children.0.len() < parallel.max(1) {
             let Some(next) = pending.pop_front() else { break };
             attempts[next] += 1;
-            children.0.push(Running {
-                job: next,
-                child: spawn(exe, &jobs[next], logs)?,
-                started: Instant::now(),
-            });
+            let child = spawn(exe, &jobs[next], logs)?;
+            children.0.push(Running { job: next, child });
             show(&children);
         }
         let mut i = 0;
         while i < children.0.len() {
-            let Some(status) = children.0[i].child.try_wait()? else {
+            let Some(exit) = children.0[i].child.try_wait()? else {
                 i += 1;
                 continue;
             };
-            let r = children.0.swap_remove(i);
-            let job = &jobs[r.job];
-            let wall_s = r.started.elapsed().as_secs_f64();
-            let ended = match status.code() {
-                Some(0) => Ended::Completed,
-                Some(1) if job.may_diverge && diverged(&job.out) => Ended::Diverged,
-                _ if stop.load(Ordering::SeqCst) => continue,
-                code => {
-                    let log = log_path(logs, &job.name);
-                    if code != Some(2) && !diverged(&job.out) && attempts[r.job] < MAX_ATTEMPTS {
-                        let kept = logs.join(format!("run-{}.attempt{}.log", job.name, attempts[r.job]));
-                        std::fs::rename(&log, kept)?;
-                        if job.out.exists() {
-                            std::fs::remove_dir_all(&job.out)?;
-                        }
-                        pending.push_front(r.job);
-                        continue;
-                    }
-                    let why = error_line(&log, status);
-                    children.stop_all();
-                    return Err(Failure::run(format!("the {} run failed: {why}", job.name)));
+            let job = children.0.swap_remove(i).job;
+            let Some(ended) = ended(&jobs[job], exit, attempts[job], logs, stop)? else {
+                if !stop.load(Ordering::SeqCst) {
+                    pending.push_front(job);
                 }
+                continue;
             };
-            done[r.job] = Some(Done {
+            done[job] = Some(Done {
                 ended,
-                wall_s,
-                attempts: attempts[r.job],
+                wall_s: exit.wall_s,
+                attempts: attempts[job],
             });
             pb.inc(1);
             show(&children);
@@ -202,6 +167,24 @@ pub fn run_all(
         .zip(jobs)
         .map(|(d, j)| d.ok_or_else(|| Failure::run(format!("the {} run did not finish", j.name))))
         .collect()
+}
+
+/// How `job`'s attempt `attempt` ended: None when it is to run again (or Ctrl-C stopped it), an
+/// error when it failed for good.
+fn ended(job: &Job, exit: Exit, attempt: u32, logs: &Path, stop: &AtomicBool) -> Result<Option<Ended>, Failure> {
+    match exit.status.code() {
+        Some(0) => Ok(Some(Ended::Completed)),
+        Some(1) if job.may_diverge && diverged(&job.out) => Ok(Some(Ended::Diverged)),
+        _ if stop.load(Ordering::SeqCst) => Ok(None),
+        code if code != Some(2) && !diverged(&job.out) && attempt < MAX_ATTEMPTS => {
+            retry(job, attempt, logs)?;
+            Ok(None)
+        }
+        _ => {
+            let why = error_line(&log_path(logs, &job.name), exit.status);
+            Err(Failure::run(format!("the {} run failed: {why}", job.name)))
+        }
+    }
 }
 
 #[cfg(test)]
