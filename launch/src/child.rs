@@ -325,6 +325,18 @@ mod tests {
             .unwrap_or(false)
     }
 
+    /// Whether `pid` is gone within 5 s (a signal is delivered asynchronously).
+    fn ends(pid: u32) -> bool {
+        let t = Instant::now();
+        while alive(pid) {
+            if t.elapsed() > Duration::from_secs(5) {
+                return false;
+            }
+            std::thread::sleep(POLL);
+        }
+        true
+    }
+
     /// The pid a child wrote into `file`, waiting up to 10 s for it.
     fn pid_in(file: &Path) -> u32 {
         let t = Instant::now();
@@ -376,7 +388,7 @@ mod tests {
         assert!(!e.is_input() && !e.is_interrupted());
         assert_eq!(e.to_string(), "the sleeper did not finish within 0.3 s; stopped it");
         assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
-        assert!(!alive(sleeper), "the group survived");
+        assert!(ends(sleeper), "the group survived");
         let _ = std::fs::remove_dir_all(&d);
     }
 
@@ -395,7 +407,7 @@ mod tests {
         let sleeper = pid_in(&pidfile);
         assert!(c.try_wait().unwrap().is_none());
         drop(c);
-        assert!(!alive(sleeper), "the group survived");
+        assert!(ends(sleeper), "the group survived");
         assert_eq!(std::fs::read_to_string(&log).unwrap(), "started\n");
         let missing = Child::spawn(sh("true"), "x", Output::Log(&d.join("no/such/dir.log")), GRACE);
         assert!(missing.err().is_some_and(|f| f.to_string().contains("no/such/dir.log")));

@@ -138,12 +138,12 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
         Some(d) => (d.clone(), false),
         None => (temp_dir(), true),
     };
-    std::fs::create_dir_all(&dir)?;
+    std::fs::create_dir_all(&dir).run_context(|| format!("creating {}", dir.display()))?;
     let res = launch(&p, &dir);
     if temporary {
         let _ = std::fs::remove_dir_all(&dir);
     }
-    let line = serde_json::to_string(&res?).map_err(|e| Failure::run(format!("encoding the result: {e}")))?;
+    let line = serde_json::to_string(&res?).run_context(|| "encoding the result")?;
     println!("{line}");
     Ok(())
 }

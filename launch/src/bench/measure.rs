@@ -231,9 +231,9 @@ pub fn in_process_child(agents: usize, t_end_s: f64, topology: Option<&str>) -> 
     let r = resolve(agents, t_end_s, topology)?;
     // One untimed run first: page faults, caches and the CPU's clock settle (the paper run is
     // only ~20 ms, comparable to a cold start).
-    run_in_process(&r, &[], &mut NullSink, |_| {})?;
+    run_in_process(&r, &[], &mut NullSink, |_| {}).run_context(|| "the untimed in-process run")?;
     let cpu0 = process_cpu_s();
-    let res = run_in_process(&r, &[], &mut NullSink, |_| {})?;
+    let res = run_in_process(&r, &[], &mut NullSink, |_| {}).run_context(|| "the timed in-process run")?;
     let loop_cpu_s = process_cpu_s() - cpu0;
     let status = match res.outcome {
         Outcome::Completed => "completed".to_string(),
@@ -245,7 +245,7 @@ pub fn in_process_child(agents: usize, t_end_s: f64, topology: Option<&str>) -> 
         loop_cpu_s,
         status,
     };
-    let text = serde_json::to_string(&line).map_err(|e| Failure::run(format!("encoding the result: {e}")))?;
+    let text = serde_json::to_string(&line).run_context(|| "encoding the result")?;
     println!("{text}");
     Ok(())
 }
@@ -308,10 +308,9 @@ pub fn multi_process(c: &Case, p: Policy, scratch: &Path) -> Result<Sample, Fail
     let what = format!("swarm run of {} UAVs ({})", c.agents, p.label());
     let res = run(cmd, &what, c.deadline);
     let summary = res.and_then(|f| {
-        let text = std::fs::read_to_string(dir.join("summary.json"))
-            .map_err(|e| Failure::run(format!("{what}: no summary.json: {e}")))?;
-        let s: Summary =
-            serde_json::from_str(&text).map_err(|e| Failure::run(format!("{what}: bad summary.json: {e}")))?;
+        let text =
+            std::fs::read_to_string(dir.join("summary.json")).run_context(|| format!("{what}: no summary.json"))?;
+        let s: Summary = serde_json::from_str(&text).run_context(|| format!("{what}: bad summary.json"))?;
         Ok((f, s))
     });
     let _ = std::fs::remove_dir_all(&dir);

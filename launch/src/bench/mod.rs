@@ -22,7 +22,7 @@ use dstc_node::FlavorArg;
 use serde::Serialize;
 
 use crate::cli::{PlacementArg, WaitArg};
-use crate::Failure;
+use crate::{Failure, ResultExt};
 use measure::{Case, Sample};
 use policy::Policy;
 
@@ -368,7 +368,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     let target = a.out.clone().unwrap_or_else(default_dir);
     let staged = crate::outdir::stage(&target)?;
     let scratch = staged.tmp.join("scratch");
-    std::fs::create_dir_all(&scratch)?;
+    std::fs::create_dir_all(&scratch).run_context(|| format!("creating {}", scratch.display()))?;
     // Ctrl-C: the running child is stopped and reaped (it is in its own process group, so the
     // terminal's SIGINT reaches only us), then we stop.
     crate::child::ctrl_c();

@@ -9,7 +9,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::report::{sig, Report};
 use super::Mode;
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 const SIZE: (u32, u32) = (860, 560);
 
@@ -20,10 +20,10 @@ pub fn render(rep: &Report, dir: &Path) -> Result<(), Failure> {
     let png = dir.join("bench-steps.png");
     {
         let area = SVGBackend::new(&svg, SIZE).into_drawing_area();
-        draw(&area, rep).map_err(|e| Failure::run(format!("plot {}: {e}", svg.display())))?;
+        draw(&area, rep).run_context(|| format!("plot {}", svg.display()))?;
     }
     let area = BitMapBackend::new(&png, SIZE).into_drawing_area();
-    draw(&area, rep).map_err(|e| Failure::run(format!("plot {}: {e}", png.display())))?;
+    draw(&area, rep).run_context(|| format!("plot {}", png.display()))?;
     Ok(())
 }
 
@@ -41,12 +41,11 @@ fn realtime_us(rep: &Report) -> f64 {
     rep.dt_s * 1e6
 }
 
-fn draw<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, rep: &Report) -> Result<(), String>
+fn draw<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, rep: &Report) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
 {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    area.fill(&WHITE).map_err(e)?;
+    area.fill(&WHITE)?;
     let pts = |mode: Mode| -> Vec<(f64, f64)> {
         rep.main_rows()
             .filter(|r| r.mode == mode)
@@ -85,8 +84,7 @@ where
         .margin(14)
         .x_label_area_size(44)
         .y_label_area_size(64)
-        .build_cartesian_2d(x_range.clone().log_scale().with_key_points(ticks), y_range.log_scale())
-        .map_err(e)?;
+        .build_cartesian_2d(x_range.clone().log_scale().with_key_points(ticks), y_range.log_scale())?;
     chart
         .configure_mesh()
         .x_desc("N (UAVs)")
@@ -95,8 +93,7 @@ where
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_label_formatter(&|y| if *y >= 1.0 { format!("{y:.0}") } else { format!("{y}") })
         .axis_desc_style(("sans-serif", 15))
-        .draw()
-        .map_err(e)?;
+        .draw()?;
 
     // Real time (dt): above this line the run is slower than the simulated clock.
     let rt = realtime_us(rep);
@@ -106,8 +103,7 @@ where
             8,
             5,
             ShapeStyle::from(&RGBColor(120, 120, 120)).stroke_width(2),
-        ))
-        .map_err(e)?
+        ))?
         .label(format!("real time (dt = {} ms)", rep.dt_s * 1e3))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], RGBColor(120, 120, 120).stroke_width(2)));
 
@@ -117,23 +113,19 @@ where
             continue;
         }
         let c = colour(mode);
-        chart
-            .draw_series(p.iter().map(|&xy| Circle::new(xy, 5, c.filled())))
-            .map_err(e)?;
+        chart.draw_series(p.iter().map(|&xy| Circle::new(xy, 5, c.filled())))?;
         // Each point's value beside it, so the plot reads without the table.
-        chart
-            .draw_series(p.iter().map(|&(x, y)| {
-                // Multi-process above-left of its point, the stock floor above-right, the
-                // others below-right: the multi-process point lies close to the floor's at
-                // small N and to the stock floor's at large N.
-                let (pos, at) = match mode {
-                    Mode::MultiProcess => (Pos::new(HPos::Right, VPos::Bottom), (x / 1.03, y * 1.1)),
-                    Mode::FloorSocket => (Pos::new(HPos::Left, VPos::Bottom), (x * 1.03, y * 1.1)),
-                    _ => (Pos::new(HPos::Left, VPos::Top), (x * 1.03, y / 1.1)),
-                };
-                Text::new(sig(y), at, ("sans-serif", 13).into_font().color(&c).pos(pos))
-            }))
-            .map_err(e)?;
+        chart.draw_series(p.iter().map(|&(x, y)| {
+            // Multi-process above-left of its point, the stock floor above-right, the
+            // others below-right: the multi-process point lies close to the floor's at
+            // small N and to the stock floor's at large N.
+            let (pos, at) = match mode {
+                Mode::MultiProcess => (Pos::new(HPos::Right, VPos::Bottom), (x / 1.03, y * 1.1)),
+                Mode::FloorSocket => (Pos::new(HPos::Left, VPos::Bottom), (x * 1.03, y * 1.1)),
+                _ => (Pos::new(HPos::Left, VPos::Top), (x * 1.03, y / 1.1)),
+            };
+            Text::new(sig(y), at, ("sans-serif", 13).into_font().color(&c).pos(pos))
+        }))?;
         let fit = rep.fits.iter().find(|f| f.mode == mode);
         let label = match fit {
             Some(f) => format!(
@@ -159,8 +151,7 @@ where
             None => p.clone(),
         };
         chart
-            .draw_series(LineSeries::new(line, c.stroke_width(2)))
-            .map_err(e)?
+            .draw_series(LineSeries::new(line, c.stroke_width(2)))?
             .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], c.stroke_width(2)));
     }
@@ -170,8 +161,7 @@ where
         .label_font(("sans-serif", 14))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    area.present().map_err(e)?;
+        .draw()?;
+    area.present()?;
     Ok(())
 }

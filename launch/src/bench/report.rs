@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::policy::Policy;
 use super::stats::{self, LinearFit};
 use super::{Measurement, Mode, Plan};
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// Where the numbers were measured.
 #[derive(Clone, Debug, Serialize)]
@@ -512,8 +512,8 @@ impl Report {
 
     /// bench.json and bench.csv.
     pub fn write(&self, dir: &Path) -> Result<(), Failure> {
-        let json = serde_json::to_string_pretty(self).map_err(|e| Failure::run(format!("encoding bench.json: {e}")))?;
-        std::fs::write(dir.join("bench.json"), json + "\n")?;
+        let json = serde_json::to_string_pretty(self).run_context(|| "encoding bench.json")?;
+        write(&dir.join("bench.json"), json + "\n")?;
         let mut csv = String::from(
             "mode,agents,agents_per_process,placement,wait,spin_us,trajectory,main,runs,failed,us_per_step,us_per_step_min,us_per_step_max,realtime_factor,cores,\
              cpu_us_per_step,max_rss_kib,agent_rss_mean_kib,agent_rss_max_kib,plant_rss_kib,coordinator_rss_kib,agents_cpu_us_per_step,\
@@ -558,9 +558,13 @@ impl Report {
                 o(Some(r.other_cores_mean)),
             );
         }
-        std::fs::write(dir.join("bench.csv"), csv)?;
+        write(&dir.join("bench.csv"), csv)?;
         Ok(())
     }
+}
+
+fn write(path: &Path, text: String) -> Result<(), Failure> {
+    std::fs::write(path, text).run_context(|| format!("writing {}", path.display()))
 }
 
 /// `multi-process: µs = 12.3 + 20.1·N (R² = 0.998)`.

@@ -9,6 +9,8 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
+use crate::ResultExt;
+
 /// Round trips per probe: ≈ 0.1–0.4 s on a VM.
 const ROUND_TRIPS: u32 = 20_000;
 
@@ -91,7 +93,7 @@ fn round_trip_us(parent_cpu: usize, child_cpu: usize) -> std::io::Result<f64> {
 /// stdin to stdout until EOF.
 pub fn child(cpu: Option<usize>) -> Result<(), crate::Failure> {
     if let Some(c) = cpu {
-        dstc_node::pin_to_cpu(c).map_err(|e| crate::Failure::run(e.to_string()))?;
+        dstc_node::pin_to_cpu(c).run_context(|| format!("pinning the wake-up probe to CPU {c}"))?;
     }
     let (mut i, mut o) = (std::io::stdin().lock(), std::io::stdout().lock());
     let mut b = [0u8; 1];

@@ -119,7 +119,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     let (base, base_file) = match &a.scenario {
         Some(p) => {
             let s = Scenario::load(p).or_input()?;
-            let abs = std::fs::canonicalize(p).map_err(|e| Failure::input(format!("{}: {e}", p.display())))?;
+            let abs = std::fs::canonicalize(p).input_context(|| p.display().to_string())?;
             (s, Some(abs))
         }
         None => (Scenario::default(), None),
@@ -189,7 +189,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     let rdir = staged.tmp.join("runs");
     let logs = staged.tmp.join("logs");
     for d in [&sdir, &rdir, &logs] {
-        std::fs::create_dir_all(d)?;
+        create_dir(d)?;
     }
     let (plans, disturbance) = plan::plan_runs(reg, &base, base_file.as_deref(), &tunings, a.disturbance_scale, &sdir)?;
     let jobs: Vec<runs::Job> = plans
@@ -227,14 +227,14 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     pb.set_length(jobs.len() as u64);
     pb.set_position(0);
     let t_runs = Instant::now();
-    let exe = std::env::current_exe().map_err(|e| Failure::run(format!("cannot locate swarm: {e}")))?;
+    let exe = std::env::current_exe().run_context(|| "cannot locate swarm")?;
     let done = runs::run_all(&exe, &jobs, a.jobs, &logs, stop, pb)?;
     let t_read = Instant::now();
 
     // 4. Figures (two threads) while this thread reads the runs.
     pb.set_message("figures and trajectories");
     let figdir = staged.tmp.join("figures");
-    std::fs::create_dir_all(&figdir)?;
+    create_dir(&figdir)?;
     let run_dir = |n: &str| rdir.join(n);
     let compare_runs: Vec<(String, PathBuf)> = plans
         .iter()
@@ -282,7 +282,12 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         match r {
             Ok(()) => {}
             Err(f) if f.is_interrupted() => return Err(f),
-            Err(f) => return Err(Failure::run(format!("figures failed: {f}"))),
+            Err(f) => {
+                // A run directory the figures cannot read is our own run's fault, not the input's.
+                let mut f = f.context("figures failed");
+                f.kind = crate::Kind::Run;
+                return Err(f);
+            }
         }
     }
     gather_figures(&staged.tmp.join(".fig-run"), &figdir, "")?;
@@ -373,9 +378,9 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     };
     t.wall_s = wall.elapsed().as_secs_f64();
     let is_paper = base == Scenario::default();
-    std::fs::write(staged.tmp.join("report.md"), report_md::render(&t, &figs, is_paper))?;
-    let json = serde_json::to_string_pretty(&t).map_err(|e| Failure::run(format!("cannot encode tables: {e}")))?;
-    std::fs::write(staged.tmp.join("tables.json"), json + "\n")?;
+    write(&staged.tmp.join("report.md"), report_md::render(&t, &figs, is_paper))?;
+    let json = serde_json::to_string_pretty(&t).run_context(|| "cannot encode tables")?;
+    write(&staged.tmp.join("tables.json"), json + "\n")?;
     let text = report_md::stdout_table(&t);
     let dir = staged.commit()?;
     Ok((text, dir))
@@ -383,19 +388,17 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
 
 /// Reads a finished run's summary and trajectory.
 fn read_run(p: &Plan, d: &runs::Done, dir: &Path) -> Result<RunResult, Failure> {
-    let read = |f: &str| {
-        std::fs::read_to_string(dir.join(f))
-            .map_err(|e| Failure::run(format!("the {} run: cannot read {f}: {e}", p.name)))
-    };
-    let summary: Summary = serde_json::from_str(&read("summary.json")?)
-        .map_err(|e| Failure::run(format!("the {} run: summary.json: {e}", p.name)))?;
+    let read =
+        |f: &str| std::fs::read_to_string(dir.join(f)).run_context(|| format!("the {} run: cannot read {f}", p.name));
+    let summary: Summary =
+        serde_json::from_str(&read("summary.json")?).run_context(|| format!("the {} run: summary.json", p.name))?;
     // The adjacency and parameters of what the run actually ran.
     let resolved = Scenario::from_toml(
         &read("scenario.toml")?,
         &dir.join("scenario.toml").display().to_string(),
     )
     .and_then(|s| s.resolve())
-    .map_err(|e| Failure::run(format!("the {} run: {e}", p.name)))?;
+    .run_context(|| format!("the {} run", p.name))?;
     let traj = traj::analyse(&dir.join("trajectory.csv"), &resolved)?;
     Ok(RunResult {
         name: p.name.clone(),
@@ -417,16 +420,24 @@ fn gather_figures(from: &Path, to: &Path, prefix: &str) -> Result<(), Failure> {
         return Ok(());
     };
     for e in entries {
-        let e = e?;
+        let e = e.run_context(|| format!("listing {}", from.display()))?;
         let name = e.file_name();
         let mut dest = to.join(&name);
         if dest.exists() {
             dest = to.join(format!("{prefix}{}", name.to_string_lossy()));
         }
-        std::fs::rename(e.path(), dest)?;
+        std::fs::rename(e.path(), &dest)
+            .run_context(|| format!("moving {} to {}", e.path().display(), dest.display()))?;
     }
-    std::fs::remove_dir_all(from)?;
-    Ok(())
+    std::fs::remove_dir_all(from).run_context(|| format!("removing {}", from.display()))
+}
+
+fn create_dir(d: &Path) -> Result<(), Failure> {
+    std::fs::create_dir_all(d).run_context(|| format!("creating {}", d.display()))
+}
+
+fn write(path: &Path, text: String) -> Result<(), Failure> {
+    std::fs::write(path, text).run_context(|| format!("writing {}", path.display()))
 }
 
 /// The PNGs of `dir`, sorted, as `<rel>/<file>`.
@@ -436,7 +447,11 @@ fn pngs(dir: &Path, rel: &str) -> Result<Vec<String>, Failure> {
     };
     let mut out = Vec::new();
     for e in entries {
-        let name = e?.file_name().to_string_lossy().into_owned();
+        let name = e
+            .run_context(|| format!("listing {}", dir.display()))?
+            .file_name()
+            .to_string_lossy()
+            .into_owned();
         if name.ends_with(".png") {
             out.push(format!("{rel}/{name}"));
         }

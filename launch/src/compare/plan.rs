@@ -34,7 +34,8 @@ pub fn disturbed(base: &Scenario, k: f64) -> Scenario {
 pub fn write_scenario(dir: &Path, file: &str, s: &Scenario, why: &str) -> Result<PathBuf, Failure> {
     let text = s.to_toml().or_run()?;
     let p = dir.join(format!("{file}.toml"));
-    std::fs::write(&p, format!("# Written by swarm compare: {why}\n{text}"))?;
+    std::fs::write(&p, format!("# Written by swarm compare: {why}\n{text}"))
+        .run_context(|| format!("writing {}", p.display()))?;
     Ok(p)
 }
 

@@ -6,10 +6,10 @@ use std::path::Path;
 use dstc_core::control::Telemetry;
 use dstc_core::perf::{ChannelParams, PerformanceBound, PerformanceFunction};
 use dstc_core::scenario::Resolved;
-use dstc_rundir::read::{ReadError, TrajectoryReader};
+use dstc_rundir::read::TrajectoryReader;
 use serde::Serialize;
 
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// Per channel: velocity (m/s), roll, pitch, yaw (deg).
 pub type PerChannel = [f64; 4];
@@ -178,8 +178,7 @@ impl Openings {
 
 /// Reads `trajectory.csv` of a run of `r` once, streaming.
 pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
-    let failed = |e: ReadError| Failure::run(e.chain());
-    let mut rows = TrajectoryReader::open(path).map_err(failed)?;
+    let mut rows = TrajectoryReader::open(path).or_run()?;
     let s = &r.scenario;
     let n = s.agents;
     let mut sync = SyncMetric::of(r);
@@ -194,7 +193,7 @@ pub fn analyse(path: &Path, r: &Resolved) -> Result<TrajAnalysis, Failure> {
             *steps += 1;
         }
     };
-    while let Some(row) = rows.next_row().map_err(failed)? {
+    while let Some(row) = rows.next_row().or_run()? {
         let (k, uav) = (row.step, row.uav as usize);
         if uav < 1 || uav > n {
             let line = rows.line();

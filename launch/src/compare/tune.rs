@@ -75,7 +75,7 @@ pub fn evaluate(s: &Scenario) -> Result<Eval, Failure> {
         sync: SyncMetric::of(&r),
         e: vec![[0.0; 4]; sc.agents],
     };
-    let res = run_in_process(&r, &[], &mut sink, |_| {}).map_err(|e| Failure::run(format!("in-process run: {e}")))?;
+    let res = run_in_process(&r, &[], &mut sink, |_| {}).run_context(|| "in-process run")?;
     Ok(Eval {
         metrics: sink.metrics.finish(),
         broadcasts_sent: res.broadcasts_sent,

@@ -183,7 +183,7 @@ fn input(path: &Path, why: impl std::fmt::Display) -> Failure {
 
 /// A run file that cannot be read is bad input; the message names the file and the line.
 fn read_error(e: ReadError) -> Failure {
-    Failure::input(e.chain())
+    Failure::new(crate::Kind::Input, e)
 }
 
 /// Fails unless `dir` is a directory with the files of a run.

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::drawing::DrawingAreaErrorKind;
 
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// A drawing error of either backend, as text (backends have different error types).
 #[derive(Debug)]
@@ -23,6 +23,8 @@ impl std::fmt::Display for DrawError {
     }
 }
 
+impl std::error::Error for DrawError {}
+
 pub type DrawResult = Result<(), DrawError>;
 
 /// The directory figures go to and the files written so far.
@@ -35,7 +37,7 @@ impl Sink {
     /// Creates `dir` (and its parents).
     pub fn create(dir: &Path) -> Result<Self, Failure> {
         std::fs::create_dir_all(dir)
-            .map_err(|e| Failure::input(format!("{}: cannot create the figures directory: {e}", dir.display())))?;
+            .input_context(|| format!("{}: cannot create the figures directory", dir.display()))?;
         Ok(Self {
             dir: dir.to_path_buf(),
             files: Vec::new(),
@@ -60,7 +62,7 @@ impl Sink {
 }
 
 fn failed(path: &Path, e: DrawError) -> Failure {
-    Failure::run(format!("rendering {}: {e}", path.display()))
+    Failure::new(crate::Kind::Run, e).context(format!("rendering {}", path.display()))
 }
 
 /// `figure!(sink, "name", (w, h), |root| draw(&root, …))` renders one figure in both formats.
@@ -105,23 +107,19 @@ pub fn replace_dir<T>(out: &Path, render: impl FnOnce(&Path) -> Result<T, Failur
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    std::fs::create_dir_all(&parent)
-        .map_err(|e| Failure::input(format!("{}: cannot create: {e}", parent.display())))?;
+    std::fs::create_dir_all(&parent).input_context(|| format!("{}: cannot create", parent.display()))?;
     let pid = std::process::id();
     let tmp = parent.join(format!(".{name}.tmp-{pid}"));
     let _ = std::fs::remove_dir_all(&tmp);
     let result = render(&tmp).and_then(|v| {
         let old = parent.join(format!(".{name}.old-{pid}"));
         if out.exists() {
-            std::fs::rename(out, &old).map_err(|e| Failure::run(format!("{}: cannot replace: {e}", out.display())))?;
+            std::fs::rename(out, &old).run_context(|| format!("{}: cannot replace", out.display()))?;
         }
         if let Err(e) = std::fs::rename(&tmp, out) {
             // Put the old figures back rather than leave none.
             let _ = std::fs::rename(&old, out);
-            return Err(Failure::run(format!(
-                "{}: cannot move the figures into place: {e}",
-                out.display()
-            )));
+            return Err(e).run_context(|| format!("{}: cannot move the figures into place", out.display()));
         }
         let _ = std::fs::remove_dir_all(&old);
         Ok(v)
@@ -150,16 +148,16 @@ mod tests {
         std::fs::create_dir_all(&out).unwrap();
         std::fs::write(out.join("stale.png"), b"old").unwrap();
         replace_dir(&out, |tmp| {
-            std::fs::create_dir_all(tmp)?;
-            std::fs::write(tmp.join("new.png"), b"new")?;
+            std::fs::create_dir_all(tmp).or_run()?;
+            std::fs::write(tmp.join("new.png"), b"new").or_run()?;
             Ok(())
         })
         .unwrap();
         assert!(out.join("new.png").exists() && !out.join("stale.png").exists());
 
         let r: Result<(), Failure> = replace_dir(&out, |tmp| {
-            std::fs::create_dir_all(tmp)?;
-            std::fs::write(tmp.join("half.png"), b"x")?;
+            std::fs::create_dir_all(tmp).or_run()?;
+            std::fs::write(tmp.join("half.png"), b"x").or_run()?;
             Err(Failure::input("bad"))
         });
         assert!(r.is_err());
