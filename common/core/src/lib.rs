@@ -19,6 +19,7 @@ pub mod perf;
 pub mod scenario;
 pub mod sim;
 pub mod trigger;
+pub mod tuning;
 
 /// Degrees per radian.
 pub const R2D: f64 = 180.0 / std::f64::consts::PI;

@@ -3,33 +3,11 @@
 
 use serde::Serialize;
 
-/// One channel of Table 2: ISE, ITSE, IAE, ITAE, Mp, Ts (s) — m/s or deg.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Table2Row {
-    pub ise: f64,
-    pub itse: f64,
-    pub iae: f64,
-    pub itae: f64,
-    pub mp: f64,
-    pub ts: f64,
-}
-
-impl Table2Row {
-    /// Our run's row, from its channel metrics.
-    pub fn of(m: &dstc_core::metrics::ChannelMetrics) -> Self {
-        row(m.ise, m.itse, m.iae, m.itae, m.mp, m.ts)
-    }
-}
+/// One channel of Table 2 (the core's columns).
+pub use dstc_core::metrics::table2::Table2Row;
 
 const fn row(ise: f64, itse: f64, iae: f64, itae: f64, mp: f64, ts: f64) -> Table2Row {
-    Table2Row {
-        ise,
-        itse,
-        iae,
-        itae,
-        mp,
-        ts,
-    }
+    Table2Row::new(ise, itse, iae, itae, mp, ts)
 }
 
 /// One channel of Table 3; `None` where the paper prints nothing.

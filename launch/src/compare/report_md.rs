@@ -440,7 +440,7 @@ fn baseline(o: &mut String, t: &Tables) {
                 .iter()
                 .map(|(n, x)| {
                     let ok = |p: &tune::Point| p.completed && p.accuracy_ratio <= 1.0 + tol / 100.0;
-                    match tune::first_stable(&x.sweep, ok) {
+                    match dstc_core::tuning::first_stable(&x.sweep, ok) {
                         Some(i) => format!(
                             "{n} {} = {}, {} broadcasts ({:.2}× DSTCM)",
                             x.symbol,

@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use super::paper::{self, Table2Row, Table3Row};
 use super::traj::{Opening, TrajAnalysis};
-use super::tune::{self, Tuning};
+use super::tune::Tuning;
 
 /// Which experiment a run belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -286,7 +286,7 @@ pub fn run_row(r: &RunResult, focus: usize, reference: Option<&RunResult>) -> Ru
         constraints_held: s.constraints_held,
         min_margin: s.min_margin,
         table2: PerChannel::from_fn(|c| T2 {
-            ours: Table2Row::of(m[c]),
+            ours: Table2Row::from(m[c]),
             paper: p2.map(|p| p[c]),
         }),
         table3: PerChannel::from_fn(|c| T3 {
@@ -309,8 +309,8 @@ pub fn run_row(r: &RunResult, focus: usize, reference: Option<&RunResult>) -> Ru
             counts_agree: !matches!(received, Some(x) if x + dropped != s.messages.broadcasts_sent)
                 && (!completed || triggers_total == s.messages.broadcasts_sent),
         },
-        accuracy_ratio: refm.map(|x| tune::accuracy_ratio(&m, &x)),
-        rmse_spread: refm.map(|x| tune::rmse_spread(&m, &x)),
+        accuracy_ratio: refm.map(|x| dstc_core::tuning::accuracy_ratio(&m, &x)),
+        rmse_spread: refm.map(|x| dstc_core::tuning::rmse_spread(&m, &x)),
         sync_full: r.traj.sync.full,
         sync_after_tf: r.traj.sync.after_tf,
         opening_focus: r.traj.opening.get(focus).copied().unwrap_or_default(),
@@ -343,7 +343,7 @@ pub fn monitoring_window(row: &RunRow) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::compare::traj::SyncTotals;
+    use dstc_core::metrics::sync::SyncTotals;
     use dstc_core::scenario::Scenario;
     use dstc_core::trigger::MechanismName;
     use dstc_protocol::run_in_process;

@@ -16,8 +16,8 @@ use dstc_rundir::output::Summary;
 use dstc_rundir::read::{ReadError, TriggerReader};
 
 use super::decimate::{Band, Series};
-use super::lyapunov::LyapunovSums;
 use crate::Failure;
+use dstc_core::metrics::lyapunov::LyapunovSums;
 use trajectory::read_trajectory;
 
 /// Points per decimated curve.
@@ -365,7 +365,10 @@ mod tests {
             .iter()
             .map(|c| c.0)
             .chain(ENVELOPE_COLUMNS.iter().copied());
-        for c in names.chain(super::super::lyapunov::COLUMNS).chain(["x", "y", "z"]) {
+        for c in names
+            .chain(dstc_core::metrics::lyapunov::COLUMNS)
+            .chain(["x", "y", "z"])
+        {
             assert!(dstc_rundir::read::field_index(c).is_some(), "{c}");
         }
     }

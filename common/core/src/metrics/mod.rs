@@ -1,6 +1,10 @@
 //! Metrics of model.md §11 per UAV per channel: ISE, ITSE, IAE, ITAE, Mp, Ts, RMSE; trigger and
 //! monitoring counts with inter-event intervals; the constraint monitor `L < E < U`.
 
+pub mod lyapunov;
+pub mod sync;
+pub mod table2;
+
 use serde::{Deserialize, Serialize};
 
 use crate::control::Telemetry;

@@ -7,9 +7,9 @@ use std::path::Path;
 use dstc_rundir::read::{field_index, TrajectoryReader, TrajectoryRow};
 
 use super::super::decimate::{bucket_size, Band, BandDecimator, MinMax, Series};
-use super::super::lyapunov::{self, LyapunovSums};
 use super::{input, read_error, Endpoints, Point3, Trace, ENVELOPE_COLUMNS, MAX_POINTS, PATH_POINTS, SERIES_COLUMNS};
 use crate::Failure;
+use dstc_core::metrics::lyapunov::{self, LyapunovSums};
 
 /// What the trajectory pass produced.
 pub(super) struct TrajectoryData {
