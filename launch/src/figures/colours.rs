@@ -1,9 +1,33 @@
-//! Colours of compared runs: each mechanism's from the registry, the palette for the rest.
+//! Colours: one per UAV (the same in every figure), the figures' fixed colours, and one per
+//! compared run (each mechanism's from the registry, the palette for the rest).
 
 use dstc_core::trigger::Registry;
 use plotters::style::RGBColor;
 
-use super::style::{BOUND, PALETTE};
+/// Tableau-10: distinct, colour-blind-friendly enough, one per UAV (cycled beyond 10).
+pub const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+pub const MAIN_RED: RGBColor = RGBColor(214, 39, 40);
+pub const DARK_BLUE: RGBColor = RGBColor(31, 70, 180);
+pub const GREEN: RGBColor = RGBColor(30, 140, 30);
+/// Boundaries L, U when several UAVs share a panel.
+pub const BOUND: RGBColor = RGBColor(40, 40, 40);
+pub const ORANGE: RGBColor = RGBColor(230, 120, 0);
+
+/// Colour of UAV `id` (1-based) — the same in every figure.
+pub fn uav_color(id: u32) -> RGBColor {
+    PALETTE[(id.max(1) as usize - 1) % PALETTE.len()]
+}
 
 /// One colour per run label: a label starting with a registered mechanism's name takes that
 /// mechanism's colour (DSTCM red, DETCM blue, SETCM green, periodic black, none purple) if no
@@ -41,7 +65,6 @@ pub fn label_colors(labels: &[String]) -> Vec<RGBColor> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::style::MAIN_RED;
     use super::*;
 
     #[test]

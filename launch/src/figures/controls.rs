@@ -5,9 +5,10 @@ use plotters::prelude::*;
 
 use super::data::Run;
 use super::output::DrawResult;
-use super::style::{self, Curve};
+use super::tracking::{run_panels, uav_curves, RunPanel};
 
-const PANELS: [(&str, &str, &str); 4] = [
+/// Column, caption and axis title of each panel.
+pub const PANELS: [(&str, &str, &str); 4] = [
     ("Px", "(a) thrust Px", "Px (N)"),
     ("delta_a", "(b) aileron δa", "δa (deg)"),
     ("delta_e", "(c) elevator δe", "δe (deg)"),
@@ -15,32 +16,14 @@ const PANELS: [(&str, &str, &str); 4] = [
 ];
 
 pub fn controls<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> DrawResult {
-    let body = style::title(
-        root,
-        &format!(
-            "Control inputs: thrust and surface deflections — {}",
-            style::run_tag(run)
-        ),
-    )?;
-    let x = style::t_range(run);
-    for (pos, (area, (col, caption, unit))) in body.split_evenly((2, 2)).iter().zip(PANELS).enumerate() {
-        let lines: Vec<Curve> = run
-            .uavs
-            .iter()
-            .enumerate()
-            .map(|(k, u)| {
-                let w = style::stacked_width(k, run.uavs.len()) - 1;
-                Curve::new(u.s(col), style::uav_color(u.id), &format!("UAV {}", u.id)).width(w)
-            })
-            .collect();
-        let bands = style::envelope(run, col);
-        let y = style::with_band(
-            style::y_range(lines.iter().map(|l| l.pts), &x),
-            bands.first().map(|b| b.band),
-            &x,
-        );
-        let legend = (pos == 0).then_some(SeriesLabelPosition::LowerRight);
-        style::time_panel(area, caption, unit, &run.marks, x.clone(), y, &bands, &lines, legend)?;
-    }
-    Ok(())
+    let title = "Control inputs: thrust and surface deflections";
+    run_panels(root, run, title, SeriesLabelPosition::LowerRight, |pos| {
+        let (col, caption, y_label) = PANELS[pos];
+        RunPanel {
+            caption: caption.into(),
+            y_label,
+            lines: uav_curves(run, col, 1),
+            band: col.into(),
+        }
+    })
 }

@@ -5,9 +5,11 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::colours;
 use super::data::Run;
 use super::decimate::Series;
 use super::output::DrawResult;
+use super::panel;
 use super::style;
 
 /// `fig4bc_lyapunov`: the two layers side by side, log scale.
@@ -41,10 +43,10 @@ pub fn fig4bc<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> D
     ];
     for (area, (caption, main_label, main, alt_label, alt, y_label)) in panels.iter().zip(layers) {
         let curves = [
-            style::Curve::new(main, style::MAIN_RED, main_label).width(2),
-            style::Curve::new(alt, style::DARK_BLUE, alt_label).dashed(),
+            panel::Curve::new(main, colours::MAIN_RED, main_label).width(2),
+            panel::Curve::new(alt, colours::DARK_BLUE, alt_label).dashed(),
         ];
-        style::log_panel(area, caption, y_label, &run.marks, style::t_range(run), &curves)?;
+        panel::log_panel(area, caption, y_label, &run.marks, style::t_range(run), &curves)?;
     }
     Ok(())
 }

@@ -4,10 +4,12 @@
 mod colours;
 mod compare;
 mod controls;
+mod counts;
 mod data;
 mod decimate;
 mod lyapunov;
 mod output;
+mod panel;
 mod paths;
 mod style;
 mod tracking;
@@ -17,7 +19,7 @@ pub use style::register_fonts;
 
 use std::path::{Path, PathBuf};
 
-use output::{figure, Sink};
+use output::{figures, Sink};
 use style::{SIZE, SIZE_GRID};
 
 use crate::Failure;
@@ -27,21 +29,18 @@ pub fn render_run(run_dir: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Failur
     style::register_fonts()?;
     let run = data::load(run_dir)?;
     let mut sink = Sink::create(out_dir)?;
-    let r = &run;
-    figure!(sink, "fig4d_trajectories_3d", SIZE, |root| paths::fig4d(&root, r))?;
-    figure!(sink, "fig4bc_lyapunov", SIZE, |root| lyapunov::fig4bc(&root, r))?;
-    figure!(sink, "fig5_attitude_speed", SIZE, |root| tracking::fig5(&root, r))?;
-    figure!(sink, "fig6_transformed_errors", SIZE_GRID, |root| tracking::fig6(
-        &root, r
-    ))?;
-    figure!(sink, "fig7_uav2_errors", SIZE_GRID, |root| tracking::fig7(&root, r))?;
-    figure!(sink, "fig8_trigger_instants", SIZE, |root| triggers::fig8(&root, r))?;
-    figure!(sink, "fig8_uav2_broadcasts", SIZE, |root| triggers::fig8_focus(
-        &root, r
-    ))?;
-    figure!(sink, "fig9_intervals", SIZE, |root| triggers::fig9(&root, r))?;
-    figure!(sink, "controls", SIZE, |root| controls::controls(&root, r))?;
-    figure!(sink, "upsilon_barrier", SIZE, |root| tracking::upsilon(&root, r))?;
+    figures!(sink, &run;
+        "fig4d_trajectories_3d", SIZE => paths::fig4d;
+        "fig4bc_lyapunov", SIZE => lyapunov::fig4bc;
+        "fig5_attitude_speed", SIZE => tracking::fig5;
+        "fig6_transformed_errors", SIZE_GRID => tracking::fig6;
+        "fig7_uav2_errors", SIZE_GRID => tracking::fig7;
+        "fig8_trigger_instants", SIZE => triggers::fig8;
+        "fig8_uav2_broadcasts", SIZE => triggers::fig8_focus;
+        "fig9_intervals", SIZE => triggers::fig9;
+        "controls", SIZE => controls::controls;
+        "upsilon_barrier", SIZE => tracking::upsilon;
+    );
     Ok(sink.files)
 }
 
@@ -57,22 +56,17 @@ pub fn render_compare(runs: &[(String, PathBuf)], out_dir: &Path) -> Result<Vec<
         .collect::<Result<Vec<_>, Failure>>()?;
     let set = compare::RunSet::new(&loaded);
     let mut sink = Sink::create(out_dir)?;
-    let s = &set;
-    figure!(sink, "fig10_mechanisms_errors", SIZE_GRID, |root| compare::fig10(
-        &root, s
-    ))?;
-    figure!(sink, "messages_vs_monitoring", SIZE, |root| compare::messages(&root, s))?;
-    figure!(sink, "compare_transformed_errors", SIZE_GRID, |root| {
-        compare::transformed(&root, s)
-    })?;
-    figure!(sink, "compare_attitude_speed", SIZE, |root| compare::states(&root, s))?;
-    figure!(sink, "compare_lyapunov", SIZE, |root| compare::lyapunov(&root, s))?;
-    figure!(sink, "compare_trigger_instants", SIZE, |root| compare::instants(
-        &root, s
-    ))?;
-    figure!(sink, "compare_intervals", SIZE, |root| compare::intervals(&root, s))?;
-    figure!(sink, "compare_controls", SIZE, |root| compare::controls(&root, s))?;
-    figure!(sink, "compare_metrics", SIZE, |root| compare::metrics(&root, s))?;
+    figures!(sink, &set;
+        "fig10_mechanisms_errors", SIZE_GRID => compare::fig10;
+        "messages_vs_monitoring", SIZE => counts::messages;
+        "compare_transformed_errors", SIZE_GRID => compare::transformed;
+        "compare_attitude_speed", SIZE => compare::states;
+        "compare_lyapunov", SIZE => compare::lyapunov;
+        "compare_trigger_instants", SIZE => compare::instants;
+        "compare_intervals", SIZE => compare::intervals;
+        "compare_controls", SIZE => compare::controls;
+        "compare_metrics", SIZE => counts::metrics;
+    );
     Ok(sink.files)
 }
 

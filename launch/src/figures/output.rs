@@ -67,28 +67,32 @@ fn failed(path: &Path, e: DrawError) -> Failure {
 
 /// `figure!(sink, "name", (w, h), |root| draw(&root, …))` renders one figure in both formats.
 macro_rules! figure {
+    (@draw $backend:expr, |$root:ident| $draw:expr) => {{
+        use plotters::prelude::{IntoDrawingArea, WHITE};
+        let $root = $backend.into_drawing_area();
+        $root.fill(&WHITE)?;
+        $draw?;
+        $root.present()?;
+        Ok(())
+    }};
     ($sink:expr, $name:expr, $size:expr, |$root:ident| $draw:expr) => {{
-        use plotters::prelude::{BitMapBackend, IntoDrawingArea, SVGBackend, WHITE};
         $sink.render(
             $name,
-            |p| {
-                let $root = BitMapBackend::new(p, $size).into_drawing_area();
-                $root.fill(&WHITE)?;
-                $draw?;
-                $root.present()?;
-                Ok(())
-            },
-            |p| {
-                let $root = SVGBackend::new(p, $size).into_drawing_area();
-                $root.fill(&WHITE)?;
-                $draw?;
-                $root.present()?;
-                Ok(())
-            },
+            |p| $crate::figures::output::figure!(@draw plotters::prelude::BitMapBackend::new(p, $size), |$root| $draw),
+            |p| $crate::figures::output::figure!(@draw plotters::prelude::SVGBackend::new(p, $size), |$root| $draw),
         )
     }};
 }
 pub(crate) use figure;
+
+/// `figures!(sink, arg; "name", (w, h) => draw; …)` renders each figure of the list in both
+/// formats, drawn by `draw(&root, arg)`; the first failure is returned.
+macro_rules! figures {
+    ($sink:expr, $arg:expr; $($name:literal, $size:expr => $draw:path;)+) => {
+        $( $crate::figures::output::figure!($sink, $name, $size, |root| $draw(&root, $arg))?; )+
+    };
+}
+pub(crate) use figures;
 
 /// Renders into a sibling `.<name>.tmp-<pid>` of `out` with `render`, then moves it to `out`,
 /// replacing an older directory there; on failure nothing is left behind.

@@ -6,8 +6,10 @@ use std::ops::Range;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::colours;
 use super::data::{Point3, Run};
 use super::output::DrawResult;
+use super::panel;
 use super::style;
 
 /// Range of one coordinate over the drawn paths and every UAV's endpoints, padded (min 10 m).
@@ -27,6 +29,12 @@ fn range(run: &Run, f: impl Fn(&Point3) -> f64) -> Range<f64> {
     lo - pad..hi + pad
 }
 
+/// One axis of a view: its title and range (m).
+struct Axis<'a> {
+    label: &'a str,
+    range: Range<f64>,
+}
+
 pub fn fig4d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> DrawResult {
     let body = style::title(
         root,
@@ -35,16 +43,40 @@ pub fn fig4d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dr
     let (left, right) = body.split_horizontally(body.dim_in_pixel().0 * 62 / 100);
     let (top, bottom) = right.split_vertically(right.dim_in_pixel().1 / 2);
     let (north, east, alt) = (range(run, |p| p.0), range(run, |p| p.1), range(run, |p| p.2));
-    let many = run.endpoints.len() > run.uavs.len();
+    perspective(&left, run, [north.clone(), alt.clone(), east.clone()])?;
+    let axis = |label, range| Axis { label, range };
+    projection(
+        &top,
+        run,
+        "top view",
+        [axis("north (m)", north.clone()), axis("east (m)", east)],
+        |p| (p.0, p.1),
+    )?;
+    projection(
+        &bottom,
+        run,
+        "side view",
+        [axis("north (m)", north), axis("altitude (m)", alt)],
+        |p| (p.0, p.2),
+    )?;
+    Ok(())
+}
 
-    let mut ch = ChartBuilder::on(&left)
+/// The 3-D view over `[north, altitude, east]`, every UAV's start (●) and end (▲), the
+/// undrawn UAVs' as small dots.
+fn perspective<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    run: &Run,
+    [north, alt, east]: [Range<f64>; 3],
+) -> DrawResult {
+    let mut ch = ChartBuilder::on(area)
         .caption(
             "3-D paths: N = north, E = east (m), altitude (m); ● start, ▲ end",
             style::font(17),
         )
         .margin(16)
         .margin_left(80)
-        .build_cartesian_3d(north.clone(), alt.clone(), east.clone())?;
+        .build_cartesian_3d(north, alt, east)?;
     ch.with_projection(|mut p| {
         p.yaw = 0.65;
         p.pitch = 0.35;
@@ -67,27 +99,28 @@ pub fn fig4d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dr
         .light_grid_style(BLACK.mix(0.06))
         .max_light_lines(3)
         .draw()?;
-    if many {
+    // Plotted as (north, altitude, east).
+    let at = |p: &Point3| (p.0, p.2, p.1);
+    if run.endpoints.len() > run.uavs.len() {
         ch.draw_series(
             run.endpoints
                 .iter()
-                .map(|(a, _)| Circle::new((a.0, a.2, a.1), 2, BLACK.mix(0.3).filled())),
+                .map(|(a, _)| Circle::new(at(a), 2, BLACK.mix(0.3).filled())),
         )?;
         ch.draw_series(
             run.endpoints
                 .iter()
-                .map(|(_, b)| Circle::new((b.0, b.2, b.1), 2, BLACK.mix(0.6).filled())),
+                .map(|(_, b)| Circle::new(at(b), 2, BLACK.mix(0.6).filled())),
         )?;
     }
     for u in &run.uavs {
-        let color = style::uav_color(u.id);
-        let pts = u.path.iter().map(|p| (p.0, p.2, p.1));
-        ch.draw_series(LineSeries::new(pts, color.stroke_width(2)))?
+        let color = colours::uav_color(u.id);
+        ch.draw_series(LineSeries::new(u.path.iter().map(at), color.stroke_width(2)))?
             .label(format!("UAV {}", u.id))
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], color.stroke_width(3)));
         if let (Some(a), Some(b)) = (u.path.first(), u.path.last()) {
-            ch.draw_series([Circle::new((a.0, a.2, a.1), 5, color.filled())])?;
-            ch.draw_series([TriangleMarker::new((b.0, b.2, b.1), 8, color.filled())])?;
+            ch.draw_series([Circle::new(at(a), 5, color.filled())])?;
+            ch.draw_series([TriangleMarker::new(at(b), 8, color.filled())])?;
         }
     }
     ch.configure_series_labels()
@@ -96,42 +129,18 @@ pub fn fig4d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dr
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.3))
         .draw()?;
-
-    projection(
-        &top,
-        run,
-        "top view",
-        "north (m)",
-        "east (m)",
-        north.clone(),
-        east,
-        |p| (p.0, p.1),
-    )?;
-    projection(
-        &bottom,
-        run,
-        "side view",
-        "north (m)",
-        "altitude (m)",
-        north,
-        alt,
-        |p| (p.0, p.2),
-    )?;
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
+/// A 2-D view of the paths over the axes `[x, y]`, a point projected by `f`.
 fn projection<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     run: &Run,
     caption: &str,
-    x_label: &str,
-    y_label: &str,
-    x: Range<f64>,
-    y: Range<f64>,
+    [x, y]: [Axis; 2],
     f: impl Fn(&Point3) -> (f64, f64) + Copy,
 ) -> DrawResult {
-    let mut ch = style::chart(area, caption, x_label, y_label, x, y)?;
+    let mut ch = panel::chart(area, caption, x.label, y.label, x.range, y.range)?;
     if run.endpoints.len() > run.uavs.len() {
         ch.draw_series(
             run.endpoints
@@ -140,7 +149,7 @@ fn projection<DB: DrawingBackend>(
         )?;
     }
     for u in &run.uavs {
-        let color = style::uav_color(u.id);
+        let color = colours::uav_color(u.id);
         ch.draw_series(LineSeries::new(u.path.iter().map(f), color.stroke_width(2)))?;
         if let (Some(a), Some(b)) = (u.path.first(), u.path.last()) {
             ch.draw_series([Circle::new(f(a), 4, color.filled())])?;

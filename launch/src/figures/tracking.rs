@@ -7,58 +7,86 @@ use std::ops::Range;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::colours;
 use super::data::{Marks, Run};
 use super::output::DrawResult;
-use super::style::{self, Curve, Shade, PAPER_ORDER};
+use super::panel::{self, Curve, Shade, TimePanel};
+use super::style::{self, PAPER_ORDER};
 use dstc_core::CHANNELS;
 
 pub const STATE: [&str; 4] = ["V", "phi", "theta", "psi"];
 pub const COMMAND: [&str; 4] = ["V_r", "phi_r", "theta_r", "psi_r"];
+/// Axis titles of [`STATE`].
+pub const STATE_UNIT: [&str; 4] = ["V (m/s)", "φ (deg)", "θ (deg)", "ψ (deg)"];
+
+/// Every drawn UAV's curve of column `col` in its colour, labelled "UAV i": wider first, so
+/// that coinciding curves all show, and `thinner` px thinner than the state curves.
+pub fn uav_curves<'a>(run: &'a Run, col: &str, thinner: u32) -> Vec<Curve<'a>> {
+    let n = run.uavs.len();
+    run.uavs
+        .iter()
+        .enumerate()
+        .map(|(k, u)| {
+            let w = style::stacked_width(k, n).saturating_sub(thinner).max(1);
+            Curve::new(u.s(col), colours::uav_color(u.id), &format!("UAV {}", u.id)).width(w)
+        })
+        .collect()
+}
+
+/// A 2×2 figure of one run: panel `pos` (paper order) shows `lines(pos)`, with the spread of
+/// the column `band` over all UAVs, its legend in the first panel at `legend`.
+pub fn run_panels<'a, DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    run: &'a Run,
+    title: &str,
+    legend: SeriesLabelPosition,
+    panel: impl Fn(usize) -> RunPanel<'a>,
+) -> DrawResult {
+    let body = style::title(root, &format!("{title} — {}", style::run_tag(run)))?;
+    for (pos, area) in body.split_evenly((2, 2)).iter().enumerate() {
+        let p = panel(pos);
+        let bands = panel::envelope(run, &p.band);
+        TimePanel {
+            caption: &p.caption,
+            y_label: p.y_label,
+            marks: &run.marks,
+            x: style::t_range(run),
+            bands: &bands,
+            lines: &p.lines,
+            legend: (pos == 0).then(|| legend.clone()),
+        }
+        .draw(area)?;
+    }
+    Ok(())
+}
+
+/// What one panel of [`run_panels`] shows.
+pub struct RunPanel<'a> {
+    pub caption: String,
+    pub y_label: &'a str,
+    pub lines: Vec<Curve<'a>>,
+    /// The column whose spread over all UAVs is shaded (when not all are drawn).
+    pub band: String,
+}
 
 /// `fig5_attitude_speed`: roll, pitch, yaw (deg) and speed (m/s) of every UAV with the commands.
 pub fn fig5<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> DrawResult {
-    let body = style::title(
-        root,
-        &format!(
-            "Attitude and speed against their commands (cf. Fig. 5) — {}",
-            style::run_tag(run)
-        ),
-    )?;
-    let x = style::t_range(run);
-    for (pos, (area, &c)) in body.split_evenly((2, 2)).iter().zip(&PAPER_ORDER).enumerate() {
+    let title = "Attitude and speed against their commands (cf. Fig. 5)";
+    run_panels(root, run, title, SeriesLabelPosition::UpperRight, |pos| {
+        let c = PAPER_ORDER[pos];
         let mut lines = Vec::new();
-        let n = run.uavs.len();
-        for (k, u) in run.uavs.iter().enumerate() {
-            let label = format!("UAV {}", u.id);
-            lines.push(Curve::new(u.s(STATE[c]), style::uav_color(u.id), &label).width(style::stacked_width(k, n)));
+        for (k, line) in uav_curves(run, STATE[c], 0).into_iter().enumerate() {
+            lines.push(line);
             let label = if k == 0 { "command" } else { "" };
-            lines.push(Curve::new(u.s(COMMAND[c]), BLACK, label).dashed());
+            lines.push(Curve::new(run.uavs[k].s(COMMAND[c]), BLACK, label).dashed());
         }
-        let bands = style::envelope(run, STATE[c]);
-        let y = style::with_band(
-            style::y_range(lines.iter().map(|l| l.pts), &x),
-            bands.first().map(|b| b.band),
-            &x,
-        );
-        let unit = if c == 0 {
-            "V (m/s)"
-        } else {
-            ["", "φ (deg)", "θ (deg)", "ψ (deg)"][c]
-        };
-        let legend = (pos == 0).then_some(SeriesLabelPosition::UpperRight);
-        style::time_panel(
-            area,
-            &style::channel_caption(pos, c),
-            unit,
-            &run.marks,
-            x.clone(),
-            y,
-            &bands,
-            &lines,
-            legend,
-        )?;
-    }
-    Ok(())
+        RunPanel {
+            caption: style::channel_caption(pos, c),
+            y_label: STATE_UNIT[c],
+            lines,
+            band: STATE[c].into(),
+        }
+    })
 }
 
 /// What the rows of a 4×2 error figure share.
@@ -85,35 +113,25 @@ pub fn error_grid<'a, DB: DrawingBackend>(
         let (lines, bands) = rows(c);
         let y_label = format!("{} ({})", g.y_name, style::channel_unit(c));
         let caption = style::channel_caption(pos, c);
-        let band = bands.first().map(|b| b.band);
-        let y = style::with_band(style::y_range(lines.iter().map(|l| l.pts), &x), band, &x);
-        let legend = (pos == 0).then_some(SeriesLabelPosition::LowerRight);
-        style::time_panel(
-            &areas[2 * pos],
-            &caption,
-            &y_label,
-            g.marks,
-            x.clone(),
-            y,
-            &bands,
-            &lines,
-            legend,
-        )?;
+        let full = TimePanel {
+            caption: &caption,
+            y_label: &y_label,
+            marks: g.marks,
+            x: x.clone(),
+            bands: &bands,
+            lines: &lines,
+            legend: (pos == 0).then_some(SeriesLabelPosition::LowerRight),
+        };
+        full.draw(&areas[2 * pos])?;
         let t0 = g.zoom_from[c].clamp(x.start, x.end);
-        let zx = t0..x.end.max(t0 + 1e-6);
-        let zy = style::with_band(style::y_range(lines.iter().map(|l| l.pts), &zx), band, &zx);
-        let zcap = format!("{caption}, zoom t ≥ {} s", style::secs(t0));
-        style::time_panel(
-            &areas[2 * pos + 1],
-            &zcap,
-            &y_label,
-            g.marks,
-            zx,
-            zy,
-            &bands,
-            &lines,
-            None,
-        )?;
+        let zoom = format!("{caption}, zoom t ≥ {} s", style::secs(t0));
+        TimePanel {
+            caption: &zoom,
+            x: t0..x.end.max(t0 + 1e-6),
+            legend: None,
+            ..full
+        }
+        .draw(&areas[2 * pos + 1])?;
     }
     Ok(())
 }
@@ -142,13 +160,13 @@ pub fn fig6<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dra
             let first = k == 0;
             lines.push(Curve::new(
                 u.s(&format!("U_{ch}")),
-                style::BOUND,
+                colours::BOUND,
                 if first { "U (upper)" } else { "" },
             ));
             lines.push(
                 Curve::new(
                     u.s(&format!("L_{ch}")),
-                    style::BOUND,
+                    colours::BOUND,
                     if first { "L (lower)" } else { "" },
                 )
                 .dashed(),
@@ -163,10 +181,10 @@ pub fn fig6<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dra
                 String::new()
             };
             lines.push(
-                Curve::new(u.s(&format!("E_{ch}")), style::uav_color(u.id), &label).width(style::stacked_width(k, n)),
+                Curve::new(u.s(&format!("E_{ch}")), colours::uav_color(u.id), &label).width(style::stacked_width(k, n)),
             );
         }
-        (lines, style::envelope(run, &format!("E_{ch}")))
+        (lines, panel::envelope(run, &format!("E_{ch}")))
     })
 }
 
@@ -181,10 +199,10 @@ pub fn fig7<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dra
     error_grid(root, &grid(run, title, "error"), |c| {
         let ch = CHANNELS[c];
         let lines = vec![
-            Curve::new(u.s(&format!("U_{ch}")), style::DARK_BLUE, "U (upper boundary)"),
-            Curve::new(u.s(&format!("L_{ch}")), style::DARK_BLUE, "L (lower boundary)").dashed(),
-            Curve::new(u.s(&format!("e_{ch}")), style::GREEN, "e (raw error)").width(2),
-            Curve::new(u.s(&format!("E_{ch}")), style::MAIN_RED, "E (transformed error)").width(2),
+            Curve::new(u.s(&format!("U_{ch}")), colours::DARK_BLUE, "U (upper boundary)"),
+            Curve::new(u.s(&format!("L_{ch}")), colours::DARK_BLUE, "L (lower boundary)").dashed(),
+            Curve::new(u.s(&format!("e_{ch}")), colours::GREEN, "e (raw error)").width(2),
+            Curve::new(u.s(&format!("E_{ch}")), colours::MAIN_RED, "E (transformed error)").width(2),
         ];
         (lines, Vec::new())
     })
@@ -193,44 +211,15 @@ pub fn fig7<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dra
 /// `upsilon_barrier`: υ = ln((E − L)/(U − E)) per channel (model.md §5.2) — 0 mid-envelope, ±∞ at a
 /// boundary; the velocity υ is what the velocity layer broadcasts.
 pub fn upsilon<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> DrawResult {
-    let body = style::title(
-        root,
-        &format!(
-            "Barrier coordinates υ = ln((E − L)/(U − E)), model.md §5.2 — {}",
-            style::run_tag(run)
-        ),
-    )?;
-    let x = style::t_range(run);
-    for (pos, (area, &c)) in body.split_evenly((2, 2)).iter().zip(&PAPER_ORDER).enumerate() {
+    let title = "Barrier coordinates υ = ln((E − L)/(U − E)), model.md §5.2";
+    run_panels(root, run, title, SeriesLabelPosition::UpperRight, |pos| {
+        let c = PAPER_ORDER[pos];
         let col = format!("upsilon_{}", CHANNELS[c]);
-        let n = run.uavs.len();
-        let lines: Vec<Curve> = run
-            .uavs
-            .iter()
-            .enumerate()
-            .map(|(k, u)| {
-                Curve::new(u.s(&col), style::uav_color(u.id), &format!("UAV {}", u.id))
-                    .width(style::stacked_width(k, n))
-            })
-            .collect();
-        let bands = style::envelope(run, &col);
-        let y = style::with_band(
-            style::y_range(lines.iter().map(|l| l.pts), &x),
-            bands.first().map(|b| b.band),
-            &x,
-        );
-        let legend = (pos == 0).then_some(SeriesLabelPosition::UpperRight);
-        style::time_panel(
-            area,
-            &style::channel_caption(pos, c),
-            "υ (dimensionless)",
-            &run.marks,
-            x.clone(),
-            y,
-            &bands,
-            &lines,
-            legend,
-        )?;
-    }
-    Ok(())
+        RunPanel {
+            caption: style::channel_caption(pos, c),
+            y_label: "υ (dimensionless)",
+            lines: uav_curves(run, &col, 0),
+            band: col,
+        }
+    })
 }

@@ -6,10 +6,12 @@ use std::ops::Range;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::colours;
 use super::data::{Marks, Run, Trace};
 use super::decimate::{bucket_size, MinMax};
 use super::output::DrawResult;
-use super::style::{self, Curve, PAPER_ORDER};
+use super::panel::{self, Curve};
+use super::style::{self, PAPER_ORDER};
 
 /// Above this many events per series, markers and stems become a plain (decimated) line.
 const MAX_MARKERS: usize = 400;
@@ -88,7 +90,7 @@ pub fn raster_panel<DB: DrawingBackend>(
         .light_line_style(TRANSPARENT)
         .x_labels(8)
         .draw()?;
-    style::overlay(&mut ch, marks, (y.start, y.end), false)?;
+    panel::overlay(&mut ch, marks, (y.start, y.end), false)?;
     for (k, r) in rows.iter().enumerate() {
         let row = (n - k) as f64;
         let color = r.color;
@@ -117,7 +119,7 @@ pub fn fig8<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dra
             .iter()
             .map(|u| RasterRow {
                 label: format!("UAV {} ({})", u.id, u.triggers[c].len()),
-                color: style::uav_color(u.id),
+                color: colours::uav_color(u.id),
                 events: &u.triggers[c],
             })
             .collect();
@@ -147,21 +149,21 @@ pub fn fig8_focus<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) 
         let mut lines = vec![Curve::new(u.s(col), BLACK, "signal")];
         let markers = ev.len() <= MAX_MARKERS;
         if markers {
-            lines.push(Curve::new(&held, style::ORANGE, "held by neighbours").width(2));
+            lines.push(Curve::new(&held, colours::ORANGE, "held by neighbours").width(2));
         }
         let y = style::y_range(lines.iter().map(|l| l.pts), &x);
         let caption = format!("{} — {} broadcasts", style::channel_caption(pos, c), ev.len());
         let yy = (y.start, y.end);
-        let mut ch = style::chart(area, &caption, "t (s)", unit, x.clone(), y)?;
-        style::overlay(&mut ch, &run.marks, yy, false)?;
-        style::curves(&mut ch, &lines, |v| v)?;
+        let mut ch = panel::chart(area, &caption, "t (s)", unit, x.clone(), y)?;
+        panel::overlay(&mut ch, &run.marks, yy, false)?;
+        panel::curves(&mut ch, &lines, |v| v)?;
         if markers {
-            ch.draw_series(ev.iter().map(|&p| Circle::new(p, 3, style::MAIN_RED.filled())))?
+            ch.draw_series(ev.iter().map(|&p| Circle::new(p, 3, colours::MAIN_RED.filled())))?
                 .label("sent")
-                .legend(|(x, y)| Circle::new((x + 10, y), 3, style::MAIN_RED.filled()));
+                .legend(|(x, y)| Circle::new((x + 10, y), 3, colours::MAIN_RED.filled()));
         }
         if pos == 0 {
-            style::legend(&mut ch, SeriesLabelPosition::UpperRight)?;
+            panel::legend(&mut ch, SeriesLabelPosition::UpperRight)?;
         }
     }
     Ok(())
@@ -202,15 +204,15 @@ pub fn interval_panel<DB: DrawingBackend>(
         .flat_map(|s| s.points.iter().map(|p| p.1))
         .fold(0.0f64, f64::max);
     let y = 0.0..if top > 0.0 { top * 1.12 } else { 1.0 };
-    let mut ch = style::chart(area, caption, "t (s)", "interval (s)", x, y.clone())?;
-    style::overlay(&mut ch, marks, (y.start, y.end), false)?;
+    let mut ch = panel::chart(area, caption, "t (s)", "interval (s)", x, y.clone())?;
+    panel::overlay(&mut ch, marks, (y.start, y.end), false)?;
     for s in series {
         let color = s.color;
         if s.points.len() > MAX_MARKERS {
             let mut d = MinMax::new(bucket_size(s.points.len(), 2000));
             s.points.iter().for_each(|p| d.push(p.0, p.1));
             let pts = d.finish();
-            style::curves(&mut ch, &[Curve::new(&pts, color, &s.label).width(2)], |v| v)?;
+            panel::curves(&mut ch, &[Curve::new(&pts, color, &s.label).width(2)], |v| v)?;
             continue;
         }
         if s.stems {
@@ -230,7 +232,7 @@ pub fn interval_panel<DB: DrawingBackend>(
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
     }
     if legend {
-        style::legend(&mut ch, SeriesLabelPosition::LowerRight)?;
+        panel::legend(&mut ch, SeriesLabelPosition::LowerRight)?;
     }
     Ok(())
 }
@@ -262,7 +264,7 @@ pub fn fig9<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Dra
                 } else {
                     format!("UAV {}", u.id)
                 },
-                color: style::uav_color(u.id),
+                color: colours::uav_color(u.id),
                 points: intervals(&u.triggers[c]),
                 stems: Some(u.id) == focus,
             })

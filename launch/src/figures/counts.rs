@@ -1,0 +1,219 @@
+//! The bar charts across runs: broadcasts against monitoring in the Table-3 window, and UAV
+//! 2's Table-2/3 metrics per channel.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::compare::RunSet;
+use super::data::Run;
+use super::output::DrawResult;
+use super::panel;
+use super::style::{self, PAPER_ORDER};
+use super::tracking::STATE_UNIT;
+
+/// Σ over UAVs and channels of (broadcasts, monitoring) in the Table-3 window.
+fn window_counts(run: &Run) -> (u64, u64) {
+    run.summary.uavs.iter().fold((0, 0), |(b, m), u| {
+        (0..4).fold((b, m), |(b, m), c| {
+            let ch = u.channels.get(c);
+            (b + ch.triggers_window, m + ch.monitoring_window)
+        })
+    })
+}
+
+/// A category axis: labels at the integers 0..n.
+fn category_fmt(labels: &[String]) -> impl Fn(&f64) -> String + '_ {
+    move |v: &f64| {
+        let i = v.round();
+        if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+            labels[i as usize].clone()
+        } else {
+            String::new()
+        }
+    }
+}
+
+/// One run's bars of `messages_vs_monitoring`.
+struct Counts {
+    sent: u64,
+    monitored: u64,
+    /// What sampling every step would cost: 4 channels × N × window steps.
+    every_step: f64,
+}
+
+impl Counts {
+    fn of(run: &Run) -> Self {
+        let (sent, monitored) = window_counts(run);
+        let s = &run.summary;
+        Self {
+            sent,
+            monitored,
+            every_step: 4.0 * s.agents as f64 * (run.window_s().min(s.t_end) / s.dt).round(),
+        }
+    }
+}
+
+/// `messages_vs_monitoring`: per run, broadcasts sent and trigger-rule evaluations in the
+/// Table-3 window (all UAVs, all channels), log scale, against every-step sampling.
+pub fn messages<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &RunSet) -> DrawResult {
+    let window = s
+        .runs
+        .first()
+        .map_or(25.0, |e| e.run.window_s().min(e.run.summary.t_end));
+    let body = style::title(
+        root,
+        &format!(
+            "Broadcasts sent vs monitoring, first {} s, all UAVs and channels (cf. Table 3)",
+            style::secs(window)
+        ),
+    )?;
+    let counts: Vec<Counts> = s.runs.iter().map(|e| Counts::of(e.run)).collect();
+    let top = counts
+        .iter()
+        .map(|c| (c.sent.max(c.monitored) as f64).max(c.every_step))
+        .fold(1.0, f64::max);
+    // Category labels carry the share of every-step sampling each run needed.
+    let labels: Vec<String> = s
+        .runs
+        .iter()
+        .zip(&counts)
+        .map(|(e, c)| format!("{} ({:.2} %)", e.label, 100.0 * c.sent as f64 / c.every_step.max(1.0)))
+        .collect();
+    let fmt = category_fmt(&labels);
+    let n = s.runs.len();
+    // Headroom above the bars for the legend.
+    let (lo, hi) = (0.5, top * 60.0);
+    let mut ch = ChartBuilder::on(&body)
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(90)
+        .build_cartesian_2d(-0.5..n as f64 - 0.5, (lo..hi).log_scale())?;
+    let yfmt = |v: &f64| format!("{v:.0e}");
+    ch.configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n + 1)
+        .x_label_formatter(&fmt)
+        .y_label_formatter(&yfmt)
+        .y_desc("count in the window (log)")
+        .label_style(style::font(15))
+        .axis_desc_style(style::font(16))
+        .bold_line_style(BLACK.mix(0.12))
+        .light_line_style(BLACK.mix(0.04))
+        .draw()?;
+    for (i, (e, c)) in s.runs.iter().zip(&counts).enumerate() {
+        message_bars(&mut ch, i as f64, e.color, c, lo)?;
+    }
+    message_legend(&mut ch)
+}
+
+type LogChart<'a, DB> = panel::Chart<'a, DB, plotters::coord::combinators::LogCoord<f64>>;
+
+/// Run `x`'s bars: broadcasts sent (solid), monitoring (light), every step (dashed line), each
+/// bar with its count above it.
+fn message_bars<DB: DrawingBackend>(ch: &mut LogChart<DB>, x: f64, color: RGBColor, c: &Counts, lo: f64) -> DrawResult {
+    ch.draw_series(DashedLineSeries::new(
+        [(x - 0.45, c.every_step), (x + 0.45, c.every_step)],
+        6,
+        4,
+        BLACK.stroke_width(1),
+    ))?;
+    let bars = [
+        (x - 0.36, x - 0.02, c.sent, color.filled()),
+        (x + 0.02, x + 0.36, c.monitored, color.mix(0.35).filled()),
+    ];
+    for (x0, x1, v, fill) in bars {
+        let top = (v as f64).max(lo);
+        ch.draw_series([Rectangle::new([(x0, lo), (x1, top)], fill)])?;
+        ch.draw_series([Rectangle::new([(x0, lo), (x1, top)], color.stroke_width(1))])?;
+        let text = format!("{v}");
+        let style = style::font(14).pos(plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Bottom,
+        ));
+        ch.draw_series([Text::new(text, ((x0 + x1) / 2.0, top * 1.6), style)])?;
+    }
+    Ok(())
+}
+
+/// Legend entries for the two bar kinds and the reference line.
+fn message_legend<'a, DB: DrawingBackend + 'a>(ch: &mut LogChart<'a, DB>) -> DrawResult {
+    let grey = RGBColor(90, 90, 90);
+    ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+        .label("broadcasts sent (solid)")
+        .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], grey.filled()));
+    ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+        .label("monitoring = rule evaluations (light)")
+        .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], grey.mix(0.35).filled()));
+    ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+        .label("every step (4 × N × window / Δt); (x %) = sent / every step")
+        .legend(|(x, y)| plotters::element::DashedPathElement::new([(x, y), (x + 24, y)], 6, 3, BLACK.stroke_width(1)));
+    panel::legend(ch, SeriesLabelPosition::UpperLeft)
+}
+
+/// `compare_metrics`: Table-2/3 metrics of UAV 2 per channel, one bar per run.
+pub fn metrics<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &RunSet) -> DrawResult {
+    let id = s.focus_id();
+    let body = style::title(
+        root,
+        &format!(
+            "UAV {id}: error metrics per channel and run (cf. Tables 2–3) — {}",
+            s.tag()
+        ),
+    )?;
+    type Get = fn(&dstc_core::metrics::ChannelMetrics) -> f64;
+    let panels: [(&str, Get); 4] = [
+        ("ISE (unit² · s)", |m| m.ise),
+        ("ITAE (unit · s²)", |m| m.itae),
+        ("RMSE (m/s or deg)", |m| m.rmse),
+        ("broadcasts in the window", |m| m.triggers_window as f64),
+    ];
+    let groups: Vec<String> = PAPER_ORDER.iter().map(|&c| STATE_UNIT[c].to_string()).collect();
+    let fmt = category_fmt(&groups);
+    let n = s.runs.len().max(1) as f64;
+    for (area, (name, get)) in body.split_evenly((2, 2)).iter().zip(panels) {
+        let vals: Vec<Vec<Option<f64>>> = s
+            .runs
+            .iter()
+            .map(|e| {
+                let u = e.run.summary.uavs.iter().find(|u| u.id == id);
+                PAPER_ORDER.iter().map(|&c| u.map(|u| get(u.channels.get(c)))).collect()
+            })
+            .collect();
+        let top = vals
+            .iter()
+            .flatten()
+            .flatten()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max);
+        let y = 0.0..if top > 0.0 { top * 1.18 } else { 1.0 };
+        let mut ch = ChartBuilder::on(area)
+            .caption(name, style::font(18))
+            .margin(8)
+            .x_label_area_size(36)
+            .y_label_area_size(72)
+            .build_cartesian_2d(-0.5..3.5, y)?;
+        ch.configure_mesh()
+            .disable_x_mesh()
+            .x_labels(5)
+            .x_label_formatter(&fmt)
+            .label_style(style::font(14))
+            .bold_line_style(BLACK.mix(0.12))
+            .light_line_style(BLACK.mix(0.04))
+            .draw()?;
+        let w = 0.8 / n;
+        for (r, (e, v)) in s.runs.iter().zip(&vals).enumerate() {
+            let bars = v.iter().enumerate().filter_map(|(g, v)| {
+                let v = (*v)?;
+                let x0 = g as f64 - 0.4 + r as f64 * w;
+                Some(Rectangle::new([(x0, 0.0), (x0 + w * 0.92, v)], e.color.filled()))
+            });
+            let color = e.color;
+            ch.draw_series(bars)?
+                .label(e.label.to_string())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], color.filled()));
+        }
+        panel::legend(&mut ch, SeriesLabelPosition::UpperLeft)?;
+    }
+    Ok(())
+}
