@@ -7,15 +7,20 @@
 //! `--out`.
 
 mod floor;
+mod machine;
 mod measure;
+mod plan;
 mod plot;
 pub mod policy;
 mod report;
+mod rows;
 mod stats;
+mod sweep;
 mod switch;
+mod table;
+mod targets;
 
-use std::path::PathBuf;
-use std::time::Duration;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 use dstc_node::FlavorArg;
@@ -24,6 +29,7 @@ use serde::Serialize;
 use crate::cli::{PlacementArg, WaitArg};
 use crate::{Failure, ResultExt};
 use measure::{Case, Sample};
+use plan::Plan;
 use policy::Policy;
 
 #[derive(Debug, Args)]
@@ -167,181 +173,30 @@ pub struct Measurement {
 }
 
 impl Measurement {
+    /// No runs yet.
+    pub fn new(
+        mode: Mode,
+        agents: usize,
+        agents_per_process: Option<usize>,
+        policy: Option<Policy>,
+        main: bool,
+    ) -> Self {
+        Self {
+            mode,
+            agents,
+            agents_per_process,
+            policy,
+            main,
+            samples: vec![],
+            failures: vec![],
+        }
+    }
+
     pub fn median_us(&self) -> Option<f64> {
         stats::median(self.samples.iter().map(|s| s.us_per_step))
     }
     pub fn median_of(&self, f: impl Fn(&Sample) -> f64) -> Option<f64> {
         stats::median(self.samples.iter().map(f))
-    }
-}
-
-/// Everything resolved from the flags.
-pub struct Plan {
-    pub agents: Vec<usize>,
-    pub t_end_s: f64,
-    /// `--agents-per-process` (each N hosts at most N per process).
-    pub agents_per_process: usize,
-    /// Runs per measurement (with `repeat_auto`, the least).
-    pub repeat: usize,
-    /// More runs where they are short ([`auto_repeats`]).
-    pub repeat_auto: bool,
-    pub modes: Vec<Mode>,
-    /// The policy of the main rows per N (`auto` resolved as `swarm run` resolves it: by N and
-    /// the CPUs), in the order of `agents`.
-    pub main_policies: Vec<Policy>,
-    pub sweep: bool,
-    pub spin_sweep: Vec<u64>,
-    pub topology: Option<String>,
-    pub timeout_s: Option<f64>,
-    pub cpus: usize,
-    pub dt_s: f64,
-}
-
-const MAX_AGENTS: usize = 1000;
-
-fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
-    let bad = |m: String| Err(Failure::input(m));
-    let mut agents = a.agents.clone();
-    agents.sort_unstable();
-    agents.dedup();
-    if agents.is_empty() || agents.iter().any(|&n| n == 0 || n > MAX_AGENTS) {
-        return bad(format!(
-            "--agents: every N must be in 1..={MAX_AGENTS} (got {:?})",
-            a.agents
-        ));
-    }
-    let t_end_s = a.t_end.unwrap_or(if a.quick { 1.0 } else { 30.0 });
-    if !(t_end_s.is_finite() && t_end_s > 0.0) {
-        return bad(format!("--t-end must be a positive number of seconds (got {t_end_s})"));
-    }
-    let repeat = a.repeat.unwrap_or(if a.quick { 1 } else { AUTO_REPEATS_MIN });
-    let repeat_auto = a.repeat.is_none() && !a.quick;
-    if repeat == 0 {
-        return bad("--repeat must be at least 1".into());
-    }
-    if a.agents_per_process == 0 {
-        return bad("--agents-per-process must be at least 1".into());
-    }
-    if let Some(t) = a.timeout {
-        if !(t.is_finite() && t > 0.0) {
-            return bad(format!("--timeout must be a positive number of seconds (got {t})"));
-        }
-    }
-    if let Some(t) = &a.topology {
-        match t.parse::<dstc_core::scenario::TopologyKind>() {
-            Ok(dstc_core::scenario::TopologyKind::Edges | dstc_core::scenario::TopologyKind::Matrix) => {
-                return bad(format!("--topology {t}: edges and matrix need a scenario file"));
-            }
-            Ok(_) => {}
-            Err(e) => return bad(format!("--topology: {e}")),
-        }
-    }
-    let mut modes = a.modes.clone();
-    modes.sort_unstable();
-    modes.dedup();
-    if modes.is_empty() {
-        return bad("--modes: nothing to measure".into());
-    }
-    // Every case must resolve (graph connected for that N, horizon ≥ one step) before anything
-    // runs for minutes.
-    let mut dt_s = 0.005;
-    for &n in &agents {
-        let topo = a.topology.clone().or_else(|| (n != 3).then(|| "ring".to_string()));
-        let r = measure::resolve(n, t_end_s, topo.as_deref())?;
-        if r.steps == 0 {
-            return bad(format!(
-                "--t-end {t_end_s} is shorter than one step ({} s)",
-                r.scenario.dt
-            ));
-        }
-        dt_s = r.scenario.dt;
-    }
-    let cpus = dstc_node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
-    let main_policies = agents
-        .iter()
-        .map(|&n| Policy::from_flags(a.placement, a.wait, a.spin_us, n, cpus))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(Failure::input)?;
-    let mut spin_sweep = a.spin_sweep.clone();
-    spin_sweep.sort_unstable();
-    spin_sweep.dedup();
-    if let Some(&us) = spin_sweep
-        .iter()
-        .find(|&&us| !(1..=crate::run::MAX_SPIN_US).contains(&us))
-    {
-        return bad(format!(
-            "--spin-sweep {us}: every budget must be in 1..={} µs",
-            crate::run::MAX_SPIN_US
-        ));
-    }
-    Ok(Plan {
-        agents,
-        t_end_s,
-        agents_per_process: a.agents_per_process,
-        repeat,
-        repeat_auto,
-        modes,
-        main_policies,
-        sweep: a.policy_sweep,
-        spin_sweep,
-        topology: a.topology.clone(),
-        timeout_s: a.timeout,
-        cpus,
-        dt_s,
-    })
-}
-
-/// The fewest and the most runs per measurement of the default `--repeat`.
-const AUTO_REPEATS_MIN: usize = 3;
-const AUTO_REPEATS_MAX: usize = 15;
-/// The wall time the default `--repeat` spends per measurement, at most (unless 3 runs take
-/// longer): at N = 3 a 30 s run is over in ≈ 0.3 s and a median of 3 still moves by ±10 %.
-const AUTO_REPEATS_BUDGET_S: f64 = 6.0;
-
-/// Runs per measurement when the slowest run of the first round took `wall_s`.
-fn auto_repeats(wall_s: f64) -> usize {
-    if !(wall_s.is_finite() && wall_s > 0.0) {
-        return AUTO_REPEATS_MIN;
-    }
-    ((AUTO_REPEATS_BUDGET_S / wall_s).floor() as usize).clamp(AUTO_REPEATS_MIN, AUTO_REPEATS_MAX)
-}
-
-/// The rounds of one measurement: `--repeat K`, or by default as many as [`auto_repeats`]
-/// gives once the first round's slowest run is known.
-struct Rounds<'p> {
-    plan: &'p Plan,
-    done: usize,
-    total: usize,
-}
-
-impl<'p> Rounds<'p> {
-    fn new(plan: &'p Plan) -> Self {
-        Self {
-            plan,
-            done: 0,
-            total: plan.repeat,
-        }
-    }
-
-    fn more(&self) -> bool {
-        self.done < self.total
-    }
-
-    /// Ends a round whose slowest run took `slowest_wall_s`.
-    fn end(&mut self, slowest_wall_s: f64) {
-        if self.done == 0 && self.plan.repeat_auto {
-            self.total = auto_repeats(slowest_wall_s);
-        }
-        self.done += 1;
-    }
-}
-
-/// The deadline of one run: start-up (60 s covers N = 1000 node creation) plus 50 ms per step
-/// and 0.5 ms per step and UAV — 10–30× the slowest policy measured.
-fn deadline(p: &Plan, n: usize, steps: u64) -> Duration {
-    match p.timeout_s {
-        Some(t) => Duration::from_secs_f64(t),
-        None => Duration::from_secs_f64(60.0 + steps as f64 * (0.05 + 0.0005 * n as f64)),
     }
 }
 
@@ -359,7 +214,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     if a.floor_run {
         return floor::run(a);
     }
-    let p = plan(a)?;
+    let p = plan::plan(a)?;
     // The binaries are checked before the first minute of measuring, not after: the floors
     // run the multi-process run's.
     if p.modes.iter().any(|m| *m != Mode::InProcess) {
@@ -372,149 +227,22 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     // Ctrl-C: the running child is stopped and reaped (it is in its own process group, so the
     // terminal's SIGINT reaches only us), then we stop.
     crate::child::ctrl_c();
-
-    let machine = report::Machine::probe(p.cpus);
+    let machine = machine::Machine::probe(p.cpus);
     eprintln!(
         "swarm bench: N = {:?}, {} s simulated ({} steps), {} run(s) per measurement, on {} ({} CPUs), load {:.2}, wake-up round trip {}",
         p.agents,
         p.t_end_s,
         (p.t_end_s / p.dt_s).round(),
-        report::repeat_text(&p),
+        plan::repeat_text(&p),
         machine.cpu_model,
         p.cpus,
         machine.load_start[0],
-        report::switch_text(&machine.switch_start),
+        table::switch_text(&machine.switch_start),
     );
-    let mut results: Vec<Measurement> = Vec::new();
-    let mut interrupted = None;
-    'outer: for (&n, &main) in p.agents.iter().zip(&p.main_policies) {
-        let topo = p.topology.clone();
-        let r = measure::resolve(n, p.t_end_s, topo.as_deref().or((n != 3).then_some("ring")))?;
-        let case = Case {
-            agents: n,
-            t_end_s: p.t_end_s,
-            topology: topo,
-            steps: r.steps,
-            deadline: deadline(&p, n, r.steps),
-            agents_per_process: p.agents_per_process.min(n),
-        };
-        if p.modes.contains(&Mode::InProcess) {
-            let mut m = Measurement {
-                mode: Mode::InProcess,
-                agents: n,
-                agents_per_process: None,
-                policy: None,
-                main: true,
-                samples: vec![],
-                failures: vec![],
-            };
-            let mut rounds = Rounds::new(&p);
-            while rounds.more() {
-                if let Err(f) = record(&mut m, measure::in_process(&case)) {
-                    interrupted = Some(f);
-                    results.push(m);
-                    break 'outer;
-                }
-                rounds.end(m.samples.last().map_or(f64::NAN, |s| s.wall_s));
-            }
-            results.push(m);
-        }
-        let mut candidates = vec![main];
-        if p.sweep {
-            let spin_us = match main.wait {
-                policy::Wait::Spin(us) => us,
-                policy::Wait::Block => crate::run::auto_spin_us(n, p.cpus.max(2)),
-            };
-            candidates.extend(Policy::all(spin_us));
-        }
-        candidates.extend(p.spin_sweep.iter().map(|&us| main.with_wait(policy::Wait::Spin(us))));
-        let mut policies: Vec<Policy> = Vec::new();
-        for q in candidates {
-            if !policies.contains(&q) {
-                policies.push(q);
-            }
-        }
-        // (floor, multi-process, the stock-iceoryx2 floor (main policy only), broadcast rate of
-        // the floors) per policy.
-        let mut per: Vec<(Measurement, Measurement, Option<Measurement>, u64)> = policies
-            .iter()
-            .map(|&pol| {
-                let floor = Measurement {
-                    mode: Mode::Floor,
-                    agents: n,
-                    agents_per_process: Some(case.agents_per_process),
-                    policy: Some(pol),
-                    main: pol == main,
-                    samples: vec![],
-                    failures: vec![],
-                };
-                let multi = Measurement {
-                    mode: Mode::MultiProcess,
-                    ..floor.clone()
-                };
-                let socket = (pol == main && p.modes.contains(&Mode::FloorSocket)).then(|| Measurement {
-                    mode: Mode::FloorSocket,
-                    ..floor.clone()
-                });
-                (floor, multi, socket, 0)
-            })
-            .collect();
-        // Interleaved round by round, so a change of load during the measurement hits every
-        // policy and both modes alike. The multi-process run goes first: the floor then
-        // carries as many broadcasts per step as it really had (none if it is not measured).
-        let mut rounds = Rounds::new(&p);
-        'rounds: while rounds.more() {
-            for (floor, multi, socket, every) in per.iter_mut() {
-                let pol = multi.policy.unwrap_or(main);
-                if p.modes.contains(&Mode::MultiProcess) {
-                    let res = record(multi, measure::multi_process(&case, pol, &scratch));
-                    if let Some(s) = multi.samples.last() {
-                        *every = measure::broadcast_every(n, case.steps, s.broadcast_samples.unwrap_or(0));
-                    }
-                    if let Err(f) = res {
-                        interrupted = Some(f);
-                        break 'rounds;
-                    }
-                }
-                let floors = [
-                    Some(&mut *floor).filter(|_| p.modes.contains(&Mode::Floor)),
-                    socket.as_mut(),
-                ];
-                for m in floors.into_iter().flatten() {
-                    if let Err(f) = record(m, measure::floor(&case, pol, *every, m.mode, &scratch)) {
-                        interrupted = Some(f);
-                        break 'rounds;
-                    }
-                }
-            }
-            let slowest = per
-                .iter()
-                .flat_map(|(f, m, so, _)| {
-                    f.samples
-                        .iter()
-                        .chain(&m.samples)
-                        .chain(so.iter().flat_map(|x| &x.samples))
-                })
-                .map(|s| s.wall_s)
-                .fold(f64::NAN, f64::max);
-            rounds.end(slowest);
-        }
-        for (floor, multi, socket, _) in per {
-            for m in [Some(floor), Some(multi), socket].into_iter().flatten() {
-                if !m.samples.is_empty() || !m.failures.is_empty() {
-                    results.push(m);
-                }
-            }
-        }
-        if interrupted.is_some() {
-            break 'outer;
-        }
-    }
+    let (results, interrupted) = measure_all(&p, &scratch)?;
     let _ = std::fs::remove_dir_all(&scratch);
-    let machine = machine.finish();
-    let rep = report::Report::new(&p, machine, results);
-    let text = rep.table();
-    print!("{text}");
+    let rep = report::Report::new(&p, machine.finish(), results);
+    print!("{}", rep.table());
     rep.write(&staged.tmp)?;
     plot::render(&rep, &staged.tmp)?;
     let dir = staged.commit()?;
@@ -532,37 +260,25 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-/// Adds a run's result to `m` and logs it; a failed run is recorded and the bench goes on, an
-/// interruption stops it (returned as the error).
-fn record(m: &mut Measurement, r: Result<Sample, Failure>) -> Result<(), Failure> {
-    let policy = m.policy.map(|p| p.label()).unwrap_or_else(|| "-".into());
-    match r {
-        Ok(s) => {
-            // Too short a run for /proc/stat to tell (NaN): say so, not "NaN".
-            let others = if s.other_cores.is_finite() {
-                format!("{:.2} cores", s.other_cores)
-            } else {
-                "- (run too short to tell)".into()
-            };
-            eprintln!(
-                "  {:<13} N = {:<4} {:<18} {:>10.1} µs/step  load {:.1}, other processes {others}",
-                m.mode.name(),
-                m.agents,
-                policy,
-                s.us_per_step,
-                s.load1,
-            );
-            m.samples.push(s);
-            Ok(())
-        }
-        Err(f) if f.is_interrupted() => Err(f),
-        Err(f) => {
-            let e = f.to_string();
-            eprintln!("  {:<13} N = {:<4} {:<18} FAILED: {e}", m.mode.name(), m.agents, policy);
-            m.failures.push(e);
-            Ok(())
+/// Every N of the plan in turn; what was measured, and the interruption that stopped it early.
+fn measure_all(p: &Plan, scratch: &Path) -> Result<(Vec<Measurement>, Option<Failure>), Failure> {
+    let mut results: Vec<Measurement> = Vec::new();
+    for (&n, &main) in p.agents.iter().zip(&p.main_policies) {
+        let topo = p.topology.clone();
+        let r = measure::resolve(n, p.t_end_s, topo.as_deref().or((n != 3).then_some("ring")))?;
+        let case = Case {
+            agents: n,
+            t_end_s: p.t_end_s,
+            topology: topo,
+            steps: r.steps,
+            deadline: plan::deadline(p, n, r.steps),
+            agents_per_process: p.agents_per_process.min(n),
+        };
+        if let Err(f) = sweep::measure(p, &case, main, scratch, &mut results) {
+            return Ok((results, Some(f)));
         }
     }
+    Ok((results, None))
 }
 
 /// `runs/bench-<UTC timestamp>`.
@@ -572,19 +288,4 @@ fn default_dir() -> PathBuf {
         .replace([':', '-'], "")
         .replace('T', "-");
     PathBuf::from("runs").join(format!("bench-{}", stamp.trim_end_matches('Z')))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn short_runs_get_more_repeats_within_bounds() {
-        assert_eq!(auto_repeats(0.2), AUTO_REPEATS_MAX);
-        assert_eq!(auto_repeats(1.0), 6);
-        assert_eq!(auto_repeats(2.5), AUTO_REPEATS_MIN);
-        assert_eq!(auto_repeats(60.0), AUTO_REPEATS_MIN);
-        assert_eq!(auto_repeats(f64::NAN), AUTO_REPEATS_MIN);
-        assert_eq!(auto_repeats(0.0), AUTO_REPEATS_MIN);
-    }
 }
