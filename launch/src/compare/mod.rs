@@ -3,31 +3,30 @@
 //! accuracy), the value of communication, a stronger disturbance, and the paper's Tables 2–3
 //! beside ours — report.md, tables.json, figures/. See docs/compare.md.
 
+mod figs;
 mod paper;
 mod plan;
 mod report_md;
+mod results;
 mod runs;
 mod tables;
 mod traj;
 mod tune;
 
-use std::collections::BTreeMap;
-use std::ffi::OsString;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use clap::Args;
 use dstc_core::scenario::Scenario;
-use dstc_core::trigger::{Entry, Registry};
-use dstc_rundir::output::Summary;
+use dstc_core::trigger::Registry;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::outdir;
 use crate::{Failure, ResultExt};
 use plan::Plan;
-use tables::{Baseline, RunResult, RunRow, Set, Tables};
+use tables::{Set, Tables};
 
 #[derive(Debug, Args)]
 pub struct CompareArgs {
@@ -112,10 +111,9 @@ fn command_line(a: &CompareArgs, out: &Path) -> String {
     c + &format!(" --out {}", out.display())
 }
 
-/// Runs the comparison into a staged directory; returns the stdout table and the directory.
-fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failure> {
-    let wall = Instant::now();
-    check_args(a)?;
+/// The scenario compared (`--scenario`, or the paper's) and the file it came from, checked
+/// for a comparison: it must run across processes, `--jobs` at a time.
+fn load_base(a: &CompareArgs) -> Result<(Scenario, Option<PathBuf>), Failure> {
     let (base, base_file) = match &a.scenario {
         Some(p) => {
             let s = Scenario::load(p).or_input()?;
@@ -125,8 +123,8 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         None => (Scenario::default(), None),
     };
     let resolved = base.resolve().or_input()?;
-    // Every mechanism runs across processes, `--jobs` at a time: refuse a swarm that cannot,
-    // before the in-process tuning spends minutes on it.
+    // Refuse a swarm that cannot run across processes before the in-process tuning spends
+    // minutes on it.
     crate::limits::check_memory(base.agents, a.jobs, crate::limits::available_memory_bytes())?;
     crate::limits::fit_open_files(
         &resolved.graph,
@@ -139,6 +137,25 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
             "comm_delay_steps = 0 cannot run across processes (compare runs every mechanism multi-process)",
         ));
     }
+    Ok((base, base_file))
+}
+
+fn create_dirs(dirs: &[&Path]) -> Result<(), Failure> {
+    for d in dirs {
+        std::fs::create_dir_all(d).run_context(|| format!("creating {}", d.display()))?;
+    }
+    Ok(())
+}
+
+fn interrupted() -> Failure {
+    Failure::interrupted("interrupted; no comparison written")
+}
+
+/// Runs the comparison into a staged directory; returns the stdout table and the directory.
+fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failure> {
+    let wall = Instant::now();
+    check_args(a)?;
+    let (base, base_file) = load_base(a)?;
     let focus = tune::focus_uav(base.agents) - 1;
     let target = a
         .out
@@ -146,82 +163,28 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         .unwrap_or_else(|| outdir::default_dir("compare", &base.name));
     let staged = outdir::stage(&target)?;
     let stop = crate::child::ctrl_c();
-    let interrupted = || Failure::interrupted("interrupted; no comparison written");
 
     // 1. The fair baseline, in-process: DSTCM's accuracy is the target.
     let reg = Registry::builtin();
-    let lookup = |m: &str| reg.lookup(m).or_input();
     pb.set_message("tuning the weights in-process");
     let t_tune = Instant::now();
-    let reference = tune::evaluate(&tune::with(&base, lookup(REFERENCE)?, None)?)?;
-    if let Some(t) = reference.diverged_at_s {
-        return Err(Failure::run(format!(
-            "DSTCM diverges on scenario {} at t = {t:.3} s; there is no accuracy to match",
-            base.name
-        )));
-    }
-    let goal = tune::Target {
-        reference: &reference.metrics[focus],
+    let tunings = tune::tune_all(
+        reg,
+        &base,
+        reg.lookup(REFERENCE).or_input()?,
         focus,
-        tolerance: a.tolerance_pct / 100.0,
-    };
-    let tunings: Vec<tune::Tuning> = std::thread::scope(|sc| {
-        let hs: Vec<_> = reg
-            .tunable()
-            .map(|m: &Entry| {
-                let (base, goal) = (&base, &goal);
-                sc.spawn(move || tune::tune(base, m, goal, stop))
-            })
-            .collect();
-        hs.into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(Failure::run("the tuning thread panicked")))
-            })
-            .collect::<Result<Vec<_>, _>>()
-    })?;
+        a.tolerance_pct / 100.0,
+        stop,
+    )?;
     if stop.load(Ordering::SeqCst) {
         return Err(interrupted());
     }
 
     // 2. The plan: every mechanism, the tuned baselines, the stronger disturbance.
-    let sdir = staged.tmp.join("scenarios");
-    let rdir = staged.tmp.join("runs");
-    let logs = staged.tmp.join("logs");
-    for d in [&sdir, &rdir, &logs] {
-        create_dir(d)?;
-    }
+    let [sdir, rdir, logs] = ["scenarios", "runs", "logs"].map(|d| staged.tmp.join(d));
+    create_dirs(&[&sdir, &rdir, &logs])?;
     let (plans, disturbance) = plan::plan_runs(reg, &base, base_file.as_deref(), &tunings, a.disturbance_scale, &sdir)?;
-    let jobs: Vec<runs::Job> = plans
-        .iter()
-        .map(|p| {
-            let out = rdir.join(&p.name);
-            // A 10 s step deadline: a loaded machine must not fail a run (the launcher still
-            // notices a dead process at once, by reaping it).
-            let mut args: Vec<OsString> = [
-                "run",
-                "--mechanism",
-                p.mechanism,
-                "--quiet",
-                "--step-timeout-ms",
-                "10000",
-                "--out",
-            ]
-            .map(OsString::from)
-            .into();
-            args.push(out.clone().into());
-            if let Some(f) = &p.scenario_file {
-                args.push("--scenario".into());
-                args.push(f.clone().into());
-            }
-            runs::Job {
-                name: p.name.clone(),
-                args,
-                out,
-                may_diverge: p.set == Set::Disturbance,
-            }
-        })
-        .collect();
+    let jobs: Vec<runs::Job> = plans.iter().map(|p| plan::job(p, &rdir)).collect();
 
     // 3. The runs, across processes.
     pb.set_length(jobs.len() as u64);
@@ -233,140 +196,24 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
 
     // 4. Figures (two threads) while this thread reads the runs.
     pb.set_message("figures and trajectories");
-    let figdir = staged.tmp.join("figures");
-    create_dir(&figdir)?;
-    let run_dir = |n: &str| rdir.join(n);
-    let compare_runs: Vec<(String, PathBuf)> = plans
-        .iter()
-        .filter(|p| p.set == Set::Paper)
-        .map(|p| (p.name.clone(), run_dir(&p.name)))
-        .collect();
-    let x8_dstcm = plans
-        .iter()
-        .zip(&done)
-        .find(|(p, d)| {
-            p.set == Set::Disturbance && !p.tuned && p.mechanism == REFERENCE && d.ended == runs::Ended::Completed
-        })
-        .map(|(p, _)| {
-            (
-                run_dir(&p.name),
-                disturbance.as_ref().map(|d| d.scenario.clone()).unwrap_or_default(),
-            )
-        });
-    let (fig_a, fig_b, results) = std::thread::scope(|sc| {
-        let fa = sc.spawn(|| -> Result<(), Failure> {
-            crate::figures::render_run(&run_dir("dstcm"), &staged.tmp.join(".fig-run"))?;
-            if let Some((dir, stem)) = &x8_dstcm {
-                crate::figures::render_run(dir, &figdir.join(stem))?;
-            }
-            Ok(())
-        });
-        let fb =
-            sc.spawn(|| crate::figures::render_compare(&compare_runs, &staged.tmp.join(".fig-compare")).map(|_| ()));
-        let results = plans
-            .iter()
-            .zip(&done)
-            .map(|(p, d)| read_run(p, d, &run_dir(&p.name)))
-            .collect::<Result<Vec<_>, _>>();
-        let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), Failure>>| {
-            h.join()
-                .unwrap_or_else(|_| Err(Failure::run("figures: the rendering thread panicked")))
-        };
-        (join(fa), join(fb), results)
-    });
-    let results = results?;
-    if stop.load(Ordering::SeqCst) {
-        return Err(interrupted());
-    }
-    for r in [fig_a, fig_b] {
-        match r {
-            Ok(()) => {}
-            Err(f) if f.is_interrupted() => return Err(f),
-            Err(f) => {
-                // A run directory the figures cannot read is our own run's fault, not the input's.
-                let mut f = f.context("figures failed");
-                f.kind = crate::Kind::Run;
-                return Err(f);
-            }
-        }
-    }
-    gather_figures(&staged.tmp.join(".fig-run"), &figdir, "")?;
-    gather_figures(&staged.tmp.join(".fig-compare"), &figdir, "compare-")?;
-    let figs = report_md::Figures {
-        main: pngs(&figdir, "figures")?,
-        disturbance: x8_dstcm
-            .as_ref()
-            .map(|(_, stem)| pngs(&figdir.join(stem), &format!("figures/{stem}")))
-            .transpose()?
-            .unwrap_or_default(),
-    };
+    let (results, figs) = read_with_figures(&staged.tmp, &rdir, &plans, &done, disturbance.as_ref(), stop)?;
 
     // 5. Tables, report.
-    let find = |n: &str| results.iter().find(|r| r.name == n);
-    let x8_ref = disturbance
-        .as_ref()
-        .and_then(|d| find(&format!("{}-dstcm", d.scenario)));
-    let mut rows = BTreeMap::new();
-    for r in &results {
-        let reference = match r.set {
-            Set::Paper => find("dstcm"),
-            Set::Disturbance => x8_ref,
-        };
-        let row = tables::run_row(r, focus, reference);
-        if !row.messages.counts_agree {
-            return Err(Failure::run(format!(
-                "the {} run's message counts disagree: sent {}, received {:?}, dropped {}, triggers {}",
-                r.name,
-                row.messages.broadcasts_sent,
-                row.messages.broadcasts_received_by_coordinator,
-                row.messages.broadcasts_dropped,
-                row.messages.triggers_total
-            )));
-        }
-        rows.insert(r.name.clone(), row);
-    }
-    let get = |n: &str| -> Result<&RunRow, Failure> { rows.get(n).ok_or_else(|| Failure::run(format!("no {n} run"))) };
-    let dstcm = get("dstcm")?;
-    let baseline = tunings
-        .iter()
-        .map(|t| {
-            let row = get(&format!("{}-tuned", t.mechanism))?;
-            Ok(Baseline {
-                mechanism: t.mechanism.clone(),
-                run: row.name.clone(),
-                parameter: t.parameter.clone(),
-                symbol: t.symbol.clone(),
-                weight: t.weight,
-                reached: t.reached,
-                broadcasts_sent: row.messages.broadcasts_sent,
-                dstcm_broadcasts_sent: dstcm.messages.broadcasts_sent,
-                messages_ratio: row.messages.broadcasts_sent as f64 / dstcm.messages.broadcasts_sent.max(1) as f64,
-                accuracy_ratio: row.accuracy_ratio,
-                monitoring_window: tables::monitoring_window(row),
-                dstcm_monitoring_window: tables::monitoring_window(dstcm),
-            })
-        })
-        .collect::<Result<Vec<_>, Failure>>()?;
-    let communication = Some(tables::communication(get("none")?, dstcm));
-    let command = command_line(a, &target);
+    let rows = results::rows(&results, focus, disturbance.as_ref())?;
     let mut t = Tables {
         scenario: base.name.clone(),
-        command,
+        command: command_line(a, &target),
         focus_uav: focus as u32 + 1,
         channels: dstc_core::CHANNELS,
         horizon_s: base.t_end,
         window_s: base.metrics.window_s,
         mechanisms: reg.names().map(String::from).collect(),
         order: plans.iter().map(|p| p.name.clone()).collect(),
-        runs: rows,
-        accuracy: tables::Accuracy {
-            measure: format!("UAV {}'s ITAE relative to DSTCM's, averaged over V, φ, θ, ψ", focus + 1),
-            reference: "dstcm".into(),
-            tolerance_pct: a.tolerance_pct,
-        },
+        accuracy: tables::Accuracy::of(focus, a.tolerance_pct),
         tuning: tunings.iter().map(|t| (t.mechanism.clone(), t.clone())).collect(),
-        baseline,
-        communication,
+        baseline: results::baselines(&tunings, &rows)?,
+        communication: Some(results::communication(&rows)?),
+        runs: rows,
         disturbance,
         paper: tables::PaperTables::new(),
         wall_s: 0.0,
@@ -377,85 +224,62 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
         },
     };
     t.wall_s = wall.elapsed().as_secs_f64();
-    let is_paper = base == Scenario::default();
-    write(&staged.tmp.join("report.md"), report_md::render(&t, &figs, is_paper))?;
-    let json = serde_json::to_string_pretty(&t).run_context(|| "cannot encode tables")?;
-    write(&staged.tmp.join("tables.json"), json + "\n")?;
-    let text = report_md::stdout_table(&t);
+    write_report(&staged.tmp, &t, &figs, base == Scenario::default())?;
     let dir = staged.commit()?;
-    Ok((text, dir))
+    Ok((report_md::stdout_table(&t), dir))
 }
 
-/// Reads a finished run's summary and trajectory.
-fn read_run(p: &Plan, d: &runs::Done, dir: &Path) -> Result<RunResult, Failure> {
-    let read =
-        |f: &str| std::fs::read_to_string(dir.join(f)).run_context(|| format!("the {} run: cannot read {f}", p.name));
-    let summary: Summary =
-        serde_json::from_str(&read("summary.json")?).run_context(|| format!("the {} run: summary.json", p.name))?;
-    // The adjacency and parameters of what the run actually ran.
-    let resolved = Scenario::from_toml(
-        &read("scenario.toml")?,
-        &dir.join("scenario.toml").display().to_string(),
-    )
-    .and_then(|s| s.resolve())
-    .run_context(|| format!("the {} run", p.name))?;
-    let traj = traj::analyse(&dir.join("trajectory.csv"), &resolved)?;
-    Ok(RunResult {
-        name: p.name.clone(),
-        mechanism: p.mechanism,
-        set: p.set,
-        sigma1: p.sigma1,
-        tuned: p.tuned,
-        summary,
-        traj,
-        wall_s: d.wall_s,
-        attempts: d.attempts,
+/// Reads every run (from `rdir`) while the figures render into `tmp`.
+fn read_with_figures(
+    tmp: &Path,
+    rdir: &Path,
+    plans: &[Plan],
+    done: &[runs::Done],
+    disturbance: Option<&tables::Disturbance>,
+    stop: &AtomicBool,
+) -> Result<(Vec<tables::RunResult>, report_md::Figures), Failure> {
+    let sources = figs::Sources {
+        tmp,
+        runs: rdir,
+        plans,
+        disturbed: disturbed_dstcm(plans, done, rdir, disturbance),
+        stop,
+    };
+    figs::render_while(&sources, || {
+        let read = plans
+            .iter()
+            .zip(done)
+            .map(|(p, d)| results::read_run(p, d, &rdir.join(&p.name)));
+        read.collect()
     })
 }
 
-/// Moves the files rendered into `from` into `to` (prefixing `prefix` on a name clash), then
-/// removes `from`.
-fn gather_figures(from: &Path, to: &Path, prefix: &str) -> Result<(), Failure> {
-    let Ok(entries) = std::fs::read_dir(from) else {
-        return Ok(());
+/// The DSTCM run under the stronger disturbance, if it completed, and its figures' stem.
+fn disturbed_dstcm(
+    plans: &[Plan],
+    done: &[runs::Done],
+    rdir: &Path,
+    disturbance: Option<&tables::Disturbance>,
+) -> Option<(PathBuf, String)> {
+    plans
+        .iter()
+        .zip(done)
+        .find(|(p, d)| {
+            p.set == Set::Disturbance && !p.tuned && p.mechanism == REFERENCE && d.ended == runs::Ended::Completed
+        })
+        .map(|(p, _)| {
+            let stem = disturbance.map(|d| d.scenario.clone()).unwrap_or_default();
+            (rdir.join(&p.name), stem)
+        })
+}
+
+/// report.md and tables.json into `dir`.
+fn write_report(dir: &Path, t: &Tables, figs: &report_md::Figures, is_paper: bool) -> Result<(), Failure> {
+    let write = |name: &str, text: String| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).run_context(|| format!("writing {}", path.display()))
     };
-    for e in entries {
-        let e = e.run_context(|| format!("listing {}", from.display()))?;
-        let name = e.file_name();
-        let mut dest = to.join(&name);
-        if dest.exists() {
-            dest = to.join(format!("{prefix}{}", name.to_string_lossy()));
-        }
-        std::fs::rename(e.path(), &dest)
-            .run_context(|| format!("moving {} to {}", e.path().display(), dest.display()))?;
-    }
-    std::fs::remove_dir_all(from).run_context(|| format!("removing {}", from.display()))
-}
-
-fn create_dir(d: &Path) -> Result<(), Failure> {
-    std::fs::create_dir_all(d).run_context(|| format!("creating {}", d.display()))
-}
-
-fn write(path: &Path, text: String) -> Result<(), Failure> {
-    std::fs::write(path, text).run_context(|| format!("writing {}", path.display()))
-}
-
-/// The PNGs of `dir`, sorted, as `<rel>/<file>`.
-fn pngs(dir: &Path, rel: &str) -> Result<Vec<String>, Failure> {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return Ok(vec![]);
-    };
-    let mut out = Vec::new();
-    for e in entries {
-        let name = e
-            .run_context(|| format!("listing {}", dir.display()))?
-            .file_name()
-            .to_string_lossy()
-            .into_owned();
-        if name.ends_with(".png") {
-            out.push(format!("{rel}/{name}"));
-        }
-    }
-    out.sort();
-    Ok(out)
+    write("report.md", report_md::render(t, figs, is_paper))?;
+    let json = serde_json::to_string_pretty(t).run_context(|| "cannot encode tables")?;
+    write("tables.json", json + "\n")
 }

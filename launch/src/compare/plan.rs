@@ -1,11 +1,13 @@
 //! The runs of a comparison: every registered mechanism, each tuned baseline (a mechanism with
 //! a tunable weight at the value the search found), and the same under a stronger disturbance.
 
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
 use dstc_core::scenario::Scenario;
 use dstc_core::trigger::{Entry, Registry};
 
+use super::runs::Job;
 use super::tables::{self, Set};
 use super::tune::{self, Tuning};
 use crate::{Failure, ResultExt};
@@ -19,6 +21,35 @@ pub struct Plan {
     pub sigma1: f64,
     pub tuned: bool,
     pub scenario_file: Option<PathBuf>,
+}
+
+/// The child `swarm run` of `p`, writing its run directory under `rdir`.
+pub fn job(p: &Plan, rdir: &Path) -> Job {
+    let out = rdir.join(&p.name);
+    // A 10 s step deadline: a loaded machine must not fail a run (the launcher still notices a
+    // dead process at once, by reaping it).
+    let mut args: Vec<OsString> = [
+        "run",
+        "--mechanism",
+        p.mechanism,
+        "--quiet",
+        "--step-timeout-ms",
+        "10000",
+        "--out",
+    ]
+    .map(OsString::from)
+    .into();
+    args.push(out.clone().into());
+    if let Some(f) = &p.scenario_file {
+        args.push("--scenario".into());
+        args.push(f.clone().into());
+    }
+    Job {
+        name: p.name.clone(),
+        args,
+        out,
+        may_diverge: p.set == Set::Disturbance,
+    }
 }
 
 /// The scenario with every disturbance scaled by `k`.

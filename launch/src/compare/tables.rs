@@ -138,6 +138,17 @@ pub struct Accuracy {
     pub tolerance_pct: f64,
 }
 
+impl Accuracy {
+    /// UAV `focus + 1`'s ITAE against DSTCM's, within `tolerance_pct`.
+    pub fn of(focus: usize, tolerance_pct: f64) -> Self {
+        Self {
+            measure: format!("UAV {}'s ITAE relative to DSTCM's, averaged over V, φ, θ, ψ", focus + 1),
+            reference: "dstcm".into(),
+            tolerance_pct,
+        }
+    }
+}
+
 /// A mechanism with a tunable weight (DETCM, SETCM: σ₁) at the value that matches DSTCM's
 /// accuracy.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -11,7 +11,7 @@ use dstc_core::metrics::{ChannelMetrics, SwarmMetrics};
 use dstc_core::model::{Controls, UavState};
 use dstc_core::scenario::Scenario;
 use dstc_core::sim::{Outcome, StepSink};
-use dstc_core::trigger::{Entry, MechanismName, Toward};
+use dstc_core::trigger::{Entry, MechanismName, Registry, Toward};
 use dstc_core::tuning::{self, accuracy_ratio, rmse_spread, Candidate};
 use dstc_protocol::run_in_process;
 use serde::Serialize;
@@ -191,6 +191,45 @@ pub fn weight_of(s: &Scenario, m: &Entry) -> Result<f64, Failure> {
     s.weight(m)
         .or_input()?
         .ok_or_else(|| Failure::input(format!("{} declares no tunable weight", m.name())))
+}
+
+/// Tunes every mechanism of `reg` that declares a weight, each on a thread of its own, to the
+/// accuracy of `reference` on `base` (UAV `focus + 1`'s ITAE within `tolerance`).
+pub fn tune_all(
+    reg: &Registry,
+    base: &Scenario,
+    reference: &Entry,
+    focus: usize,
+    tolerance: f64,
+    stop: &AtomicBool,
+) -> Result<Vec<Tuning>, Failure> {
+    let reference = evaluate(&with(base, reference, None)?)?;
+    if let Some(t) = reference.diverged_at_s {
+        return Err(Failure::run(format!(
+            "DSTCM diverges on scenario {} at t = {t:.3} s; there is no accuracy to match",
+            base.name
+        )));
+    }
+    let goal = Target {
+        reference: &reference.metrics[focus],
+        focus,
+        tolerance,
+    };
+    std::thread::scope(|sc| {
+        let hs: Vec<_> = reg
+            .tunable()
+            .map(|m: &Entry| {
+                let goal = &goal;
+                sc.spawn(move || tune(base, m, goal, stop))
+            })
+            .collect();
+        hs.into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(Failure::run("the tuning thread panicked")))
+            })
+            .collect()
+    })
 }
 
 /// Finds the value of `mechanism`'s declared weight from which on, toward more messages, it
