@@ -11,6 +11,8 @@ mod multi;
 mod outdir;
 mod run;
 mod runs;
+#[cfg(test)]
+mod testing;
 
 use std::process::ExitCode;
 

@@ -77,6 +77,25 @@ impl<'a> RunSet<'a> {
         labels.join(" / ")
     }
 
+    /// Each run with its focus UAV's trace (a run without one is skipped).
+    fn focused(&self) -> impl Iterator<Item = (&Entry<'a>, &Trace)> {
+        self.runs.iter().filter_map(|e| e.focus().map(|u| (e, u)))
+    }
+
+    /// The focus UAV's curve of column `col` in every run, in the run's colour (wider first),
+    /// labelled `label(run)`.
+    fn focus_curves(&self, col: &str, label: impl Fn(&Entry) -> String) -> Vec<Curve<'_>> {
+        let n = self.runs.len();
+        self.runs
+            .iter()
+            .enumerate()
+            .filter_map(|(k, e)| {
+                let u = e.focus()?;
+                Some(Curve::new(u.s(col), e.color, &label(e)).width(style::stacked_width(k, n)))
+            })
+            .collect()
+    }
+
     /// Zoom start per channel: the prescribed time of the first run.
     fn zoom_from(&self) -> [f64; 4] {
         [0, 1, 2, 3].map(|c| self.runs.first().map_or(0.0, |e| e.run.t_f(c)))
@@ -97,17 +116,7 @@ pub fn fig10<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &RunSet) -> D
         y_name: "e",
     };
     tracking::error_grid(root, &g, |c| {
-        let col = format!("e_{}", CHANNELS[c]);
-        let n = s.runs.len();
-        let lines = s
-            .runs
-            .iter()
-            .enumerate()
-            .filter_map(|(k, e)| {
-                e.focus()
-                    .map(|u| Curve::new(u.s(&col), e.color, e.label).width(style::stacked_width(k, n)))
-            })
-            .collect();
+        let lines = s.focus_curves(&format!("e_{}", CHANNELS[c]), |e| e.label.to_string());
         (lines, Vec::new())
     })
 }
@@ -128,19 +137,11 @@ pub fn transformed<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &RunSet
     tracking::error_grid(root, &g, |c| {
         let ch = CHANNELS[c];
         let mut lines = Vec::new();
-        for e in &s.runs {
-            if let Some(u) = e.focus() {
-                lines.push(Curve::new(u.s(&format!("U_{ch}")), e.color, "").dashed());
-                lines.push(Curve::new(u.s(&format!("L_{ch}")), e.color, "").dashed());
-            }
+        for (e, u) in s.focused() {
+            lines.push(Curve::new(u.s(&format!("U_{ch}")), e.color, "").dashed());
+            lines.push(Curve::new(u.s(&format!("L_{ch}")), e.color, "").dashed());
         }
-        let n = s.runs.len();
-        for (k, e) in s.runs.iter().enumerate() {
-            if let Some(u) = e.focus() {
-                let label = format!("{} (L, U dashed)", e.label);
-                lines.push(Curve::new(u.s(&format!("E_{ch}")), e.color, &label).width(style::stacked_width(k, n)));
-            }
-        }
+        lines.extend(s.focus_curves(&format!("E_{ch}"), |e| format!("{} (L, U dashed)", e.label)));
         (lines, Vec::new())
     })
 }
@@ -173,12 +174,7 @@ fn focus_panels<DB: DrawingBackend>(
         if let (Some(cmd), Some(u)) = (&command, s.runs.first().and_then(|e| e.focus())) {
             lines.push(Curve::new(u.s(cmd), BLACK, "command").dashed());
         }
-        let n = s.runs.len();
-        for (k, e) in s.runs.iter().enumerate() {
-            if let Some(u) = e.focus() {
-                lines.push(Curve::new(u.s(&col), e.color, e.label).width(style::stacked_width(k, n)));
-            }
-        }
+        lines.extend(s.focus_curves(&col, |e| e.label.to_string()));
         TimePanel {
             caption: &caption,
             y_label: &unit,
@@ -251,14 +247,11 @@ pub fn instants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &RunSet) -
     focus_grid(root, s, "broadcast instants per run (cf. Fig. 8)", |area, pos| {
         let c = PAPER_ORDER[pos];
         let rows: Vec<RasterRow> = s
-            .runs
-            .iter()
-            .filter_map(|e| {
-                e.focus().map(|u| RasterRow {
-                    label: format!("{} ({})", e.label, u.triggers[c].len()),
-                    color: e.color,
-                    events: &u.triggers[c],
-                })
+            .focused()
+            .map(|(e, u)| RasterRow {
+                label: format!("{} ({})", e.label, u.triggers[c].len()),
+                color: e.color,
+                events: &u.triggers[c],
             })
             .collect();
         let caption = format!("{} — {}", style::channel_caption(pos, c), SIGNAL[c].1);
@@ -271,23 +264,20 @@ pub fn intervals<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &RunSet) 
     focus_grid(root, s, "inter-event intervals per run (cf. Fig. 9)", |area, pos| {
         let c = PAPER_ORDER[pos];
         let series: Vec<IntervalSeries> = s
-            .runs
-            .iter()
-            .filter_map(|e| {
-                e.focus().map(|u| {
-                    let points = triggers::intervals(&u.triggers[c]);
-                    let label = if points.is_empty() {
-                        format!("{} (≤ 1 broadcast, no interval)", e.label)
-                    } else {
-                        e.label.to_string()
-                    };
-                    IntervalSeries {
-                        label,
-                        color: e.color,
-                        points,
-                        stems: false,
-                    }
-                })
+            .focused()
+            .map(|(e, u)| {
+                let points = triggers::intervals(&u.triggers[c]);
+                let label = if points.is_empty() {
+                    format!("{} (≤ 1 broadcast, no interval)", e.label)
+                } else {
+                    e.label.to_string()
+                };
+                IntervalSeries {
+                    label,
+                    color: e.color,
+                    points,
+                    stems: false,
+                }
             })
             .collect();
         let caption = style::channel_caption(pos, c);

@@ -94,10 +94,7 @@ mod tests {
     use dstc_rundir::{Recorder, RunFiles};
 
     fn scratch(tag: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("swarm-figures-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+        crate::testing::scratch(&format!("figures-{tag}"))
     }
 
     /// A short in-process run written like `swarm run --in-process` writes it.
