@@ -1,6 +1,7 @@
 //! `swarm` — runs the DSTCM formation-control scenario in-process or across processes.
 
 mod bench;
+mod child;
 mod cli;
 mod compare;
 mod error;
@@ -10,6 +11,8 @@ mod multi;
 mod outdir;
 mod run;
 mod runs;
+#[cfg(test)]
+mod testing;
 
 use std::process::ExitCode;
 

@@ -1,11 +1,13 @@
 //! The runs of a comparison: every registered mechanism, each tuned baseline (a mechanism with
 //! a tunable weight at the value the search found), and the same under a stronger disturbance.
 
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
 use dstc_core::scenario::Scenario;
 use dstc_core::trigger::{Entry, Registry};
 
+use super::runs::Job;
 use super::tables::{self, Set};
 use super::tune::{self, Tuning};
 use crate::{Failure, ResultExt};
@@ -21,6 +23,35 @@ pub struct Plan {
     pub scenario_file: Option<PathBuf>,
 }
 
+/// The child `swarm run` of `p`, writing its run directory under `rdir`.
+pub fn job(p: &Plan, rdir: &Path) -> Job {
+    let out = rdir.join(&p.name);
+    // A 10 s step deadline: a loaded machine must not fail a run (the launcher still notices a
+    // dead process at once, by reaping it).
+    let mut args: Vec<OsString> = [
+        "run",
+        "--mechanism",
+        p.mechanism,
+        "--quiet",
+        "--step-timeout-ms",
+        "10000",
+        "--out",
+    ]
+    .map(OsString::from)
+    .into();
+    args.push(out.clone().into());
+    if let Some(f) = &p.scenario_file {
+        args.push("--scenario".into());
+        args.push(f.clone().into());
+    }
+    Job {
+        name: p.name.clone(),
+        args,
+        out,
+        may_diverge: p.set == Set::Disturbance,
+    }
+}
+
 /// The scenario with every disturbance scaled by `k`.
 pub fn disturbed(base: &Scenario, k: f64) -> Scenario {
     let mut s = base.clone();
@@ -34,7 +65,8 @@ pub fn disturbed(base: &Scenario, k: f64) -> Scenario {
 pub fn write_scenario(dir: &Path, file: &str, s: &Scenario, why: &str) -> Result<PathBuf, Failure> {
     let text = s.to_toml().or_run()?;
     let p = dir.join(format!("{file}.toml"));
-    std::fs::write(&p, format!("# Written by swarm compare: {why}\n{text}"))?;
+    std::fs::write(&p, format!("# Written by swarm compare: {why}\n{text}"))
+        .run_context(|| format!("writing {}", p.display()))?;
     Ok(p)
 }
 

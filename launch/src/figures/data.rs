@@ -16,8 +16,8 @@ use dstc_rundir::output::Summary;
 use dstc_rundir::read::{ReadError, TriggerReader};
 
 use super::decimate::{Band, Series};
-use super::lyapunov::LyapunovSums;
 use crate::Failure;
+use dstc_core::metrics::lyapunov::LyapunovSums;
 use trajectory::read_trajectory;
 
 /// Points per decimated curve.
@@ -183,7 +183,7 @@ fn input(path: &Path, why: impl std::fmt::Display) -> Failure {
 
 /// A run file that cannot be read is bad input; the message names the file and the line.
 fn read_error(e: ReadError) -> Failure {
-    Failure::input(e.chain())
+    Failure::new(crate::Kind::Input, e)
 }
 
 /// Fails unless `dir` is a directory with the files of a run.
@@ -326,10 +326,7 @@ mod tests {
     use std::path::PathBuf;
 
     fn scratch(tag: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("swarm-figures-data-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+        crate::testing::scratch(&format!("figures-data-{tag}"))
     }
 
     fn header() -> String {
@@ -365,7 +362,10 @@ mod tests {
             .iter()
             .map(|c| c.0)
             .chain(ENVELOPE_COLUMNS.iter().copied());
-        for c in names.chain(super::super::lyapunov::COLUMNS).chain(["x", "y", "z"]) {
+        for c in names
+            .chain(dstc_core::metrics::lyapunov::COLUMNS)
+            .chain(["x", "y", "z"])
+        {
             assert!(dstc_rundir::read::field_index(c).is_some(), "{c}");
         }
     }

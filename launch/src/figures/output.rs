@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::drawing::DrawingAreaErrorKind;
 
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// A drawing error of either backend, as text (backends have different error types).
 #[derive(Debug)]
@@ -23,6 +23,8 @@ impl std::fmt::Display for DrawError {
     }
 }
 
+impl std::error::Error for DrawError {}
+
 pub type DrawResult = Result<(), DrawError>;
 
 /// The directory figures go to and the files written so far.
@@ -35,7 +37,7 @@ impl Sink {
     /// Creates `dir` (and its parents).
     pub fn create(dir: &Path) -> Result<Self, Failure> {
         std::fs::create_dir_all(dir)
-            .map_err(|e| Failure::input(format!("{}: cannot create the figures directory: {e}", dir.display())))?;
+            .input_context(|| format!("{}: cannot create the figures directory", dir.display()))?;
         Ok(Self {
             dir: dir.to_path_buf(),
             files: Vec::new(),
@@ -60,33 +62,37 @@ impl Sink {
 }
 
 fn failed(path: &Path, e: DrawError) -> Failure {
-    Failure::run(format!("rendering {}: {e}", path.display()))
+    Failure::new(crate::Kind::Run, e).context(format!("rendering {}", path.display()))
 }
 
 /// `figure!(sink, "name", (w, h), |root| draw(&root, …))` renders one figure in both formats.
 macro_rules! figure {
+    (@draw $backend:expr, |$root:ident| $draw:expr) => {{
+        use plotters::prelude::{IntoDrawingArea, WHITE};
+        let $root = $backend.into_drawing_area();
+        $root.fill(&WHITE)?;
+        $draw?;
+        $root.present()?;
+        Ok(())
+    }};
     ($sink:expr, $name:expr, $size:expr, |$root:ident| $draw:expr) => {{
-        use plotters::prelude::{BitMapBackend, IntoDrawingArea, SVGBackend, WHITE};
         $sink.render(
             $name,
-            |p| {
-                let $root = BitMapBackend::new(p, $size).into_drawing_area();
-                $root.fill(&WHITE)?;
-                $draw?;
-                $root.present()?;
-                Ok(())
-            },
-            |p| {
-                let $root = SVGBackend::new(p, $size).into_drawing_area();
-                $root.fill(&WHITE)?;
-                $draw?;
-                $root.present()?;
-                Ok(())
-            },
+            |p| $crate::figures::output::figure!(@draw plotters::prelude::BitMapBackend::new(p, $size), |$root| $draw),
+            |p| $crate::figures::output::figure!(@draw plotters::prelude::SVGBackend::new(p, $size), |$root| $draw),
         )
     }};
 }
 pub(crate) use figure;
+
+/// `figures!(sink, arg; "name", (w, h) => draw; …)` renders each figure of the list in both
+/// formats, drawn by `draw(&root, arg)`; the first failure is returned.
+macro_rules! figures {
+    ($sink:expr, $arg:expr; $($name:literal, $size:expr => $draw:path;)+) => {
+        $( $crate::figures::output::figure!($sink, $name, $size, |root| $draw(&root, $arg))?; )+
+    };
+}
+pub(crate) use figures;
 
 /// Renders into a sibling `.<name>.tmp-<pid>` of `out` with `render`, then moves it to `out`,
 /// replacing an older directory there; on failure nothing is left behind.
@@ -105,23 +111,19 @@ pub fn replace_dir<T>(out: &Path, render: impl FnOnce(&Path) -> Result<T, Failur
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    std::fs::create_dir_all(&parent)
-        .map_err(|e| Failure::input(format!("{}: cannot create: {e}", parent.display())))?;
+    std::fs::create_dir_all(&parent).input_context(|| format!("{}: cannot create", parent.display()))?;
     let pid = std::process::id();
     let tmp = parent.join(format!(".{name}.tmp-{pid}"));
     let _ = std::fs::remove_dir_all(&tmp);
     let result = render(&tmp).and_then(|v| {
         let old = parent.join(format!(".{name}.old-{pid}"));
         if out.exists() {
-            std::fs::rename(out, &old).map_err(|e| Failure::run(format!("{}: cannot replace: {e}", out.display())))?;
+            std::fs::rename(out, &old).run_context(|| format!("{}: cannot replace", out.display()))?;
         }
         if let Err(e) = std::fs::rename(&tmp, out) {
             // Put the old figures back rather than leave none.
             let _ = std::fs::rename(&old, out);
-            return Err(Failure::run(format!(
-                "{}: cannot move the figures into place: {e}",
-                out.display()
-            )));
+            return Err(e).run_context(|| format!("{}: cannot move the figures into place", out.display()));
         }
         let _ = std::fs::remove_dir_all(&old);
         Ok(v)
@@ -137,10 +139,7 @@ mod tests {
     use super::*;
 
     fn scratch(tag: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("swarm-figures-out-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+        crate::testing::scratch(&format!("figures-out-{tag}"))
     }
 
     #[test]
@@ -150,16 +149,16 @@ mod tests {
         std::fs::create_dir_all(&out).unwrap();
         std::fs::write(out.join("stale.png"), b"old").unwrap();
         replace_dir(&out, |tmp| {
-            std::fs::create_dir_all(tmp)?;
-            std::fs::write(tmp.join("new.png"), b"new")?;
+            std::fs::create_dir_all(tmp).or_run()?;
+            std::fs::write(tmp.join("new.png"), b"new").or_run()?;
             Ok(())
         })
         .unwrap();
         assert!(out.join("new.png").exists() && !out.join("stale.png").exists());
 
         let r: Result<(), Failure> = replace_dir(&out, |tmp| {
-            std::fs::create_dir_all(tmp)?;
-            std::fs::write(tmp.join("half.png"), b"x")?;
+            std::fs::create_dir_all(tmp).or_run()?;
+            std::fs::write(tmp.join("half.png"), b"x").or_run()?;
             Err(Failure::input("bad"))
         });
         assert!(r.is_err());
