@@ -8,6 +8,7 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -18,12 +19,14 @@ use dstc_rundir::output::ProcessUsage;
 use dstc_rundir::output::{FaultKind, Mode, Status, Summary, Timing};
 use dstc_rundir::report::{self, AgentReport, CoordinatorReport, PlantReport};
 
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 mod layout;
+mod pause;
 #[cfg(test)]
 pub(crate) use layout::specs;
 pub(crate) use layout::{placer, Bins, Launch, Spec};
+use pause::PauseThread;
 
 /// Options of a multi-process run beyond the scenario.
 pub struct MultiOptions {
@@ -132,32 +135,41 @@ pub fn new_run_id() -> String {
     format!("swarm-{}-{:x}", std::process::id(), nanos & 0xff_ffff_ffff)
 }
 
-fn spawn(name: &str, bin: &Path, args: &[String], logs: &Path, piped: bool) -> Result<Proc, Failure> {
-    spawn_logged(name, name, bin, args, logs, piped)
+/// Where a child's stdout goes. Its stdin is always closed: nothing controls a process through
+/// its standard streams (the pauses go over iceoryx2, `pause`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Stdout {
+    /// Into its log, with its stderr.
+    Log,
+    /// A pipe the caller reads ([`Proc::take_stdout`]): the floor's coordinator prints its
+    /// result there.
+    Piped,
 }
 
-fn spawn_logged(
+/// Starts `bin args…` as the process `name`, its stderr into `logs/<log_name>.log`.
+fn spawn(
     name: &str,
     log_name: &str,
     bin: &Path,
     args: &[String],
     logs: &Path,
-    piped: bool,
+    stdout: Stdout,
 ) -> Result<Proc, Failure> {
-    let log = File::create(logs.join(format!("{log_name}.log")))?;
+    let path = logs.join(format!("{log_name}.log"));
+    let log = File::create(&path).run_context(|| format!("creating {}", path.display()))?;
     let mut cmd = Command::new(bin);
     // Own process group: a terminal's Ctrl-C reaches only the launcher, which then stops the
     // children with SIGTERM (handled by iceoryx2, so they leave nothing behind).
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    cmd.args(args).stderr(log.try_clone()?);
-    if piped {
-        cmd.stdin(Stdio::piped()).stdout(Stdio::piped());
-    } else {
-        cmd.stdin(Stdio::null()).stdout(log);
-    }
+    let err = log.try_clone().run_context(|| format!("opening {}", path.display()))?;
+    cmd.args(args).stdin(Stdio::null()).stderr(err);
+    match stdout {
+        Stdout::Log => cmd.stdout(log),
+        Stdout::Piped => cmd.stdout(Stdio::piped()),
+    };
     let child = cmd
         .spawn()
-        .map_err(|e| Failure::run(format!("cannot start {name} ({}): {e}", bin.display())))?;
+        .run_context(|| format!("cannot start {name} ({})", bin.display()))?;
     Ok(Proc {
         name: name.into(),
         child,
@@ -226,18 +238,29 @@ pub fn run(
     let spawn_unix = node::unix_s();
     let mut procs = Vec::with_capacity(n + 2);
     let mut kills = KillLog::default();
-    let outcome = launch.spawn(&mut procs).and_then(|()| {
-        supervise(
-            &mut procs,
-            &opt.kills,
-            &opt.restarts,
-            &launch.respawn,
-            &mut kills,
-            interrupted,
-            progress.as_ref(),
-            plant_grace(r, opt.trajectory_writes),
-        )
-    });
+    let events = Events::new();
+    // The launcher takes part in a run with pauses: its end is open before the coordinator is.
+    let pause = if opt.kills.is_empty() && opt.restarts.is_empty() {
+        None
+    } else {
+        let cfg = node::transport_config(&launch.run_id, r, opt.agents_per_process);
+        Some(PauseThread::start(cfg, events.tx.clone())?)
+    };
+    let supervisor = Supervisor {
+        plan: &opt.kills,
+        restarts: &opt.restarts,
+        respawn: &launch.respawn,
+        interrupted,
+        progress: progress.as_ref(),
+        plant_grace: plant_grace(r, opt.trajectory_writes),
+        pause: pause.as_ref(),
+    };
+    let outcome = launch
+        .spawn_logged(&mut procs)
+        .and_then(|()| supervisor.supervise(&mut procs, &mut kills, events));
+    if let Some(p) = pause {
+        p.finish();
+    }
     launch.tear_down(&mut procs, node::FlavorArg::Futex);
     let first_failure = outcome?;
     // Agents that ended by themselves before the end: when, for the detection latency.
@@ -296,169 +319,214 @@ fn plant_grace(r: &Resolved, writes: node::TrajectoryWrites) -> Duration {
     }
 }
 
-/// Waits for every child, reaping each at once (an unreaped zombie keeps its iceoryx2 lock and
-/// is never seen as dead). Serves the coordinator's pauses: kills the planned agents there,
-/// reaps them, then lets it go on. An agent's death is a fault, not a failure; the
-/// coordinator's or the plant's is a failure: the others get SIGTERM, then SIGKILL.
-#[allow(clippy::too_many_arguments)]
-fn supervise(
-    procs: &mut Vec<Proc>,
-    plan: &[dstc_core::sim::Kill],
-    restarts: &[dstc_core::sim::Restart],
-    respawn: &Respawn,
-    kills: &mut KillLog,
-    interrupted: &Arc<AtomicBool>,
-    progress: Option<&indicatif::ProgressBar>,
+/// What the supervision of a run's processes is given: the fault plan and how to start an
+/// agent again, Ctrl-C, the progress bar, the plant's stop grace, and the launcher's end of the
+/// pauses (in a run with kills or restarts).
+struct Supervisor<'a> {
+    plan: &'a [dstc_core::sim::Kill],
+    restarts: &'a [dstc_core::sim::Restart],
+    respawn: &'a Respawn,
+    interrupted: &'a AtomicBool,
+    progress: Option<&'a indicatif::ProgressBar>,
     plant_grace: Duration,
-) -> Result<Option<String>, Failure> {
-    let mut failure: Option<String> = None;
-    let mut stop_since: Option<Instant> = None;
-    // The coordinator's stdout carries its pauses; a thread turns lines into messages, and
-    // another reports child exits, so the loop sleeps until something happens (a launcher
-    // waking every few ms costs the swarm's busy cores: see `SUPERVISE_TICK`).
-    let (tx, rx) = std::sync::mpsc::channel::<Event>();
-    let mut coord_in = procs[0].child.stdin.take();
-    if let Some(out) = procs[0].child.stdout.take() {
-        let tx = tx.clone();
-        std::thread::spawn(move || {
-            use std::io::BufRead;
-            for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
-                if tx.send(Event::Line(line)).is_err() {
-                    break;
+    pause: Option<&'a PauseThread>,
+}
+
+/// What the supervision loop has seen so far.
+#[derive(Default)]
+struct Seen {
+    /// The first failure of the run (a coordinator's or plant's error exit, a broken pause link).
+    failure: Option<String>,
+    /// When the others were asked to stop (SIGTERM).
+    stop_since: Option<Instant>,
+    /// Agent processes that exited with an error, not asked to.
+    agent_errors: usize,
+}
+
+/// The supervision loop's wake-ups: child exits (from [`spawn_exit_watch`]) and pauses (from
+/// the [`PauseThread`]).
+struct Events {
+    tx: Sender<Event>,
+    rx: Receiver<Event>,
+}
+
+impl Events {
+    fn new() -> Self {
+        let (tx, rx) = std::sync::mpsc::channel();
+        Self { tx, rx }
+    }
+}
+
+impl Supervisor<'_> {
+    /// Waits for every child, reaping each at once (an unreaped zombie keeps its iceoryx2 lock
+    /// and is never seen as dead). Serves the coordinator's pauses: kills the planned agents
+    /// there, reaps them, starts the restarted ones, then lets it go on. An agent's death is a
+    /// fault, not a failure; the coordinator's or the plant's is a failure: the others get
+    /// SIGTERM, then SIGKILL. Returns the first failure.
+    fn supervise(&self, procs: &mut Vec<Proc>, kills: &mut KillLog, events: Events) -> Result<Option<String>, Failure> {
+        // Threads report pauses and child exits, so the loop sleeps until something happens (a
+        // launcher waking every few ms costs the swarm's busy cores: see `SUPERVISE_TICK`).
+        let Events { tx, rx } = events;
+        let reaped = spawn_exit_watch(tx);
+        let mut seen = Seen::default();
+        let mut next: Option<Event> = None;
+        loop {
+            let mut exit_seen = false;
+            for e in next.take().into_iter().chain(rx.try_iter()) {
+                match e {
+                    Event::Paused(p) => self.pause_at(procs, kills, &p)?,
+                    Event::PauseFailed(why) => {
+                        seen.failure
+                            .get_or_insert(format!("launcher: the pause link failed: {why}"));
+                    }
+                    Event::ChildExited => exit_seen = true,
                 }
             }
-        });
-    }
-    let reaped = spawn_exit_watch(tx);
-    let mut next: Option<Event> = None;
-    let mut agent_errors = 0usize;
-    loop {
-        let mut lines: Vec<String> = Vec::new();
-        let mut exit_seen = false;
-        for e in next.take().into_iter().chain(rx.try_iter()) {
-            match e {
-                Event::Line(l) => lines.push(l),
-                Event::ChildExited => exit_seen = true,
+            // One waitid(2) says whether any child has exited; only then is each one polled (one
+            // wait4 per child and millisecond would cost the busy cores ~4 % at N = 100).
+            if exit_seen || some_child_exited() || seen.stop_since.is_some() {
+                self.reap(procs, &mut seen)?;
+            }
+            if exit_seen {
+                // The watch may look again (it waits for this, so a zombie is reported once).
+                let _ = reaped.send(());
+            }
+            if procs.iter().all(|p| p.status.is_some()) {
+                self.finish(&seen);
+                return Ok(seen.failure);
+            }
+            if let Some(pb) = self.progress {
+                pb.tick();
+            }
+            self.stop(procs, &mut seen);
+            // A pause or a child's exit ends the wait at once.
+            match rx.recv_timeout(SUPERVISE_TICK) {
+                Ok(e) => next = Some(e),
+                Err(RecvTimeoutError::Timeout) => {}
+                // Both threads are gone (no child left, no pause link): keep reaping.
+                Err(RecvTimeoutError::Disconnected) => std::thread::sleep(SUPERVISE_TICK),
             }
         }
-        for line in lines {
-            // `PAUSE k DEAD a,b|-`: the step boundary and the agents that have left by then.
-            let mut words = line.split_whitespace();
-            let (Some("PAUSE"), Some(Ok(step))) = (words.next(), words.next().map(str::parse::<u64>)) else {
+    }
+
+    /// The coordinator holds the run at `p.step`: kill and reap the agents planned there,
+    /// start the restarted ones (from the membership `p.dead`), then let it go on. A failed
+    /// start stops the run like a dead plant would: reported, not hidden.
+    fn pause_at(&self, procs: &mut Vec<Proc>, kills: &mut KillLog, p: &dstc_transport::Paused) -> Result<(), Failure> {
+        let step = p.step;
+        for kill in self.plan.iter().filter(|k| k.step == step) {
+            let name = format!("agent-{}", kill.agent);
+            if let Some(proc) = procs.iter_mut().find(|q| q.name == name && q.status.is_none()) {
+                let at = node::unix_s();
+                proc.kill_and_reap();
+                kills.killed.push((kill.agent, step, at));
+                tracing::info!(agent = kill.agent, step, "killed");
+            }
+        }
+        let gone: Vec<String> = p.dead.iter().map(|id| id.to_string()).collect();
+        for x in self.restarts.iter().filter(|x| x.step == step) {
+            let mut args = vec![
+                "--id".to_string(),
+                x.agent.to_string(),
+                "--rejoin-at".into(),
+                step.to_string(),
+            ];
+            if !gone.is_empty() {
+                args.extend(["--dead".to_string(), gone.join(",")]);
+            }
+            args.extend(self.respawn.common.iter().cloned());
+            args.extend((self.respawn.place)(x.agent as usize + 1));
+            let name = format!("agent-{}", x.agent);
+            let log = format!("agent-{}.restart-{step}", x.agent);
+            let r = &self.respawn;
+            procs.push(spawn(&name, &log, &r.bin, &args, &r.logs, Stdout::Log)?);
+            tracing::info!(agent = x.agent, step, "restarted");
+        }
+        if let Some(pause) = self.pause {
+            pause.go(step);
+        }
+        Ok(())
+    }
+
+    /// Reaps every child that has exited: an agent's error exit is logged (the first few with
+    /// their reason), the coordinator's or the plant's is the run's failure.
+    fn reap(&self, procs: &mut [Proc], seen: &mut Seen) -> Result<(), Failure> {
+        let stopping = self.interrupted.load(Ordering::SeqCst);
+        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+            let Some(st) = p.reap(false).run_context(|| format!("reaping {}", p.name))? else {
                 continue;
             };
-            let gone = match (words.next(), words.next()) {
-                (Some("DEAD"), Some(list)) if list != "-" => list.to_string(),
-                _ => String::new(),
-            };
-            for kill in plan.iter().filter(|k| k.step == step) {
-                let name = format!("agent-{}", kill.agent);
-                if let Some(p) = procs.iter_mut().find(|p| p.name == name && p.status.is_none()) {
-                    let at = node::unix_s();
-                    p.kill_and_reap();
-                    kills.killed.push((kill.agent, step, at));
-                    tracing::info!(agent = kill.agent, step, "killed");
+            if st.success() {
+                continue;
+            }
+            if hosted_ids(&p.name).is_none() {
+                if seen.failure.is_none() && !stopping {
+                    seen.failure = Some(format!("{} exited with {st}", p.name));
                 }
+                continue;
             }
-            for x in restarts.iter().filter(|x| x.step == step) {
-                let mut args = vec![
-                    "--id".to_string(),
-                    x.agent.to_string(),
-                    "--rejoin-at".into(),
-                    step.to_string(),
-                ];
-                if !gone.is_empty() {
-                    args.extend(["--dead".to_string(), gone.clone()]);
-                }
-                args.extend(respawn.common.iter().cloned());
-                args.extend((respawn.place)(x.agent as usize + 1));
-                let name = format!("agent-{}", x.agent);
-                let log = format!("agent-{}.restart-{step}", x.agent);
-                // A failed spawn stops the run like a dead plant would: reported, not hidden.
-                procs.push(spawn_logged(&name, &log, &respawn.bin, &args, &respawn.logs, false)?);
-                tracing::info!(agent = x.agent, step, "restarted");
-            }
-            if let Some(stdin) = coord_in.as_mut() {
-                use std::io::Write;
-                let _ = stdin.write_all(b"GO\n").and_then(|_| stdin.flush());
-            }
-        }
-        // One waitid(2) says whether any child has exited; only then is each one polled (one
-        // wait4 per child and millisecond would cost the busy cores ~4 % at N = 100).
-        let exited = exit_seen || some_child_exited() || stop_since.is_some();
-        for p in procs.iter_mut().filter(|p| exited && p.status.is_none()) {
-            if let Some(st) = p.reap(false)? {
-                let agent = hosted_ids(&p.name).is_some();
-                if agent && !st.success() {
-                    let stopping = interrupted.load(Ordering::SeqCst);
-                    let why = (stopping || agent_errors < SHOWN_AGENT_ERRORS)
-                        .then(|| last_error_line(&respawn.logs, &p.name))
-                        .flatten();
-                    // On Ctrl-C every agent stops with "interrupted …", or dies of our SIGTERM
-                    // if it came before its handler: the request, not news.
-                    let asked = stopping
-                        && (std::os::unix::process::ExitStatusExt::signal(&st) == Some(libc::SIGTERM)
-                            || why.as_deref().is_some_and(|l| l.contains("interrupted")));
-                    if !asked {
-                        // One failure usually takes the others down with it: name the first
-                        // few with their reason, count the rest.
-                        agent_errors += 1;
-                        if agent_errors <= SHOWN_AGENT_ERRORS {
-                            let why = why.map(|l| format!(": {l}")).unwrap_or_default();
-                            tracing::warn!("{} exited with {st}{why}", p.name);
-                        }
-                    }
-                } else if !st.success() && failure.is_none() && !interrupted.load(Ordering::SeqCst) {
-                    failure = Some(format!("{} exited with {st}", p.name));
+            let why = (stopping || seen.agent_errors < SHOWN_AGENT_ERRORS)
+                .then(|| last_error_line(&self.respawn.logs, &p.name))
+                .flatten();
+            // On Ctrl-C every agent stops with "interrupted …", or dies of our SIGTERM if it
+            // came before its handler: the request, not news.
+            let asked = stopping
+                && (std::os::unix::process::ExitStatusExt::signal(&st) == Some(libc::SIGTERM)
+                    || why.as_deref().is_some_and(|l| l.contains("interrupted")));
+            if !asked {
+                // One failure usually takes the others down with it: name the first few with
+                // their reason, count the rest.
+                seen.agent_errors += 1;
+                if seen.agent_errors <= SHOWN_AGENT_ERRORS {
+                    let why = why.map(|l| format!(": {l}")).unwrap_or_default();
+                    tracing::warn!("{} exited with {st}{why}", p.name);
                 }
             }
         }
-        if exit_seen {
-            // The watch may look again (it waits for this, so a zombie is reported once).
-            let _ = reaped.send(());
-        }
-        if procs.iter().all(|p| p.status.is_some()) {
-            if let Some(pb) = progress {
-                pb.finish_and_clear();
-            }
-            if agent_errors > SHOWN_AGENT_ERRORS {
-                tracing::warn!(
-                    "… and {} more agent processes exited with an error (see logs/ of the run)",
-                    agent_errors - SHOWN_AGENT_ERRORS
-                );
-            }
-            return Ok(failure);
-        }
-        if let Some(pb) = progress {
-            pb.tick();
-        }
-        if (failure.is_some() || interrupted.load(Ordering::SeqCst)) && stop_since.is_none() {
-            stop_since = Some(Instant::now());
+        Ok(())
+    }
+
+    /// After a failure or Ctrl-C: SIGTERM to everybody once, SIGKILL to whoever outlives its
+    /// grace (the plant writes the trajectory of the steps flown from its spool before it exits).
+    fn stop(&self, procs: &[Proc], seen: &mut Seen) {
+        if (seen.failure.is_some() || self.interrupted.load(Ordering::SeqCst)) && seen.stop_since.is_none() {
+            seen.stop_since = Some(Instant::now());
             procs.iter().for_each(|p| signal(p, libc::SIGTERM));
         }
-        // The plant writes the trajectory of the steps flown from its spool before it exits.
-        if let Some(t) = stop_since {
-            for p in procs.iter() {
-                let grace = if p.name == "plant" { plant_grace } else { STOP_GRACE };
+        if let Some(t) = seen.stop_since {
+            for p in procs {
+                let grace = if p.name == "plant" {
+                    self.plant_grace
+                } else {
+                    STOP_GRACE
+                };
                 if t.elapsed() > grace {
                     signal(p, libc::SIGKILL);
                 }
             }
         }
-        // A pause line or a child's exit ends the wait at once.
-        match rx.recv_timeout(SUPERVISE_TICK) {
-            Ok(e) => next = Some(e),
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
-            // Both threads are gone (stdout closed, no child left): keep reaping.
-            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => std::thread::sleep(SUPERVISE_TICK),
+    }
+
+    /// Every child is reaped: clear the bar, count the agent errors not named.
+    fn finish(&self, seen: &Seen) {
+        if let Some(pb) = self.progress {
+            pb.finish_and_clear();
+        }
+        if seen.agent_errors > SHOWN_AGENT_ERRORS {
+            tracing::warn!(
+                "… and {} more agent processes exited with an error (see logs/ of the run)",
+                seen.agent_errors - SHOWN_AGENT_ERRORS
+            );
         }
     }
 }
 
 /// What wakes the supervision loop besides its tick.
 enum Event {
-    /// A line of the coordinator's stdout.
-    Line(String),
+    /// The coordinator holds the run at a step boundary.
+    Paused(dstc_transport::Paused),
+    /// The launcher's end of the pauses failed (why).
+    PauseFailed(String),
     /// Some child has exited (not reaped yet).
     ChildExited,
 }
@@ -472,7 +540,7 @@ const SUPERVISE_TICK: Duration = Duration::from_millis(50);
 /// A thread that blocks in waitid(2) until some child has exited (without reaping it), sends
 /// [`Event::ChildExited`], and waits for the returned channel before it looks again (so the
 /// loop reaps first). It ends with the last child, or when the loop is gone.
-fn spawn_exit_watch(tx: std::sync::mpsc::Sender<Event>) -> std::sync::mpsc::Sender<()> {
+fn spawn_exit_watch(tx: Sender<Event>) -> Sender<()> {
     let (ack_tx, ack_rx) = std::sync::mpsc::channel::<()>();
     std::thread::spawn(move || {
         let mut last_pid = 0;

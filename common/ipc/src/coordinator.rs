@@ -19,7 +19,7 @@ use dstc_rundir::output::TriggerLog;
 use dstc_rundir::report::{coordinator_report_path, write_report, CoordinatorReport};
 use dstc_rundir::RunFiles;
 use dstc_transport::{
-    Endpoint, Flavor, Futex, Notifier, Publisher, Role, Socket, Subscriber, Topic, WaitOutcome, Waiter, Wake,
+    Endpoint, Flavor, Futex, Notifier, PauseLink, Publisher, Role, Socket, Subscriber, Topic, WaitOutcome, Waiter, Wake,
 };
 
 use crate::floor::StepTimes;
@@ -31,8 +31,9 @@ pub struct CoordinatorArgs {
     /// Pace the run at this multiple of real time (0: as fast as possible).
     #[arg(long, default_value_t = 0.0)]
     pub realtime: f64,
-    /// Pause at these step boundaries (comma-separated): print `PAUSE k` on stdout and wait
-    /// for `GO` on stdin. The launcher kills agents there.
+    /// Pause at these step boundaries (comma-separated): tell the launcher over the run's
+    /// pause services (`dstc_transport::PauseLink`) and wait for its go. The launcher kills
+    /// agents there.
     #[arg(long, value_delimiter = ',')]
     pub pause_at: Vec<u64>,
     /// Restarted agents rejoin at these step boundaries (comma-separated `STEP:ID`): after the
@@ -115,6 +116,8 @@ struct Io<'a, F: Flavor> {
     states: &'a mut Subscriber<F>,
     broadcasts: &'a mut [Subscriber<F>],
     wake: &'a mut Waiter<F>,
+    /// The launcher's pause services, in a run with pauses (`--pause-at`, `--rejoin-at`).
+    pause: Option<PauseLink<F>>,
 }
 
 /// How a run ended: the step loop's result, the role and the report as they are then, and
@@ -176,6 +179,8 @@ fn drive<F: Flavor, K: Keep>(a: &CoordinatorArgs, r: &Resolved, keep: K) -> Resu
     let plant = ep.notifier(Wake::Plant)?;
     let mut wake = ep.waiter(Wake::Coordinator)?;
     wake.set_policy(a.node.wait_policy());
+    let pauses = !(a.pause_at.is_empty() && a.rejoin_at.is_empty());
+    let pause = pauses.then(|| PauseLink::open(&ep)).transpose()?;
     let run = dstc_protocol::msg::run_tag(&a.node.run_id);
     let mut ports = Ports {
         control,
@@ -192,6 +197,7 @@ fn drive<F: Flavor, K: Keep>(a: &CoordinatorArgs, r: &Resolved, keep: K) -> Resu
         states: &mut states,
         broadcasts: &mut broadcasts,
         wake: &mut wake,
+        pause,
     };
     wait_for_processes(&mut io, &ports, a.node.agent_processes(n))?;
     role.start(&mut ports)?;
@@ -263,7 +269,7 @@ fn step_loop<F: Flavor, K: Keep>(
         let mut rejoining: Vec<u32> = io.a.rejoin_at.iter().filter(|x| x.0 == k).map(|x| x.1).collect();
         rejoining.sort_unstable();
         if io.a.pause_at.contains(&k) || !rejoining.is_empty() {
-            pause(k, role.gone())?;
+            pause(io, k, role.gone())?;
         }
         if !rejoining.is_empty() {
             rejoin(io, role, ports, r.scenario.agents, &rejoining)?;
@@ -310,25 +316,14 @@ fn collect<F: Flavor, K: Keep>(
     role.count(ports)
 }
 
-/// Holds the run at the boundary of step `k`: tells the launcher on stdout (`PAUSE k`) and
-/// waits for its `GO` on stdin (the launcher kills agents there). EOF — the launcher is gone —
-/// ends the run.
-fn pause(k: u64, gone: &[u32]) -> Result<()> {
-    use std::io::{BufRead, Write};
-    let mut out = std::io::stdout().lock();
-    let gone: Vec<String> = gone.iter().map(|g| g.to_string()).collect();
-    // The launcher starts restarted agents from this membership (`--dead`).
-    writeln!(
-        out,
-        "PAUSE {k} DEAD {}",
-        if gone.is_empty() { "-".into() } else { gone.join(",") }
-    )?;
-    out.flush()?;
-    let mut line = String::new();
-    std::io::stdin().lock().read_line(&mut line)?;
-    if line.trim() != "GO" {
-        bail!("paused at step {k}: the launcher went away");
-    }
+/// Holds the run at the boundary of step `k`: tells the launcher which agents have left (it
+/// starts restarted agents from that membership) and waits for its go (the launcher kills
+/// agents there), bounded by the start-up timeout. A launcher that is gone ends the run.
+fn pause<F: Flavor>(io: &mut Io<'_, F>, k: u64, gone: &[u32]) -> Result<()> {
+    let Some(link) = io.pause.as_mut() else {
+        bail!("paused at step {k}: the pause services are not open");
+    };
+    link.pause(k, gone, io.a.node.startup_timeout())?;
     Ok(())
 }
 

@@ -216,7 +216,7 @@ impl<F: Flavor> Endpoint<F> {
     /// process is still creating it (`HangsInCreation`, `IsBeingCreatedByAnotherInstance`:
     /// under load, 100 processes open the same services at once and `open_or_create` gives up
     /// early). A SIGINT/SIGTERM before or during an attempt ends it with `Interrupted`.
-    fn open_service<T>(
+    pub(crate) fn open_service<T>(
         &self,
         name: &str,
         mut open: impl FnMut(iceoryx2::service::builder::Builder<Svc<F>>) -> Result<T, String>,

@@ -57,6 +57,7 @@ mod error;
 mod flavor;
 mod futex;
 mod ipc;
+mod launcher;
 mod logging;
 mod signals;
 
@@ -71,6 +72,7 @@ pub use config::{validate_run_id, TransportConfig, MAX_RUN_ID_LEN};
 pub use error::TransportError;
 pub use flavor::{Flavor, Futex, Socket};
 pub use ipc::{Endpoint, Notifier, Publisher, Subscriber, Waiter};
+pub use launcher::{LauncherLink, PauseError, PauseLink, Paused};
 pub use logging::init_logging;
 
 use std::fmt;

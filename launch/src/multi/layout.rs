@@ -10,7 +10,7 @@ use std::sync::Arc;
 use dstc_core::scenario::Resolved;
 use dstc_node as node;
 
-use super::{binary, new_run_id, spawn, supervise, KillLog, Proc, Respawn, STOP_GRACE};
+use super::{binary, new_run_id, spawn, Events, KillLog, Proc, Respawn, Stdout, Supervisor, STOP_GRACE};
 use crate::{Failure, ResultExt};
 
 /// One process of a run before it is started: its name (`coordinator`, `plant`, `agent-<id>`
@@ -162,11 +162,22 @@ impl Launch {
         })
     }
 
-    /// Starts every process in order (the coordinator with its stdin and stdout piped); on a
-    /// failure the ones started are in `procs`, for [`Launch::tear_down`].
+    /// Starts every process in order, the coordinator's stdout piped for the caller (the floor
+    /// reads its result line there); on a failure the ones started are in `procs`, for
+    /// [`Launch::tear_down`].
     pub(crate) fn spawn(&self, procs: &mut Vec<Proc>) -> Result<(), Failure> {
+        self.spawn_with(procs, Stdout::Piped)
+    }
+
+    /// As [`Launch::spawn`], every stdout into its process's log (a real run).
+    pub(crate) fn spawn_logged(&self, procs: &mut Vec<Proc>) -> Result<(), Failure> {
+        self.spawn_with(procs, Stdout::Log)
+    }
+
+    fn spawn_with(&self, procs: &mut Vec<Proc>, coordinator: Stdout) -> Result<(), Failure> {
         for (i, s) in self.specs.iter().enumerate() {
-            procs.push(spawn(&s.name, &s.bin, &s.args, &self.respawn.logs, i == 0)?);
+            let stdout = if i == 0 { coordinator } else { Stdout::Log };
+            procs.push(spawn(&s.name, &s.name, &s.bin, &s.args, &self.respawn.logs, stdout)?);
         }
         Ok(())
     }
@@ -178,17 +189,16 @@ impl Launch {
         procs: &mut Vec<Proc>,
         interrupted: &Arc<AtomicBool>,
     ) -> Result<Option<String>, Failure> {
-        let mut kills = KillLog::default();
-        supervise(
-            procs,
-            &[],
-            &[],
-            &self.respawn,
-            &mut kills,
+        let supervisor = Supervisor {
+            plan: &[],
+            restarts: &[],
+            respawn: &self.respawn,
             interrupted,
-            None,
-            STOP_GRACE,
-        )
+            progress: None,
+            plant_grace: STOP_GRACE,
+            pause: None,
+        };
+        supervisor.supervise(procs, &mut KillLog::default(), Events::new())
     }
 
     /// Whatever happened: nobody survives, everybody is reaped, the run's shared memory (of the
