@@ -2,12 +2,14 @@
 
 mod bench;
 mod cli;
+mod command;
 mod compare;
 mod error;
 mod figures;
 mod limits;
 mod multi;
 mod outdir;
+mod policy;
 mod run;
 mod runs;
 
@@ -29,16 +31,11 @@ fn main() -> ExitCode {
     let result = match args.command {
         cli::Command::Run(r) => run::run(&r),
         cli::Command::Compare(c) => compare::run(&c),
-        cli::Command::Report(r) => figures::report_command(&r.run_dir, r.out.as_deref()),
+        cli::Command::Report(r) => command::report::run(&r),
         cli::Command::Bench(b) => bench::run(&b),
         cli::Command::List(l) => runs::list(&l),
         cli::Command::Logs(l) => runs::logs(&l),
-        cli::Command::Scenario {
-            action: cli::ScenarioAction::Print,
-        } => {
-            print!("{}", dstc_core::scenario::commented_toml());
-            Ok(())
-        }
+        cli::Command::Scenario { action } => command::scenario::run(&action),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -341,3 +341,54 @@ fn a_swarm_beyond_the_open_files_limit_is_refused_before_it_starts() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn run_help_lists_the_scenario_flags_first_then_faults_then_output_and_tuning() {
+    let o = swarm(&["run", "--help"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let help = String::from_utf8_lossy(&o.stdout);
+    // Every flag's line, in the order the help prints them, headings included.
+    let order = [
+        "--scenario",
+        "--mechanism",
+        "--agents ",
+        "--topology",
+        "--t-end",
+        "--seed",
+        "--out",
+        "--kill",
+        "--restart",
+        "--drop",
+        "--delay",
+        "--in-process",
+        "Output:",
+        "--quiet",
+        "--plots",
+        "Tuning:",
+        "--agents-per-process",
+        "--placement",
+        "--wait",
+        "--spin-us",
+        "--realtime",
+        "--step-timeout-ms",
+        "--trajectory-writes",
+    ];
+    let at: Vec<usize> = order
+        .iter()
+        .map(|flag| {
+            help.lines()
+                .position(|l| l.trim_start().starts_with(flag))
+                .unwrap_or_else(|| panic!("{flag} is not in swarm run --help:\n{help}"))
+        })
+        .collect();
+    for (w, pair) in at.windows(2).enumerate() {
+        assert!(
+            pair[0] < pair[1],
+            "{} (line {}) should come before {} (line {}):\n{help}",
+            order[w],
+            pair[0],
+            order[w + 1],
+            pair[1]
+        );
+    }
+}

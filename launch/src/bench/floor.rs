@@ -15,9 +15,9 @@ use dstc_protocol::msg::{run_tag, AgentMsg, StatesKind, StatesMsg};
 use dstc_protocol::null::{null_broadcast, null_controls};
 use serde::{Deserialize, Serialize};
 
-use super::policy::{Policy, Wait};
 use super::BenchArgs;
 use crate::multi::{self, Launch, Spec};
+use crate::policy::{Policy, Wait};
 use crate::{Failure, ResultExt};
 
 /// Untimed steps before the timed ones, unless `--warmup` says otherwise.

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::child::{self, Finished};
 use super::floor::FloorLine;
-use super::policy::Policy;
+use crate::policy::Policy;
 use crate::{Failure, ResultExt};
 
 /// What one size of run is: N UAVs, the horizon, the graph.

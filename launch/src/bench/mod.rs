@@ -10,7 +10,6 @@ mod child;
 mod floor;
 mod measure;
 mod plot;
-pub mod policy;
 mod report;
 mod stats;
 mod switch;
@@ -23,10 +22,10 @@ use clap::{Args, ValueEnum};
 use dstc_node::FlavorArg;
 use serde::Serialize;
 
-use crate::cli::{PlacementArg, WaitArg};
+use crate::policy::{self, Policy};
+use crate::policy::{PlacementArg, WaitArg};
 use crate::Failure;
 use measure::{Case, Sample};
-use policy::Policy;
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -269,11 +268,11 @@ fn plan(a: &BenchArgs) -> Result<Plan, Failure> {
     spin_sweep.dedup();
     if let Some(&us) = spin_sweep
         .iter()
-        .find(|&&us| !(1..=crate::run::MAX_SPIN_US).contains(&us))
+        .find(|&&us| !(1..=crate::policy::MAX_SPIN_US).contains(&us))
     {
         return bad(format!(
             "--spin-sweep {us}: every budget must be in 1..={} µs",
-            crate::run::MAX_SPIN_US
+            crate::policy::MAX_SPIN_US
         ));
     }
     Ok(Plan {
@@ -425,7 +424,7 @@ pub fn run(a: &BenchArgs) -> Result<(), Failure> {
         if p.sweep {
             let spin_us = match main.wait {
                 policy::Wait::Spin(us) => us,
-                policy::Wait::Block => crate::run::auto_spin_us(n, p.cpus.max(2)),
+                policy::Wait::Block => crate::policy::auto_spin_us(n, p.cpus.max(2)),
             };
             candidates.extend(Policy::all(spin_us));
         }

@@ -7,9 +7,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::policy::Policy;
 use super::stats::{self, LinearFit};
 use super::{Measurement, Mode, Plan};
+use crate::policy::Policy;
 use crate::Failure;
 
 /// Where the numbers were measured.
@@ -242,7 +242,7 @@ fn row(m: &Measurement, dt_s: f64) -> Row {
         spin_us: m.policy.map(Policy::spin_us).filter(|&us| us > 0),
         policy: m.policy,
         trajectory: (m.mode == Mode::MultiProcess)
-            .then(|| crate::run::trajectory_writes(crate::cli::TrajectoryWritesArg::Auto, m.agents).name()),
+            .then(|| crate::policy::trajectory_writes(crate::policy::TrajectoryWritesArg::Auto, m.agents).name()),
         main: m.main,
         runs: m.samples.len(),
         failed: m.failures.len(),

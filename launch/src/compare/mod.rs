@@ -131,7 +131,7 @@ fn compare(a: &CompareArgs, pb: &ProgressBar) -> Result<(String, PathBuf), Failu
     crate::limits::check_memory(base.agents, a.jobs, crate::limits::available_memory_bytes())?;
     crate::limits::fit_open_files(
         &resolved.graph,
-        crate::run::auto_agents_per_process(base.agents),
+        crate::policy::auto_agents_per_process(base.agents),
         true,
         dstc_node::raise_open_files_limit(),
     )?;

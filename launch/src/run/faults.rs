@@ -1,0 +1,91 @@
+//! `--kill ID@T` and `--restart ID@T`: the fault plan of a run, checked against the scenario.
+
+use dstc_core::scenario::Resolved;
+use dstc_core::sim::{Kill, Restart};
+
+use super::RunArgs;
+use crate::Failure;
+
+/// `ID@T` → the agent and the step boundary `round(T / dt)`; the agent must exist and T lie
+/// inside the run.
+fn parse_at(flag: &str, spec: &str, r: &Resolved) -> Result<(u32, u64), Failure> {
+    let s = &r.scenario;
+    let bad = |why: String| Failure::input(format!("--{flag} {spec}: {why}"));
+    let (id, t) = spec
+        .split_once('@')
+        .ok_or_else(|| bad("expected ID@T, e.g. 2@12".into()))?;
+    let id: u32 = id.trim().parse().map_err(|_| bad(format!("'{id}' is not a UAV id")))?;
+    let t: f64 = t
+        .trim()
+        .parse()
+        .map_err(|_| bad(format!("'{t}' is not a time in seconds")))?;
+    if id < 1 || id as usize > s.agents {
+        return Err(bad(format!("there is no agent {id} (agents are 1..={})", s.agents)));
+    }
+    let step = (t / s.dt).round();
+    if !(t.is_finite() && t >= 0.0 && t < s.t_end && (step as u64) < r.steps) {
+        return Err(bad(format!("time {t} s is outside the run [0, {}) s", s.t_end)));
+    }
+    Ok((id, step as u64))
+}
+
+/// `--kill` and `--restart` specs → the fault plan. Per agent the events must alternate
+/// kill, restart, kill, …; a restart comes at least `delay + 2` steps after its kill (the
+/// death is announced one boundary after the kill, and no broadcast of the dead agent may
+/// still be on its way), a new kill at least one step after the restart.
+pub(super) fn parse_faults(a: &RunArgs, r: &Resolved) -> Result<(Vec<Kill>, Vec<Restart>), Failure> {
+    let mut kills = Vec::new();
+    let mut restarts = Vec::new();
+    for spec in &a.kill {
+        let (agent, step) = parse_at("kill", spec, r)?;
+        kills.push(Kill { agent, step });
+    }
+    for spec in &a.restart {
+        let (agent, step) = parse_at("restart", spec, r)?;
+        restarts.push(Restart { agent, step });
+    }
+    let gap = r.scenario.comm_delay_steps + 2;
+    for id in 1..=r.scenario.agents as u32 {
+        // (step, is_restart) in time order.
+        let mut ev: Vec<(u64, bool)> = kills
+            .iter()
+            .filter(|k| k.agent == id)
+            .map(|k| (k.step, false))
+            .chain(restarts.iter().filter(|x| x.agent == id).map(|x| (x.step, true)))
+            .collect();
+        ev.sort_unstable();
+        let dt = r.scenario.dt;
+        for (i, &(k, restart)) in ev.iter().enumerate() {
+            let prev = i.checked_sub(1).map(|p| ev[p]);
+            match (restart, prev) {
+                (false, None) | (true, Some((_, false))) | (false, Some((_, true))) => {}
+                (true, _) => {
+                    return Err(Failure::input(format!(
+                        "--restart {id}@{}: agent {id} is not killed before then (add --kill {id}@T earlier)",
+                        k as f64 * dt
+                    )))
+                }
+                (false, Some(_)) => {
+                    return Err(Failure::input(format!(
+                        "--kill {id}@{}: agent {id} is already dead then (restart it in between with --restart)",
+                        k as f64 * dt
+                    )))
+                }
+            }
+            if let Some((p, _)) = prev {
+                let need = if restart { gap } else { 1 };
+                if k < p + need {
+                    return Err(Failure::input(format!(
+                        "--{} {id}@{}: must come at least {need} step(s) ({:.3} s) after the {} at {} s",
+                        if restart { "restart" } else { "kill" },
+                        k as f64 * dt,
+                        need as f64 * dt,
+                        if restart { "kill" } else { "restart" },
+                        p as f64 * dt
+                    )));
+                }
+            }
+        }
+    }
+    Ok((kills, restarts))
+}

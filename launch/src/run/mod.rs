@@ -1,0 +1,311 @@
+//! `swarm run`.
+
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use dstc_core::scenario::{Resolved, Scenario};
+use dstc_core::sim::Outcome;
+use dstc_rundir::output::Summary;
+use dstc_rundir::{Recorder, RunFiles};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use dstc_core::sim::{Kill, Restart};
+use dstc_node as node;
+
+use crate::policy::{self, resolve_policy, PlacementArg, WaitArg};
+use crate::{limits, multi, outdir};
+use crate::{Failure, ResultExt};
+
+mod args;
+mod faults;
+pub use args::RunArgs;
+
+/// The scenario of a run: the file (or the paper default) with the flags applied, validated.
+pub fn resolve(a: &RunArgs) -> Result<Resolved, Failure> {
+    let mut s = match &a.scenario {
+        Some(p) => Scenario::load(p).or_input()?,
+        None => Scenario::default(),
+    };
+    if let Some(m) = &a.mechanism {
+        s.mechanism = m.clone();
+    }
+    if let Some(n) = a.agents {
+        s.agents = n;
+    }
+    if let Some(t) = a.topology {
+        s.topology.kind = t;
+    }
+    if let Some(seed) = a.seed {
+        s.seed = seed;
+    }
+    if let Some(t) = a.t_end {
+        s.t_end = t;
+    }
+    if let Some(p) = a.drop {
+        s.comm_drop_prob = p;
+    }
+    if let Some(d) = a.delay {
+        s.comm_delay_steps = d;
+    }
+    s.resolve().or_input()
+}
+
+fn progress_bar(a: &RunArgs, steps: u64) -> Option<ProgressBar> {
+    if a.quiet || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let pb = ProgressBar::new(steps);
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} {bar:40} {pos}/{len} steps {elapsed_precise} ({per_sec})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    Some(pb)
+}
+
+/// A trajectory above this size gets a note at the start (N = 1000 for 30 s: ≈ 6 GB).
+const BIG_TRAJECTORY_BYTES: u64 = 1_000_000_000;
+
+/// What a run was asked for, checked against the scenario and the machine before anything is
+/// written.
+struct Plan {
+    r: Resolved,
+    kills: Vec<Kill>,
+    restarts: Vec<Restart>,
+    placement: node::Placement,
+    spin_us: u64,
+    agents_per_process: usize,
+    writes: node::TrajectoryWrites,
+    step_timeout_ms: u64,
+}
+
+pub fn run(a: &RunArgs) -> Result<(), Failure> {
+    let wall = Instant::now();
+    let plan = check(a)?;
+    let staged = stage(a, &plan)?;
+    if a.in_process {
+        in_process(a, &plan, staged, wall)
+    } else {
+        across_processes(a, &plan, staged, wall)
+    }
+}
+
+/// The flags, the scenario, the fault plan and the policy, checked; what the machine must hold
+/// for the processes, too.
+fn check(a: &RunArgs) -> Result<Plan, Failure> {
+    let r = resolve(a)?;
+    if !(a.realtime.is_finite() && a.realtime >= 0.0) {
+        return Err(Failure::input(format!("--realtime must be ≥ 0 (got {})", a.realtime)));
+    }
+    if a.in_process && a.realtime > 0.0 {
+        return Err(Failure::input(
+            "--realtime paces the multi-process run; it has no effect with --in-process",
+        ));
+    }
+    if !a.in_process && r.scenario.comm_delay_steps == 0 {
+        return Err(Failure::input(
+            "comm_delay_steps = 0 needs --in-process (across processes a broadcast is used from the next step)",
+        ));
+    }
+    let (kills, restarts) = faults::parse_faults(a, &r)?;
+    let (placement, spin_us) = policy(a, r.scenario.agents)?;
+    if a.in_process && (a.spin_us.is_some() || a.placement != PlacementArg::Auto || a.wait != WaitArg::Auto) {
+        return Err(Failure::input(
+            "--placement, --wait and --spin-us place processes; they have no effect with --in-process",
+        ));
+    }
+    let agents_per_process = if a.in_process {
+        1
+    } else {
+        limits::check_memory(r.scenario.agents, 1, limits::available_memory_bytes())?;
+        limits::fit_open_files(
+            &r.graph,
+            policy::agents_per_process(&a.agents_per_process, r.scenario.agents, !kills.is_empty())?,
+            a.agents_per_process.trim() == "auto",
+            node::raise_open_files_limit(),
+        )?
+    };
+    let step_timeout_ms = match a.step_timeout_ms {
+        Some(ms) if ms < 100 => return Err(Failure::input(format!("--step-timeout-ms {ms}: must be at least 100"))),
+        Some(ms) => ms,
+        None => step_timeout_ms(&r, a.realtime),
+    };
+    let writes = policy::trajectory_writes(a.trajectory_writes, r.scenario.agents);
+    Ok(Plan {
+        r,
+        kills,
+        restarts,
+        placement,
+        spin_us,
+        agents_per_process,
+        writes,
+        step_timeout_ms,
+    })
+}
+
+/// The run's directory, staged; rows k = 0..=steps of every UAV: refuses a run the disk
+/// cannot hold, warns of a big one.
+fn stage(a: &RunArgs, p: &Plan) -> Result<outdir::Staged, Failure> {
+    let r = &p.r;
+    let target = a
+        .out
+        .clone()
+        .unwrap_or_else(|| outdir::default_dir(&r.scenario.name, r.scenario.mechanism.name()));
+    let staged = outdir::stage(&target)?;
+    let spooled = !a.in_process && p.writes == node::TrajectoryWrites::Deferred;
+    let traj_bytes = staged.check_space(r.scenario.agents, r.steps + 1, spooled)?;
+    if traj_bytes > BIG_TRAJECTORY_BYTES && !a.quiet {
+        eprintln!(
+            "note: trajectory.csv will be about {} ({} UAVs × {} steps)",
+            outdir::human_bytes(traj_bytes),
+            r.scenario.agents,
+            r.steps + 1
+        );
+    }
+    Ok(staged)
+}
+
+/// The run across processes (`multi`), Ctrl-C stopping it with partial results kept.
+fn across_processes(a: &RunArgs, p: &Plan, staged: outdir::Staged, wall: Instant) -> Result<(), Failure> {
+    let r = &p.r;
+    let interrupted = Arc::new(AtomicBool::new(false));
+    let flag = interrupted.clone();
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+    let opt = multi::MultiOptions {
+        realtime: a.realtime,
+        step_timeout_ms: p.step_timeout_ms,
+        placement: p.placement,
+        spin_us: p.spin_us,
+        agents_per_process: p.agents_per_process,
+        trajectory_writes: p.writes,
+        kills: p.kills.clone(),
+        restarts: p.restarts.clone(),
+    };
+    let summary = multi::run(r, &staged.tmp, &opt, &interrupted, wall, progress_bar(a, r.steps))?;
+    write_summary(&RunFiles::new(&staged.tmp), &summary)?;
+    plots(a, &staged.tmp)?;
+    let dir = staged.commit()?;
+    let outcome = match &summary.divergence {
+        Some(d) => Outcome::Diverged(d.clone()),
+        None => Outcome::Completed,
+    };
+    if summary.interrupted {
+        return Err(Failure::interrupted(format!(
+            "interrupted; partial results in {}",
+            dir.display()
+        )));
+    }
+    if let Some(f) = &summary.failure {
+        return Err(Failure::run(format!("run failed: {f}; see {}", dir.display())));
+    }
+    report(a, &summary, &dir, &outcome)
+}
+
+/// The reference run, in this process.
+fn in_process(a: &RunArgs, p: &Plan, staged: outdir::Staged, wall: Instant) -> Result<(), Failure> {
+    let r = &p.r;
+    let files = RunFiles::new(&staged.tmp);
+    let mut rec =
+        Recorder::create(&files, r).run_context(|| format!("creating the run files in {}", staged.tmp.display()))?;
+    let pb = progress_bar(a, r.steps);
+    let res = dstc_protocol::run_with_faults(r, &p.kills, &p.restarts, &mut rec, |k| {
+        if let Some(pb) = &pb {
+            pb.set_position(k);
+        }
+    })
+    .or_run()?;
+    if let Some(pb) = pb {
+        pb.finish_and_clear();
+    }
+    let summary = dstc_rundir::summarize(r, rec, &res, wall.elapsed().as_secs_f64()).or_run()?;
+    write_summary(&files, &summary)?;
+    let scenario = staged.tmp.join("scenario.toml");
+    std::fs::write(&scenario, r.scenario.to_toml().or_run()?)
+        .run_context(|| format!("writing {}", scenario.display()))?;
+    plots(a, &staged.tmp)?;
+    let dir = staged.commit()?;
+    report(a, &summary, &dir, &res.outcome)
+}
+
+/// `--plots`: figures rendered into the staged directory, so a failure leaves no run directory.
+fn plots(a: &RunArgs, dir: &std::path::Path) -> Result<(), Failure> {
+    if a.plots {
+        crate::figures::render_run(dir, &dir.join("figures"))?;
+    }
+    Ok(())
+}
+
+/// Deadline of a wait inside the step loop: 2 s, or 20 paced steps if that is longer.
+fn step_timeout_ms(r: &Resolved, realtime: f64) -> u64 {
+    let paced = if realtime > 0.0 {
+        20.0 * r.scenario.dt / realtime * 1000.0
+    } else {
+        0.0
+    };
+    (paced.ceil() as u64).max(2000)
+}
+
+/// The placement and waiting policy of this run (`auto` resolved by N and the CPUs this
+/// process may use).
+fn policy(a: &RunArgs, agents: usize) -> Result<(node::Placement, u64), Failure> {
+    let cpus = node::allowed_cpus().map(|c| c.len()).unwrap_or(1);
+    resolve_policy(a.placement, a.wait, a.spin_us, agents, cpus).map_err(Failure::input)
+}
+
+fn write_summary(files: &RunFiles, s: &Summary) -> Result<(), Failure> {
+    let text = serde_json::to_string_pretty(s).run_context(|| "cannot encode summary")?;
+    let path = files.summary();
+    std::fs::write(&path, text + "\n").run_context(|| format!("writing {}", path.display()))
+}
+
+fn report(a: &RunArgs, s: &Summary, dir: &std::path::Path, outcome: &Outcome) -> Result<(), Failure> {
+    if let Outcome::Diverged(d) = outcome {
+        return Err(Failure::run(format!(
+            "diverged: UAV {} {} at t = {:.3} s (step {}): {}; results up to it in {}",
+            d.uav,
+            d.channel,
+            d.t,
+            d.step,
+            d.reason,
+            dir.display()
+        )));
+    }
+    if !a.quiet {
+        // Mean RMSE over the UAVs whose agent lived to the end (m/s, deg): what `--drop`,
+        // `--delay` or a kill did to accuracy.
+        let live: Vec<_> = s.uavs.iter().filter(|u| u.alive).collect();
+        if !live.is_empty() {
+            let mean = |c: usize| live.iter().map(|u| u.channels.get(c).rmse).sum::<f64>() / live.len() as f64;
+            println!(
+                "RMSE (mean of {} live UAVs): velocity {:.4} m/s, roll {:.4}°, pitch {:.4}°, yaw {:.4}°",
+                live.len(),
+                mean(0),
+                mean(1),
+                mean(2),
+                mean(3)
+            );
+        }
+        println!(
+            "{}: {} UAVs, {} steps, {} broadcasts ({:.2}% fewer than periodic){}{}, constraints {}, {:.3} s → {}",
+            s.status,
+            s.agents,
+            s.steps,
+            s.messages.broadcasts_sent,
+            s.messages.reduction_pct,
+            match s.messages.broadcasts_dropped {
+                Some(d) if d > 0 => format!(", {d} lost at the sender"),
+                _ => String::new(),
+            },
+            if s.faults.is_empty() {
+                String::new()
+            } else {
+                format!(", {} agent fault(s)", s.faults.len())
+            },
+            if s.constraints_held { "held" } else { "VIOLATED" },
+            s.wall_s,
+            dir.display()
+        );
+    }
+    Ok(())
+}
