@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 /// Why `dir`, which is not a directory, cannot be read as a run: it is missing, or a file.
 pub fn why_not_a_dir(dir: &Path) -> &'static str {
@@ -38,25 +38,21 @@ pub fn stage(target: &Path) -> Result<Staged, Failure> {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    std::fs::create_dir_all(&parent).map_err(|e| {
-        Failure::input(format!(
-            "--out {}: cannot create parent directory: {e}",
-            target.display()
-        ))
-    })?;
+    std::fs::create_dir_all(&parent)
+        .input_context(|| format!("--out {}: cannot create parent directory", target.display()))?;
     let name = target
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "run".into());
     let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir(&tmp).map_err(|e| {
-        // Named after the directory the user asked for; the staging name is ours.
-        Failure::input(format!(
-            "--out {}: cannot create a directory in {}: {e}",
+    // Named after the directory the user asked for; the staging name is ours.
+    std::fs::create_dir(&tmp).input_context(|| {
+        format!(
+            "--out {}: cannot create a directory in {}",
             target.display(),
             parent.display()
-        ))
+        )
     })?;
     Ok(Staged {
         tmp,
@@ -69,11 +65,10 @@ impl Staged {
     /// Moves the finished directory into place.
     pub fn commit(mut self) -> Result<PathBuf, Failure> {
         if self.target.exists() {
-            std::fs::remove_dir(&self.target)
-                .map_err(|e| Failure::run(format!("cannot replace {}: {e}", self.target.display())))?;
+            std::fs::remove_dir(&self.target).run_context(|| format!("cannot replace {}", self.target.display()))?;
         }
         std::fs::rename(&self.tmp, &self.target)
-            .map_err(|e| Failure::run(format!("cannot move run into {}: {e}", self.target.display())))?;
+            .run_context(|| format!("cannot move run into {}", self.target.display()))?;
         self.done = true;
         Ok(self.target.clone())
     }

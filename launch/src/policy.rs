@@ -145,8 +145,8 @@ pub(crate) fn trajectory_writes(w: TrajectoryWritesArg, uavs: usize) -> node::Tr
 /// The placement and the poll budget (µs) of `--placement P --wait W --spin-us S` for `n` UAVs
 /// on `cpus` CPUs, `auto` resolved; `swarm bench` resolves its flags with the same rule. `auto`
 /// follows the measurements in docs/BENCHMARKS.md: with two or more CPUs, processes spread
-/// over the CPUs and poll with `sched_yield` for [`auto_spin_us`] before blocking (at N = 3,
-/// 43 µs per step against 148 µs unpinned and blocking); with one CPU, everything shares it
+/// over the CPUs and poll with `sched_yield` for [`auto_spin_us`] before blocking (several
+/// times faster at small N than unpinned and blocking); with one CPU, everything shares it
 /// and blocks at once.
 pub(crate) fn resolve_policy(
     p: PlacementArg,
@@ -182,11 +182,10 @@ pub(crate) fn resolve_policy(
 }
 
 /// The poll budget `auto` chooses for `n` UAVs on `cpus` CPUs (µs; 0 = block at once): with
-/// up to [`FEW_UAVS_PER_CPU`] UAVs per CPU a step is short (≈ 25–200 µs), so a waiting process
-/// polls for [`SPIN_US_FEW`] and rarely pays a block and a wake-up; with more, it polls
-/// [`SPIN_US_MANY`]. From the spin sweeps of docs/BENCHMARKS.md: 100 µs beat 30 µs at N = 3 and
-/// 10 in all three sweeps; since the futex trigger made a poll a few atomics instead of two
-/// system calls, 300 µs beat 30 µs at N = 30 and 100 in all five comparisons.
+/// up to [`FEW_UAVS_PER_CPU`] UAVs per CPU a step is short, so a waiting process polls for
+/// [`SPIN_US_FEW`] and rarely pays a block and a wake-up; with more, it polls
+/// [`SPIN_US_MANY`] (a poll is a few atomics with the futex trigger). The budgets come from the
+/// spin sweeps of docs/BENCHMARKS.md.
 pub(crate) fn auto_spin_us(n: usize, cpus: usize) -> u64 {
     if cpus < 2 {
         0

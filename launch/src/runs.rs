@@ -11,7 +11,7 @@ use std::time::SystemTime;
 use clap::Args;
 use dstc_rundir::output::Summary;
 
-use crate::Failure;
+use crate::{Failure, ResultExt};
 
 #[derive(Debug, Args)]
 pub struct ListArgs {
@@ -97,7 +97,7 @@ pub fn list(a: &ListArgs) -> Result<(), Failure> {
         let note = "no runs in runs/ yet (swarm run, compare and bench write there by default)";
         return quiet_on_broken_pipe(writeln!(io::stdout(), "{note}"));
     }
-    let read = std::fs::read_dir(&dir).map_err(|e| Failure::input(format!("{}: {e}", dir.display())))?;
+    let read = std::fs::read_dir(&dir).input_context(|| dir.display().to_string())?;
     let mut found: Vec<(SystemTime, String, Entry)> = vec![];
     for e in read.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
@@ -155,7 +155,7 @@ pub fn list(a: &ListArgs) -> Result<(), Failure> {
 fn quiet_on_broken_pipe(r: io::Result<()>) -> Result<(), Failure> {
     match r {
         Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Ok(()),
-        r => Ok(r?),
+        r => r.run_context(|| "writing to stdout"),
     }
 }
 
@@ -280,7 +280,7 @@ pub fn logs(a: &LogsArgs) -> Result<(), Failure> {
             dir.display()
         )));
     }
-    let available = processes_in(&logs).map_err(|e| Failure::input(format!("{}: {e}", logs.display())))?;
+    let available = processes_in(&logs).input_context(|| logs.display().to_string())?;
     if available.is_empty() {
         return Err(Failure::input(format!("{}: no .log files", logs.display())));
     }
@@ -288,8 +288,11 @@ pub fn logs(a: &LogsArgs) -> Result<(), Failure> {
     let width = chosen.iter().map(String::len).max().unwrap_or(0);
     let mut sources = chosen
         .iter()
-        .map(|n| process_lines(&logs.join(format!("{n}.log")), a.level, a.tail))
-        .collect::<io::Result<Vec<_>>>()?;
+        .map(|n| {
+            let path = logs.join(format!("{n}.log"));
+            process_lines(&path, a.level, a.tail).run_context(|| format!("reading {}", path.display()))
+        })
+        .collect::<Result<Vec<_>, Failure>>()?;
     let mut out = io::BufWriter::new(io::stdout().lock());
     let r = (|| -> io::Result<()> {
         // Min-heap of each process's next line by (time, process order); a line without a

@@ -32,6 +32,7 @@ type IoxSubscriber<F> = iceoryx2::port::subscriber::Subscriber<Svc<F>, [u8], u64
 type IoxNotifier<F> = iceoryx2::port::notifier::Notifier<Svc<F>>;
 type IoxListener<F> = iceoryx2::port::listener::Listener<Svc<F>>;
 type PubSubFactory<F> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc<F>, [u8], u64>;
+type EventFactory<F> = iceoryx2::service::port_factory::event::PortFactory<Svc<F>>;
 
 /// The coordinator holds the run at the boundary of `step`; `dead` are the agents (1-based,
 /// sorted) that have left the swarm by then, from which restarted agents start.
@@ -93,7 +94,7 @@ pub enum PauseError {
 }
 
 /// How long one wait of a pause lasts before the coordinator looks whether the launcher is
-/// still there (a dead-node listing: ~1–9 ms, so not much more often).
+/// still there (a dead-node listing scans every node of the machine: not much more often).
 const LIVENESS_PERIOD: Duration = Duration::from_millis(100);
 
 /// The services of the pauses of one run, `<run-id>/launcher/<what>`.
@@ -145,71 +146,92 @@ fn port_error(service: &str, port: &'static str, e: impl std::fmt::Debug) -> Tra
     }
 }
 
+/// Opens (creates) the pub-sub service `name` of the pauses: one sender and one reader (plus
+/// the spare), `slack_steps` samples of buffer, no history, no overflow.
+fn open_pubsub<F: Flavor>(ep: &Endpoint<F>, name: &str) -> Result<PubSubFactory<F>, TransportError> {
+    let cfg = ep.config();
+    let (spare, buffer) = (cfg.spare_ports, cfg.slack_steps.max(1));
+    ep.open_service(name, |b| {
+        b.publish_subscribe::<[u8]>()
+            .user_header::<u64>()
+            .max_publishers(1 + spare)
+            .max_subscribers(1 + spare)
+            .max_nodes(2 + spare)
+            .subscriber_max_buffer_size(buffer)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(false)
+            .open_or_create()
+            .map_err(|e| format!("{e:?}"))
+    })
+}
+
+/// Opens (creates) the event service `name` of the pauses: `EventId` 0 only.
+fn open_event<F: Flavor>(ep: &Endpoint<F>, name: &str) -> Result<EventFactory<F>, TransportError> {
+    let spare = ep.config().spare_ports;
+    ep.open_service(name, |b| {
+        b.event()
+            .event_id_max_value(0)
+            .max_listeners(1 + spare)
+            .max_notifiers(1 + spare)
+            .max_nodes(2 + spare)
+            .open_or_create()
+            .map_err(|e| format!("{e:?}"))
+    })
+}
+
+/// A publisher on `service` of messages up to `max_len` bytes; a full reader buffer is retried
+/// for at most `timeout`, then the send fails (as on the run's topics).
+fn publisher<F: Flavor>(
+    factory: &PubSubFactory<F>,
+    service: &str,
+    max_len: usize,
+    timeout: Duration,
+) -> Result<IoxPublisher<F>, TransportError> {
+    let warn = service.to_string();
+    factory
+        .publisher_builder()
+        .initial_max_slice_len(max_len)
+        .allocation_strategy(AllocationStrategy::Static)
+        .max_loaned_samples(2)
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .set_backpressure_handler(move |info: &BackpressureInfo| {
+            if info.retries == 0 {
+                tracing::warn!(service = %warn, "reader's buffer full; retrying for at most {timeout:?}");
+            }
+            if info.elapsed_time < timeout {
+                BackpressureAction::Retry
+            } else {
+                BackpressureAction::DiscardDataAndFail
+            }
+        })
+        .create()
+        .map_err(|e| port_error(service, "publisher", e))
+}
+
 impl<F: Flavor> Ports<F> {
     fn open(ep: &Endpoint<F>, ends: &Ends) -> Result<Self, TransportError> {
         let cfg = ep.config();
         let run = &cfg.run_id;
-        let max_len = Paused::max_len(cfg.agents);
-        let (spare, buffer) = (cfg.spare_ports, cfg.slack_steps.max(1));
-        let pubsub = |name: &str| {
-            ep.open_service(name, |b| {
-                b.publish_subscribe::<[u8]>()
-                    .user_header::<u64>()
-                    .max_publishers(1 + spare)
-                    .max_subscribers(1 + spare)
-                    .max_nodes(2 + spare)
-                    .subscriber_max_buffer_size(buffer)
-                    .subscriber_max_borrowed_samples(2)
-                    .history_size(0)
-                    .enable_safe_overflow(false)
-                    .open_or_create()
-                    .map_err(|e| format!("{e:?}"))
-            })
-        };
-        let event = |name: &str| {
-            ep.open_service(name, |b| {
-                b.event()
-                    .event_id_max_value(0)
-                    .max_listeners(1 + spare)
-                    .max_notifiers(1 + spare)
-                    .max_nodes(2 + spare)
-                    .open_or_create()
-                    .map_err(|e| format!("{e:?}"))
-            })
-        };
         let (out_service, in_service) = (service(run, ends.send), service(run, ends.recv));
         let (notify_service, listen_service) = (service(run, ends.notify), service(run, ends.listen));
-        let timeout = cfg.send_timeout;
-        let warn = out_service.clone();
-        let send = pubsub(&out_service)?
-            .publisher_builder()
-            .initial_max_slice_len(max_len)
-            .allocation_strategy(AllocationStrategy::Static)
-            .max_loaned_samples(2)
-            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(move |info: &BackpressureInfo| {
-                if info.retries == 0 {
-                    tracing::warn!(service = %warn, "reader's buffer full; retrying for at most {timeout:?}");
-                }
-                if info.elapsed_time < timeout {
-                    BackpressureAction::Retry
-                } else {
-                    BackpressureAction::DiscardDataAndFail
-                }
-            })
-            .create()
-            .map_err(|e| port_error(&out_service, "publisher", e))?;
-        let recv_factory = pubsub(&in_service)?;
+        let send = publisher::<F>(
+            &open_pubsub(ep, &out_service)?,
+            &out_service,
+            Paused::max_len(cfg.agents),
+            cfg.send_timeout,
+        )?;
+        let recv_factory = open_pubsub(ep, &in_service)?;
         let recv = recv_factory
             .subscriber_builder()
-            .buffer_size(buffer)
+            .buffer_size(cfg.slack_steps.max(1))
             .create()
             .map_err(|e| port_error(&in_service, "subscriber", e))?;
-        let notify = event(&notify_service)?
+        let notify = open_event(ep, &notify_service)?
             .notifier_builder()
             .create()
             .map_err(|e| port_error(&notify_service, "notifier", e))?;
-        let listen = event(&listen_service)?
+        let listen = open_event(ep, &listen_service)?
             .listener_builder()
             .create()
             .map_err(|e| port_error(&listen_service, "listener", e))?;

@@ -10,7 +10,8 @@ use std::sync::Arc;
 use dstc_core::scenario::Resolved;
 use dstc_node as node;
 
-use super::{binary, new_run_id, spawn, Events, KillLog, Proc, Respawn, Stdout, Supervisor, STOP_GRACE};
+use super::proc::{spawn, Stdout};
+use super::{binary, new_run_id, Events, KillLog, Proc, Respawn, Supervisor, STOP_GRACE};
 use crate::{Failure, ResultExt};
 
 /// One process of a run before it is started: its name (`coordinator`, `plant`, `agent-<id>`
@@ -144,9 +145,10 @@ impl Launch {
         let n = r.scenario.agents;
         let bins = Bins::find()?;
         let scenario_file = dir.join("scenario.toml");
-        std::fs::write(&scenario_file, r.scenario.to_toml().or_run()?)?;
+        std::fs::write(&scenario_file, r.scenario.to_toml().or_run()?)
+            .run_context(|| format!("writing {}", scenario_file.display()))?;
         let logs = dir.join("logs");
-        std::fs::create_dir_all(&logs)?;
+        std::fs::create_dir_all(&logs).run_context(|| format!("creating {}", logs.display()))?;
         let run_id = new_run_id();
         let common = common_args(&run_id, &scenario_file, dir, step_timeout_ms, per, n);
         let specs = specs(n, per, &bins, &common, &place);

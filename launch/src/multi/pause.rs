@@ -9,10 +9,10 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use dstc_transport::{Endpoint, LauncherLink, Role, TransportConfig};
+use dstc_transport::{Endpoint, LauncherLink, Role, TransportConfig, TransportError};
 
-use super::Event;
-use crate::Failure;
+use super::supervise::Event;
+use crate::{Failure, ResultExt};
 
 /// Longest wait of the thread for a pause before it looks whether the loop is still there.
 const SLICE: Duration = Duration::from_millis(50);
@@ -34,7 +34,7 @@ impl PauseThread {
     pub(super) fn start(mut cfg: TransportConfig, events: Sender<Event>) -> Result<Self, Failure> {
         // The launcher's Ctrl-C handler stays in charge: iceoryx2 must not install its own.
         cfg.handle_signals = false;
-        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), String>>();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), TransportError>>();
         let (go, go_rx) = std::sync::mpsc::channel::<u64>();
         let run_id = cfg.run_id.clone();
         let thread = std::thread::spawn(move || {
@@ -46,7 +46,7 @@ impl PauseThread {
                     }
                 }
                 Err(e) => {
-                    let _ = ready_tx.send(Err(e.to_string()));
+                    let _ = ready_tx.send(Err(e));
                 }
             }
         });
@@ -56,9 +56,7 @@ impl PauseThread {
             Ok(Ok(())) => Ok(this),
             Ok(Err(e)) => {
                 this.finish();
-                Err(Failure::run(format!(
-                    "opening the launcher's pause services of run {run_id}: {e}"
-                )))
+                Err(e).run_context(|| format!("opening the launcher's pause services of run {run_id}"))
             }
             Err(_) => Err(Failure::run(format!(
                 "opening the launcher's pause services of run {run_id}: not done within {OPEN_TIMEOUT:?}"

@@ -1,0 +1,280 @@
+//! The supervision loop of a run: it sleeps until a child exits or the coordinator pauses,
+//! reaps every child at once, serves the pauses (kills, restarts, go), and stops everybody on a
+//! failure or Ctrl-C.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::time::{Duration, Instant};
+
+use dstc_node as node;
+
+use super::pause::PauseThread;
+use super::proc::{signal, spawn, Proc, Stdout};
+use super::{hosted_ids, last_error_line, KillLog, Respawn, STOP_GRACE};
+use crate::{Failure, ResultExt};
+
+/// What the supervision of a run's processes is given: the fault plan and how to start an
+/// agent again, Ctrl-C, the progress bar, the plant's stop grace, and the launcher's end of the
+/// pauses (in a run with kills or restarts).
+pub(super) struct Supervisor<'a> {
+    pub(super) plan: &'a [dstc_core::sim::Kill],
+    pub(super) restarts: &'a [dstc_core::sim::Restart],
+    pub(super) respawn: &'a Respawn,
+    pub(super) interrupted: &'a AtomicBool,
+    pub(super) progress: Option<&'a indicatif::ProgressBar>,
+    pub(super) plant_grace: Duration,
+    pub(super) pause: Option<&'a PauseThread>,
+}
+
+/// What the supervision loop has seen so far.
+#[derive(Default)]
+struct Seen {
+    /// The first failure of the run (a coordinator's or plant's error exit, a broken pause link).
+    failure: Option<String>,
+    /// When the others were asked to stop (SIGTERM).
+    stop_since: Option<Instant>,
+    /// Agent processes that exited with an error, not asked to.
+    agent_errors: usize,
+}
+
+/// The supervision loop's wake-ups: child exits (from [`spawn_exit_watch`]) and pauses (from
+/// the [`PauseThread`]).
+pub(super) struct Events {
+    pub(super) tx: Sender<Event>,
+    rx: Receiver<Event>,
+}
+
+impl Events {
+    pub(super) fn new() -> Self {
+        let (tx, rx) = std::sync::mpsc::channel();
+        Self { tx, rx }
+    }
+}
+
+impl Supervisor<'_> {
+    /// Waits for every child, reaping each at once (an unreaped zombie keeps its iceoryx2 lock
+    /// and is never seen as dead). Serves the coordinator's pauses: kills the planned agents
+    /// there, reaps them, starts the restarted ones, then lets it go on. An agent's death is a
+    /// fault, not a failure; the coordinator's or the plant's is a failure: the others get
+    /// SIGTERM, then SIGKILL. Returns the first failure.
+    pub(super) fn supervise(
+        &self,
+        procs: &mut Vec<Proc>,
+        kills: &mut KillLog,
+        events: Events,
+    ) -> Result<Option<String>, Failure> {
+        // Threads report pauses and child exits, so the loop sleeps until something happens (a
+        // launcher waking every few ms costs the swarm's busy cores: see `SUPERVISE_TICK`).
+        let Events { tx, rx } = events;
+        let reaped = spawn_exit_watch(tx);
+        let mut seen = Seen::default();
+        let mut next: Option<Event> = None;
+        loop {
+            let mut exit_seen = false;
+            for e in next.take().into_iter().chain(rx.try_iter()) {
+                match e {
+                    Event::Paused(p) => self.pause_at(procs, kills, &p)?,
+                    Event::PauseFailed(why) => {
+                        seen.failure
+                            .get_or_insert(format!("launcher: the pause link failed: {why}"));
+                    }
+                    Event::ChildExited => exit_seen = true,
+                }
+            }
+            // One waitid(2) says whether any child has exited; only then is each one polled (one
+            // wait4 per child and tick would cost the busy cores at large N).
+            if exit_seen || some_child_exited() || seen.stop_since.is_some() {
+                self.reap(procs, &mut seen)?;
+            }
+            if exit_seen {
+                // The watch may look again (it waits for this, so a zombie is reported once).
+                let _ = reaped.send(());
+            }
+            if procs.iter().all(|p| p.status.is_some()) {
+                self.finish(&seen);
+                return Ok(seen.failure);
+            }
+            if let Some(pb) = self.progress {
+                pb.tick();
+            }
+            self.stop(procs, &mut seen);
+            // A pause or a child's exit ends the wait at once.
+            match rx.recv_timeout(SUPERVISE_TICK) {
+                Ok(e) => next = Some(e),
+                Err(RecvTimeoutError::Timeout) => {}
+                // Both threads are gone (no child left, no pause link): keep reaping.
+                Err(RecvTimeoutError::Disconnected) => std::thread::sleep(SUPERVISE_TICK),
+            }
+        }
+    }
+
+    /// The coordinator holds the run at `p.step`: kill and reap the agents planned there,
+    /// start the restarted ones (from the membership `p.dead`), then let it go on. A failed
+    /// start stops the run like a dead plant would: reported, not hidden.
+    fn pause_at(&self, procs: &mut Vec<Proc>, kills: &mut KillLog, p: &dstc_transport::Paused) -> Result<(), Failure> {
+        let step = p.step;
+        for kill in self.plan.iter().filter(|k| k.step == step) {
+            let name = format!("agent-{}", kill.agent);
+            if let Some(proc) = procs.iter_mut().find(|q| q.name == name && q.status.is_none()) {
+                let at = node::unix_s();
+                proc.kill_and_reap();
+                kills.killed.push((kill.agent, step, at));
+                tracing::info!(agent = kill.agent, step, "killed");
+            }
+        }
+        let gone: Vec<String> = p.dead.iter().map(|id| id.to_string()).collect();
+        for x in self.restarts.iter().filter(|x| x.step == step) {
+            let mut args = vec![
+                "--id".to_string(),
+                x.agent.to_string(),
+                "--rejoin-at".into(),
+                step.to_string(),
+            ];
+            if !gone.is_empty() {
+                args.extend(["--dead".to_string(), gone.join(",")]);
+            }
+            args.extend(self.respawn.common.iter().cloned());
+            args.extend((self.respawn.place)(x.agent as usize + 1));
+            let name = format!("agent-{}", x.agent);
+            let log = format!("agent-{}.restart-{step}", x.agent);
+            let r = &self.respawn;
+            procs.push(spawn(&name, &log, &r.bin, &args, &r.logs, Stdout::Log)?);
+            tracing::info!(agent = x.agent, step, "restarted");
+        }
+        if let Some(pause) = self.pause {
+            pause.go(step);
+        }
+        Ok(())
+    }
+
+    /// Reaps every child that has exited: an agent's error exit is logged (the first few with
+    /// their reason), the coordinator's or the plant's is the run's failure.
+    fn reap(&self, procs: &mut [Proc], seen: &mut Seen) -> Result<(), Failure> {
+        let stopping = self.interrupted.load(Ordering::SeqCst);
+        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+            let Some(st) = p.reap(false).run_context(|| format!("reaping {}", p.name))? else {
+                continue;
+            };
+            if st.success() {
+                continue;
+            }
+            if hosted_ids(&p.name).is_none() {
+                if seen.failure.is_none() && !stopping {
+                    seen.failure = Some(format!("{} exited with {st}", p.name));
+                }
+                continue;
+            }
+            let why = (stopping || seen.agent_errors < SHOWN_AGENT_ERRORS)
+                .then(|| last_error_line(&self.respawn.logs, &p.name))
+                .flatten();
+            // On Ctrl-C every agent stops with "interrupted …", or dies of our SIGTERM if it
+            // came before its handler: the request, not news.
+            let asked = stopping
+                && (std::os::unix::process::ExitStatusExt::signal(&st) == Some(libc::SIGTERM)
+                    || why.as_deref().is_some_and(|l| l.contains("interrupted")));
+            if !asked {
+                // One failure usually takes the others down with it: name the first few with
+                // their reason, count the rest.
+                seen.agent_errors += 1;
+                if seen.agent_errors <= SHOWN_AGENT_ERRORS {
+                    let why = why.map(|l| format!(": {l}")).unwrap_or_default();
+                    tracing::warn!("{} exited with {st}{why}", p.name);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// After a failure or Ctrl-C: SIGTERM to everybody once, SIGKILL to whoever outlives its
+    /// grace (the plant writes the trajectory of the steps flown from its spool before it exits).
+    fn stop(&self, procs: &[Proc], seen: &mut Seen) {
+        if (seen.failure.is_some() || self.interrupted.load(Ordering::SeqCst)) && seen.stop_since.is_none() {
+            seen.stop_since = Some(Instant::now());
+            procs.iter().for_each(|p| signal(p, libc::SIGTERM));
+        }
+        if let Some(t) = seen.stop_since {
+            for p in procs {
+                let grace = if p.name == "plant" {
+                    self.plant_grace
+                } else {
+                    STOP_GRACE
+                };
+                if t.elapsed() > grace {
+                    signal(p, libc::SIGKILL);
+                }
+            }
+        }
+    }
+
+    /// Every child is reaped: clear the bar, count the agent errors not named.
+    fn finish(&self, seen: &Seen) {
+        if let Some(pb) = self.progress {
+            pb.finish_and_clear();
+        }
+        if seen.agent_errors > SHOWN_AGENT_ERRORS {
+            tracing::warn!(
+                "… and {} more agent processes exited with an error (see logs/ of the run)",
+                seen.agent_errors - SHOWN_AGENT_ERRORS
+            );
+        }
+    }
+}
+
+/// What wakes the supervision loop besides its tick.
+pub(super) enum Event {
+    /// The coordinator holds the run at a step boundary.
+    Paused(dstc_transport::Paused),
+    /// The launcher's end of the pauses failed (why).
+    PauseFailed(String),
+    /// Some child has exited (not reaped yet).
+    ChildExited,
+}
+
+/// The longest the supervision loop sleeps without an event: it ticks the progress bar and
+/// the stop grace, and sees Ctrl-C. Pauses and exits wake it at once. A short tick costs the
+/// swarm: the wake-up preempts a spinning process on a busy core (docs/bench-history.md).
+const SUPERVISE_TICK: Duration = Duration::from_millis(50);
+
+/// A thread that blocks in waitid(2) until some child has exited (without reaping it), sends
+/// [`Event::ChildExited`], and waits for the returned channel before it looks again (so the
+/// loop reaps first). It ends with the last child, or when the loop is gone.
+fn spawn_exit_watch(tx: Sender<Event>) -> Sender<()> {
+    let (ack_tx, ack_rx) = std::sync::mpsc::channel::<()>();
+    std::thread::spawn(move || {
+        let mut last_pid = 0;
+        loop {
+            // SAFETY: a zeroed siginfo_t is a valid out-parameter; waitid writes at most its size.
+            let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+            let rc = unsafe { libc::waitid(libc::P_ALL, 0, &mut info, libc::WEXITED | libc::WNOWAIT) };
+            if rc != 0 {
+                if std::io::Error::last_os_error().kind() == std::io::ErrorKind::Interrupted {
+                    continue;
+                }
+                break; // ECHILD: no child left
+            }
+            let pid = unsafe { info.si_pid() };
+            if pid == last_pid {
+                // Still unreaped after the loop looked (not one of its processes): pace it.
+                std::thread::sleep(SUPERVISE_TICK);
+            }
+            last_pid = pid;
+            if tx.send(Event::ChildExited).is_err() || ack_rx.recv().is_err() {
+                break;
+            }
+        }
+    });
+    ack_tx
+}
+
+/// Whether some child of this process has exited and is not reaped yet (it stays unreaped:
+/// `WNOWAIT`), or waitid(2) cannot tell.
+fn some_child_exited() -> bool {
+    // SAFETY: a zeroed siginfo_t is a valid out-parameter; waitid writes at most its size.
+    let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::waitid(libc::P_ALL, 0, &mut info, libc::WEXITED | libc::WNOHANG | libc::WNOWAIT) };
+    // With WNOHANG and no exited child, si_pid stays 0.
+    rc != 0 || unsafe { info.si_pid() } != 0
+}
+
+/// Agent processes whose error exit is logged one by one; the rest are counted.
+const SHOWN_AGENT_ERRORS: usize = 3;
