@@ -13,8 +13,8 @@ use dstc_rundir::output::Summary;
 use serde::{Deserialize, Serialize};
 
 use super::floor::FloorLine;
-use super::policy::Policy;
 use crate::child::{self, Child, Finished, Output};
+use crate::policy::Policy;
 use crate::{Failure, ResultExt};
 
 /// What one size of run is: N UAVs, the horizon, the graph.

@@ -11,7 +11,6 @@ mod machine;
 mod measure;
 mod plan;
 mod plot;
-pub mod policy;
 mod report;
 mod rows;
 mod stats;
@@ -26,11 +25,11 @@ use clap::{Args, ValueEnum};
 use dstc_node::FlavorArg;
 use serde::Serialize;
 
-use crate::cli::{PlacementArg, WaitArg};
+use crate::policy::Policy;
+use crate::policy::{PlacementArg, WaitArg};
 use crate::{Failure, ResultExt};
 use measure::{Case, Sample};
 use plan::Plan;
-use policy::Policy;
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {

@@ -5,8 +5,8 @@
 use std::time::Duration;
 
 use super::measure;
-use super::policy::Policy;
 use super::{BenchArgs, Mode};
+use crate::policy::Policy;
 use crate::Failure;
 
 /// Everything resolved from the flags.
@@ -133,10 +133,10 @@ fn check_cases(agents: &[usize], t_end_s: f64, topology: Option<&str>) -> Result
 /// `--spin-sweep`, sorted, each budget in range.
 fn spin_sweep(budgets: &[u64]) -> Result<Vec<u64>, Failure> {
     let v = distinct(budgets);
-    match v.iter().find(|&&us| !(1..=crate::run::MAX_SPIN_US).contains(&us)) {
+    match v.iter().find(|&&us| !(1..=crate::policy::MAX_SPIN_US).contains(&us)) {
         Some(us) => bad(format!(
             "--spin-sweep {us}: every budget must be in 1..={} µs",
-            crate::run::MAX_SPIN_US
+            crate::policy::MAX_SPIN_US
         )),
         None => Ok(v),
     }

@@ -4,9 +4,9 @@
 use serde::Serialize;
 
 use super::measure::ProcStats;
-use super::policy::Policy;
 use super::stats::{self, LinearFit};
 use super::{Measurement, Mode};
+use crate::policy::Policy;
 
 /// One line of the tables: a measurement's medians.
 #[derive(Clone, Debug, Serialize)]
@@ -113,7 +113,7 @@ pub fn row(m: &Measurement, dt_s: f64) -> Row {
         spin_us: m.policy.map(Policy::spin_us).filter(|&us| us > 0),
         policy: m.policy,
         trajectory: (m.mode == Mode::MultiProcess)
-            .then(|| crate::run::trajectory_writes(crate::cli::TrajectoryWritesArg::Auto, m.agents).name()),
+            .then(|| crate::policy::trajectory_writes(crate::policy::TrajectoryWritesArg::Auto, m.agents).name()),
         main: m.main,
         runs: m.samples.len(),
         failed: m.failures.len(),

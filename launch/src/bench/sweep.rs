@@ -5,8 +5,8 @@ use std::path::Path;
 
 use super::measure::{self, Case, Sample};
 use super::plan::{Plan, Rounds};
-use super::policy::{self, Policy};
 use super::{Measurement, Mode};
+use crate::policy::{self, Policy};
 use crate::Failure;
 
 /// Measures every mode of `p` for `case` under the main policy `main` (and the sweeps'),
@@ -61,7 +61,7 @@ fn policies(p: &Plan, n: usize, main: Policy) -> Vec<Policy> {
     if p.sweep {
         let spin_us = match main.wait {
             policy::Wait::Spin(us) => us,
-            policy::Wait::Block => crate::run::auto_spin_us(n, p.cpus.max(2)),
+            policy::Wait::Block => crate::policy::auto_spin_us(n, p.cpus.max(2)),
         };
         candidates.extend(Policy::all(spin_us));
     }

@@ -3,12 +3,12 @@
 
 use std::fmt::Write as _;
 
-use super::policy::Policy;
 use super::report::Report;
 use super::rows::{ModeFit, Row};
 use super::stats::LinearFit;
 use super::switch::SwitchCost;
 use super::Mode;
+use crate::policy::Policy;
 
 /// `11.6 µs on one CPU, 17.2 µs across two`.
 pub fn switch_text(c: &SwitchCost) -> String {

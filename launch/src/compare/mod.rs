@@ -128,7 +128,7 @@ fn load_base(a: &CompareArgs) -> Result<(Scenario, Option<PathBuf>), Failure> {
     crate::limits::check_memory(base.agents, a.jobs, crate::limits::available_memory_bytes())?;
     crate::limits::fit_open_files(
         &resolved.graph,
-        crate::run::auto_agents_per_process(base.agents),
+        crate::policy::auto_agents_per_process(base.agents),
         true,
         dstc_node::raise_open_files_limit(),
     )?;

@@ -5,7 +5,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use dstc_core::control::{Broadcast, Telemetry};
+use dstc_core::control::Broadcast;
 use dstc_core::metrics::sync::{SyncMetric, SyncTotals};
 use dstc_core::metrics::{ChannelMetrics, SwarmMetrics};
 use dstc_core::scenario::Scenario;

@@ -10,7 +10,8 @@ use std::sync::Arc;
 use dstc_core::scenario::Resolved;
 use dstc_node as node;
 
-use super::{binary, new_run_id, spawn, supervise, KillLog, Proc, Respawn, STOP_GRACE};
+use super::proc::{spawn, Stdout};
+use super::{binary, new_run_id, Events, KillLog, Proc, Respawn, Supervisor, STOP_GRACE};
 use crate::{Failure, ResultExt};
 
 /// One process of a run before it is started: its name (`coordinator`, `plant`, `agent-<id>`
@@ -144,9 +145,10 @@ impl Launch {
         let n = r.scenario.agents;
         let bins = Bins::find()?;
         let scenario_file = dir.join("scenario.toml");
-        std::fs::write(&scenario_file, r.scenario.to_toml().or_run()?)?;
+        std::fs::write(&scenario_file, r.scenario.to_toml().or_run()?)
+            .run_context(|| format!("writing {}", scenario_file.display()))?;
         let logs = dir.join("logs");
-        std::fs::create_dir_all(&logs)?;
+        std::fs::create_dir_all(&logs).run_context(|| format!("creating {}", logs.display()))?;
         let run_id = new_run_id();
         let common = common_args(&run_id, &scenario_file, dir, step_timeout_ms, per, n);
         let specs = specs(n, per, &bins, &common, &place);
@@ -162,11 +164,22 @@ impl Launch {
         })
     }
 
-    /// Starts every process in order (the coordinator with its stdin and stdout piped); on a
-    /// failure the ones started are in `procs`, for [`Launch::tear_down`].
+    /// Starts every process in order, the coordinator's stdout piped for the caller (the floor
+    /// reads its result line there); on a failure the ones started are in `procs`, for
+    /// [`Launch::tear_down`].
     pub(crate) fn spawn(&self, procs: &mut Vec<Proc>) -> Result<(), Failure> {
+        self.spawn_with(procs, Stdout::Piped)
+    }
+
+    /// As [`Launch::spawn`], every stdout into its process's log (a real run).
+    pub(crate) fn spawn_logged(&self, procs: &mut Vec<Proc>) -> Result<(), Failure> {
+        self.spawn_with(procs, Stdout::Log)
+    }
+
+    fn spawn_with(&self, procs: &mut Vec<Proc>, coordinator: Stdout) -> Result<(), Failure> {
         for (i, s) in self.specs.iter().enumerate() {
-            procs.push(spawn(&s.name, &s.bin, &s.args, &self.respawn.logs, i == 0)?);
+            let stdout = if i == 0 { coordinator } else { Stdout::Log };
+            procs.push(spawn(&s.name, &s.name, &s.bin, &s.args, &self.respawn.logs, stdout)?);
         }
         Ok(())
     }
@@ -178,17 +191,16 @@ impl Launch {
         procs: &mut Vec<Proc>,
         interrupted: &Arc<AtomicBool>,
     ) -> Result<Option<String>, Failure> {
-        let mut kills = KillLog::default();
-        supervise(
-            procs,
-            &[],
-            &[],
-            &self.respawn,
-            &mut kills,
+        let supervisor = Supervisor {
+            plan: &[],
+            restarts: &[],
+            respawn: &self.respawn,
             interrupted,
-            None,
-            STOP_GRACE,
-        )
+            progress: None,
+            plant_grace: STOP_GRACE,
+            pause: None,
+        };
+        supervisor.supervise(procs, &mut KillLog::default(), Events::new())
     }
 
     /// Whatever happened: nobody survives, everybody is reaped, the run's shared memory (of the
