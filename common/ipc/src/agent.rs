@@ -299,7 +299,12 @@ fn wait_release<F: Flavor, W: AgentWork>(io: &mut Io<'_, F>, host: &mut W, read_
     let deadline = Instant::now() + step_timeout;
     loop {
         let woken = !std::mem::take(read_first);
-        if woken {
+        if !woken {
+            // The first read of the loop comes without a wait: the notifications of what it
+            // finds (the start's, step 0's release) are consumed before it, or they would end
+            // the next wait at once with nothing new.
+            io.wake.drain()?;
+        } else {
             let left = deadline.saturating_duration_since(Instant::now());
             match io.wake.wait(left)? {
                 WaitOutcome::Notified => {}

@@ -398,6 +398,9 @@ fn wait_states<F: Flavor>(io: &mut Io<'_, F>, role: &mut CoordinatorRole, step: 
     let deadline = Instant::now() + io.a.node.step_timeout();
     let mut woken = false;
     loop {
+        // As the plant does (see its `collect_step`): the notification of states this read
+        // finds is consumed before it, so that it cannot end the next wait with nothing new.
+        io.wake.drain()?;
         let mut got = false;
         let read = io.states.drain(|bytes| match StatesMsg::head(bytes, &io.ex) {
             Ok((h, kind, newly_dead)) => {

@@ -279,6 +279,12 @@ fn collect_step<F: Flavor, W: PlantWork, R: Rows>(
     // Whether the last wait returned with a notification.
     let mut woken = false;
     loop {
+        // The notifications of what these reads find are consumed before them: an agent
+        // notifies after it publishes, so the plant, woken by another agent, often reads a
+        // control before its notification lands — which would otherwise end the next wait at
+        // once with nothing new, most steps. Consumed before the reads, not after, so none
+        // for a control still unread is lost.
+        io.wake.drain()?;
         let commands = drain_commands(io, role, ports, rep, &mut released, &mut deadline)?;
         let controls = io.inbound.drain(|bytes| match ControlsMsg::decode(bytes, &io.ex) {
             // A refusal is counted by the role.
