@@ -46,10 +46,10 @@ fn every_role_signals_once_per_step_and_no_wake_up_comes_for_nothing() {
     let plant: PlantReport = read_report(&plant_report_path(&run.out)).expect("plant report");
     let w = wakeups(plant.wakeups, "plant");
     assert_eq!((w.steps, w.sent), (steps, steps - 1), "plant: {w:?}{ctx}");
-    // Woken by each agent at most once a step; mostly once (the agents' notifications of one
-    // step coalesce). A notification whose control the plant has already read is consumed
-    // before its next read, so a wake-up with nothing new is rare (it needs the notification
-    // to land between the plant's clearing and its read): measured 0.007–0.05 per step.
+    // Woken by each agent at most once a step (notifications that land while it reads
+    // coalesce). A notification whose control the plant has already read is consumed before its
+    // next read, so a wake-up with nothing new is the exception (the notification must land
+    // between the plant's clearing and its read): at most one step in four has one.
     assert!(w.received <= 3 * steps, "plant: {w:?}{ctx}");
     assert!(
         w.empty * 4 <= steps,
