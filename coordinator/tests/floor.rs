@@ -6,6 +6,10 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
+// The encoded sizes of real messages, shared with `swarm bench`'s tests.
+#[path = "../../launch/tests/common/wire.rs"]
+mod wire;
+
 /// `swarm`, next to `swarm-coordinator`.
 fn swarm() -> PathBuf {
     let p = PathBuf::from(env!("CARGO_BIN_EXE_swarm-coordinator")).with_file_name("swarm");
@@ -40,62 +44,52 @@ fn published(n: u64, every: u64, steps: u64) -> u64 {
         .sum()
 }
 
+/// A floor of `n` agents on a ring, `per` to an agent process, each broadcasting every `every`
+/// steps, over `warmup + steps` steps.
+struct Hops {
+    n: u64,
+    per: u64,
+    every: u64,
+    warmup: u64,
+    steps: u64,
+}
+
+impl Hops {
+    /// Runs it and checks that the coordinator counted every broadcast published (it reads the
+    /// senders of each step after the next release, and every service once more at the end).
+    fn counted(&self) -> serde_json::Value {
+        let args = format!(
+            "--agents {} --agents-per-process {} --steps {} --warmup {} --topology ring --broadcast-every {}",
+            self.n, self.per, self.steps, self.warmup, self.every
+        );
+        let v = run(&args.split_whitespace().collect::<Vec<_>>());
+        let got = v["broadcasts"].as_u64().unwrap();
+        assert_eq!(got, published(self.n, self.every, self.warmup + self.steps), "{v}");
+        assert_eq!(v["agents_per_process"], self.per, "{v}");
+        v
+    }
+}
+
 #[test]
 fn counts_every_broadcast_it_publishes() {
-    let (n, every, warmup, steps) = (4u64, 5u64, 20u64, 100u64);
-    let v = run(&[
-        "--agents",
-        "4",
-        "--steps",
-        "100",
-        "--warmup",
-        "20",
-        "--topology",
-        "ring",
-        "--broadcast-every",
-        "5",
-    ]);
-    let got = v["broadcasts"].as_u64().unwrap();
-    // The coordinator reads the senders of each step after the next release, and every
-    // service once more at the end: each broadcast is counted.
-    assert_eq!(got, published(n, every, warmup + steps), "{v}");
+    let v = Hops {
+        n: 4,
+        per: 1,
+        every: 5,
+        warmup: 20,
+        steps: 100,
+    }
+    .counted();
     assert_eq!(v["broadcast_every"], 5);
     assert_eq!(v["topology"], "Ring");
     // Its samples are as long as a real agent's (the run tag's varint takes 1–10 bytes).
-    let (lo, hi) = (real_lens(0), real_lens(u64::MAX));
+    let ([lo_c, lo_b, _], [hi_c, hi_b, _]) = (wire::real_lens(0, 1), wire::real_lens(u64::MAX, 1));
     let (c, b) = (
-        v["control_bytes"].as_u64().unwrap(),
-        v["broadcast_bytes"].as_u64().unwrap(),
+        v["control_bytes"].as_u64().unwrap() as usize,
+        v["broadcast_bytes"].as_u64().unwrap() as usize,
     );
-    assert!((lo.0..=hi.0).contains(&c) && (lo.1..=hi.1).contains(&b), "{v}");
+    assert!((lo_c..=hi_c).contains(&c) && (lo_b..=hi_b).contains(&b), "{v}");
     assert!(c > 300, "a control carries the row's telemetry: {v}");
-}
-
-/// Encoded lengths of a real control and broadcast of agent 1 at step 1000 in run `run`.
-fn real_lens(run: u64) -> (u64, u64) {
-    use dstc_protocol::msg::{AgentMsg, ControlsMsg, Header};
-    let mut buf = [0u8; 4096];
-    let header = Header {
-        run,
-        step: 1000,
-        sender: 1,
-    };
-    let c = ControlsMsg {
-        header,
-        controls: Default::default(),
-        telemetry: Default::default(),
-        violation: None,
-    }
-    .encode(&mut buf)
-    .unwrap();
-    let b = dstc_core::control::Broadcast {
-        uav: 1,
-        step: 1000,
-        mask: 0b1111,
-        values: [0.0; 4],
-    };
-    let bl = AgentMsg::broadcast(run, &b).encode(&mut buf).unwrap();
-    (c as u64, bl as u64)
 }
 
 #[test]
@@ -126,27 +120,14 @@ fn bad_sizes_are_refused_in_one_line_before_anything_starts() {
 fn agents_grouped_per_process_carry_the_same_hops() {
     // 7 agents, 3 per process: processes of 3, 3 and 1 agents; every agent still publishes on
     // its own broadcast service, and the plant still gets one control per agent and step.
-    let (n, every, warmup, steps) = (7u64, 4u64, 10u64, 60u64);
-    let v = run(&[
-        "--agents",
-        "7",
-        "--agents-per-process",
-        "3",
-        "--steps",
-        "60",
-        "--warmup",
-        "10",
-        "--topology",
-        "ring",
-        "--broadcast-every",
-        "4",
-    ]);
-    assert_eq!(v["agents_per_process"], 3, "{v}");
-    assert_eq!(
-        v["broadcasts"].as_u64().unwrap(),
-        published(n, every, warmup + steps),
-        "{v}"
-    );
+    Hops {
+        n: 7,
+        per: 3,
+        every: 4,
+        warmup: 10,
+        steps: 60,
+    }
+    .counted();
     // One process hosting them all.
     let v = run(&[
         "--agents",

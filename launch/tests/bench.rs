@@ -4,8 +4,9 @@
 
 use std::path::Path;
 
-mod support;
-use support::{json, scratch, swarm, swarm_ok, SWARM};
+mod common;
+use common::wire::real_lens;
+use common::{json, scratch, summary, swarm, swarm_into, swarm_ok, swarm_ok_into, SWARM};
 
 fn require_binaries() {
     let dir = Path::new(SWARM).parent().unwrap();
@@ -22,21 +23,45 @@ fn tiny_bench_writes_every_output() {
     require_binaries();
     let d = scratch("bench", "tiny");
     let out = d.join("b");
-    let o = swarm(&[
-        "bench",
-        "--agents",
-        "2,3",
-        "--t-end",
-        "0.2",
-        "--repeat",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = swarm_into(&out, "bench --agents 2,3 --t-end 0.2 --repeat 1");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("least-squares fit"), "{stdout}");
     let b = json(&out.join("bench.json"));
+    rows_are_against_their_floors(&b);
+    assert!(stdout.contains("reference: multi-process / floor-socket"), "{stdout}");
+    floors_carry_their_partners_rate(&b);
+    the_fit_over_the_floor_is_the_difference(&b);
+    assert!(b["machine"]["cpus"].as_u64().unwrap() >= 1);
+    // The machine's wake-up probe ran at both ends: a round trip takes µs, not ns or ms.
+    for when in ["switch_start", "switch_end"] {
+        let us = b["machine"][when]["same_cpu_us"].as_f64().unwrap_or(f64::NAN);
+        assert!((0.1..10_000.0).contains(&us), "{when}: {us} µs");
+    }
+    assert!(stdout.contains("wake-up round trip between two processes"), "{stdout}");
+    // Multi-process rows say when their plant wrote the trajectory (`auto`: inline at N ≤ 3).
+    for r in b["rows"].as_array().unwrap() {
+        let want = (r["mode"] == "multi-process").then_some("inline");
+        assert_eq!(r["trajectory"].as_str(), want, "{r}");
+    }
+    let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 9, "{csv}");
+    assert!(csv.lines().next().unwrap().contains(",trajectory,"), "{csv}");
+    assert!(
+        csv.lines().next().unwrap().contains(",floor_ratio,socket_floor_ratio,"),
+        "{csv}"
+    );
+    assert!(std::fs::read_to_string(out.join("bench-steps.svg"))
+        .unwrap()
+        .contains("<svg"));
+    assert!(std::fs::metadata(out.join("bench-steps.png")).unwrap().len() > 1000);
+    // The scratch run directories are gone.
+    assert!(!out.join("scratch").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Every mode of every N has a row, each ratio is to the floor of its own N.
+fn rows_are_against_their_floors(b: &serde_json::Value) {
     let rows = b["rows"].as_array().unwrap();
     // in-process, floor, multi-process and the stock-iceoryx2 floor for each N.
     assert_eq!(rows.len(), 8, "{rows:?}");
@@ -67,8 +92,10 @@ fn tiny_bench_writes_every_output() {
             _ => assert!(r["socket_floor_ratio"].is_null(), "{r}"),
         }
     }
-    assert!(stdout.contains("reference: multi-process / floor-socket"), "{stdout}");
-    // The floor carried the broadcast rate its multi-process partner really had.
+}
+
+/// The floor carried the broadcast rate its multi-process partner really had.
+fn floors_carry_their_partners_rate(b: &serde_json::Value) {
     let ms = b["measurements"].as_array().unwrap();
     for n in [2u64, 3] {
         let of = |mode: &str| {
@@ -85,9 +112,12 @@ fn tiny_bench_writes_every_output() {
         assert_eq!(fl["broadcast_every"].as_u64(), Some(every), "{fl}");
         assert_eq!(so["broadcast_every"].as_u64(), Some(every), "{so}");
     }
+}
+
+/// What the multi-process run adds to the floor, fitted over the same N: least squares is
+/// linear, so its line is the difference of the two modes' lines.
+fn the_fit_over_the_floor_is_the_difference(b: &serde_json::Value) {
     assert_eq!(b["fits"].as_array().unwrap().len(), 4);
-    // What the multi-process run adds to the floor, fitted over the same N: least squares is
-    // linear, so its line is the difference of the two modes' lines.
     let fit = |m: &str| b["fits"].as_array().unwrap().iter().find(|f| f["mode"] == m).unwrap()["fit"].clone();
     let (mp, fl, over) = (fit("multi-process"), fit("floor"), b["over_floor"]["fit"].clone());
     for k in ["a", "b"] {
@@ -97,32 +127,6 @@ fn tiny_bench_writes_every_output() {
         );
         assert!((o - d).abs() <= 1e-9 * (1.0 + d.abs()), "{k}: {o} vs {d}");
     }
-    assert!(b["machine"]["cpus"].as_u64().unwrap() >= 1);
-    // The machine's wake-up probe ran at both ends: a round trip takes µs, not ns or ms.
-    for when in ["switch_start", "switch_end"] {
-        let us = b["machine"][when]["same_cpu_us"].as_f64().unwrap_or(f64::NAN);
-        assert!((0.1..10_000.0).contains(&us), "{when}: {us} µs");
-    }
-    assert!(stdout.contains("wake-up round trip between two processes"), "{stdout}");
-    // Multi-process rows say when their plant wrote the trajectory (`auto`: inline at N ≤ 3).
-    for r in b["rows"].as_array().unwrap() {
-        let want = (r["mode"] == "multi-process").then_some("inline");
-        assert_eq!(r["trajectory"].as_str(), want, "{r}");
-    }
-    let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 9, "{csv}");
-    assert!(csv.lines().next().unwrap().contains(",trajectory,"), "{csv}");
-    assert!(
-        csv.lines().next().unwrap().contains(",floor_ratio,socket_floor_ratio,"),
-        "{csv}"
-    );
-    assert!(std::fs::read_to_string(out.join("bench-steps.svg"))
-        .unwrap()
-        .contains("<svg"));
-    assert!(std::fs::metadata(out.join("bench-steps.png")).unwrap().len() > 1000);
-    // The scratch run directories are gone.
-    assert!(!out.join("scratch").exists());
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// One run per policy of N = 2 for 0.05 s, multi-process and floor only, with `extra` flags;
@@ -195,21 +199,10 @@ fn grouped_agents_are_measured_against_a_grouped_floor() {
     // both in one.
     let d = scratch("bench", "grouped");
     let out = d.join("b");
-    let o = swarm_ok(&[
-        "bench",
-        "--agents",
-        "2,3",
-        "--agents-per-process",
-        "2",
-        "--t-end",
-        "0.05",
-        "--modes",
-        "multi-process,floor",
-        "--repeat",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = swarm_ok_into(
+        &out,
+        "bench --agents 2,3 --agents-per-process 2 --t-end 0.05 --modes multi-process,floor --repeat 1",
+    );
     let b = json(&out.join("bench.json"));
     assert_eq!(b["agents_per_process"], 2);
     let ms = b["measurements"].as_array().unwrap();
@@ -230,56 +223,14 @@ fn grouped_agents_are_measured_against_a_grouped_floor() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// Encoded bytes of a real control and broadcast of agent 1 and of the states of `n` UAVs at
-/// step 1000 in a run tagged `run`, as the drivers put them on the wire.
-fn real_lens(run: u64, n: usize) -> [usize; 3] {
-    use dstc_protocol::msg::{AgentMsg, ControlsMsg, Header, StatesKind, StatesMsg};
-    let mut buf = vec![0u8; StatesMsg::max_len(n) + 4096];
-    let header = Header {
-        run,
-        step: 1000,
-        sender: 1,
-    };
-    let control = ControlsMsg {
-        header,
-        controls: Default::default(),
-        telemetry: Default::default(),
-        violation: None,
-    }
-    .encode(&mut buf)
-    .unwrap();
-    let b = dstc_core::control::Broadcast {
-        uav: 1,
-        step: 1000,
-        mask: 0b0101,
-        values: [1.5; 4],
-    };
-    let broadcast = AgentMsg::broadcast(run, &b).encode(&mut buf).unwrap();
-    let states = vec![dstc_core::model::UavState::from_array(&[1.0; 12]); n];
-    let quiet = vec![true; n];
-    let states = StatesMsg::encode(run, 1000, StatesKind::States, &states, &[], &quiet, &mut buf).unwrap();
-    [control, broadcast, states]
-}
-
 #[test]
 fn a_floor_starts_the_processes_of_the_real_run_and_sends_samples_of_its_sizes() {
     require_binaries();
     let d = scratch("bench", "same-shape");
     let out = d.join("run");
     // 7 UAVs, 3 per process: agent processes of 3, 3 and 1.
-    swarm_ok(&[
-        "run",
-        "--quiet",
-        "--agents",
-        "7",
-        "--agents-per-process",
-        "3",
-        "--t-end",
-        "0.05",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let s = support::summary(&out);
+    swarm_ok_into(&out, "run --quiet --agents 7 --agents-per-process 3 --t-end 0.05");
+    let s = summary(&out);
     let names = |v: &serde_json::Value, key: &str| -> Vec<String> {
         v[key]
             .as_array()

@@ -1,26 +1,12 @@
 //! The `swarm` CLI as a user meets it: in-process runs, their files, and bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
 use sha2::{Digest, Sha256};
 
-const SWARM: &str = env!("CARGO_BIN_EXE_swarm");
-
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-cli-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn swarm(args: &[&str]) -> Output {
-    Command::new(SWARM).args(args).output().expect("spawn swarm")
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
+mod common;
+use common::{scratch, summary, swarm, swarm_ok_into, SWARM};
 
 const STATE: [&str; 12] = ["x", "y", "z", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r"];
 
@@ -47,7 +33,7 @@ fn csv_hash(path: &Path) -> (String, usize) {
 
 #[test]
 fn in_process_run_writes_consistent_files() {
-    let d = scratch("files");
+    let d = scratch("cli", "files");
     let out = d.join("run");
     let o = swarm(&["run", "--in-process", "--out", out.to_str().unwrap(), "--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -88,26 +74,12 @@ fn in_process_run_writes_consistent_files() {
 
 #[test]
 fn flags_override_the_scenario() {
-    let d = scratch("flags");
+    let d = scratch("cli", "flags");
     let out = d.join("run");
-    let o = swarm(&[
-        "run",
-        "--in-process",
-        "--agents",
-        "5",
-        "--topology",
-        "ring",
-        "--mechanism",
-        "periodic",
-        "--t-end",
-        "2",
-        "--seed",
-        "4",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    swarm_ok_into(
+        &out,
+        "run --in-process --agents 5 --topology ring --mechanism periodic --t-end 2 --seed 4 --quiet",
+    );
     let s = summary(&out);
     assert_eq!(
         (s["agents"].as_u64(), s["steps"].as_u64(), s["mechanism"].as_str()),
@@ -119,7 +91,7 @@ fn flags_override_the_scenario() {
 
 #[test]
 fn scenario_print_round_trips() {
-    let d = scratch("print");
+    let d = scratch("cli", "print");
     let o = swarm(&["scenario", "print"]);
     assert!(o.status.success());
     let text = String::from_utf8(o.stdout).unwrap();
@@ -128,93 +100,58 @@ fn scenario_print_round_trips() {
     std::fs::write(&f, &text).unwrap();
     let a = d.join("a");
     let b = d.join("b");
-    assert!(swarm(&[
-        "run",
-        "--in-process",
-        "--scenario",
-        f.to_str().unwrap(),
-        "--t-end",
-        "3",
-        "--out",
-        a.to_str().unwrap(),
-        "--quiet"
-    ])
-    .status
-    .success());
-    assert!(swarm(&[
-        "run",
-        "--in-process",
-        "--t-end",
-        "3",
-        "--out",
-        b.to_str().unwrap(),
-        "--quiet"
-    ])
-    .status
-    .success());
+    let run = format!("run --in-process --t-end 3 --quiet --scenario {}", f.display());
+    swarm_ok_into(&a, &run);
+    swarm_ok_into(&b, "run --in-process --t-end 3 --quiet");
     assert_eq!(summary(&a)["trajectory_sha256"], summary(&b)["trajectory_sha256"]);
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// Each bad input: exit 2, one line naming the problem, no output directory, no panic.
-#[test]
-fn bad_input_is_refused_cleanly() {
-    let d = scratch("bad");
-    let files = [
-        ("agents.toml", "agents = 0\n", "agents"),
-        ("dt.toml", "dt = -0.005\n", "dt"),
-        ("tend.toml", "t_end = nan\n", "t_end"),
-        ("p.toml", "[controller.velocity]\np2 = 1.5\n", "controller.velocity.p2"),
+/// Scenario files each with one bad value: (file name, text, what the message must name).
+fn bad_scenario_files() -> Vec<(String, String, String)> {
+    // One value of a controller table: the message names its full key.
+    let param = |table: &str, line: &str| {
+        let key = line.split_whitespace().next().unwrap_or(line);
         (
-            "tf.toml",
-            "[controller.attitude]\nt_f = 0.0\n",
-            "controller.attitude.t_f",
+            format!("{table}.{key}.toml"),
+            format!("[{table}]\n{line}\n"),
+            format!("{table}.{key}"),
+        )
+    };
+    let file = |name: &str, text: &str, needle: &str| (name.to_string(), text.to_string(), needle.to_string());
+    let matrix = |rows: &str| format!("[topology]\nkind = \"matrix\"\nmatrix = {rows}\n");
+    vec![
+        file("agents.toml", "agents = 0\n", "agents"),
+        file("dt.toml", "dt = -0.005\n", "dt"),
+        file("tend.toml", "t_end = nan\n", "t_end"),
+        param("controller.velocity", "p2 = 1.5"),
+        param("controller.attitude", "t_f = 0.0"),
+        param("controller.velocity", "t_s = 0.0"),
+        param("controller.attitude", "eta0 = 1.0\neta_inf = 2.0"),
+        param("controller.attitude", "delta = -1.0"),
+        file("unknown.toml", "no_such_key = 1\n", "no_such_key"),
+        file("syntax.toml", "dt = = 1\n", "line 1"),
+        (
+            "asym.toml".into(),
+            matrix("[[0.0, 1.0, 1.0], [2.0, 0.0, 0.0], [1.0, 0.0, 0.0]]"),
+            "symmetric".into(),
         ),
         (
-            "ts.toml",
-            "[controller.velocity]\nt_s = 0.0\n",
-            "controller.velocity.t_s",
+            "neg.toml".into(),
+            matrix("[[0.0, -1.0, 1.0], [-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]"),
+            "≥ 0".into(),
         ),
-        (
-            "eta.toml",
-            "[controller.attitude]\neta0 = 1.0\neta_inf = 2.0\n",
-            "controller.attitude.eta0",
-        ),
-        (
-            "delta.toml",
-            "[controller.attitude]\ndelta = -1.0\n",
-            "controller.attitude.delta",
-        ),
-        ("unknown.toml", "no_such_key = 1\n", "no_such_key"),
-        ("syntax.toml", "dt = = 1\n", "line 1"),
-        (
-            "asym.toml",
-            "[topology]\nkind = \"matrix\"\nmatrix = [[0.0, 1.0, 1.0], [2.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\n",
-            "symmetric",
-        ),
-        (
-            "neg.toml",
-            "[topology]\nkind = \"matrix\"\nmatrix = [[0.0, -1.0, 1.0], [-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\n",
-            "≥ 0",
-        ),
-        (
+        file(
             "disconnected.toml",
             "[topology]\nkind = \"edges\"\nedges = [[1, 2, 1.0]]\n",
             "not connected",
         ),
-    ];
-    let mut cases: Vec<(Vec<String>, String)> = files
-        .iter()
-        .map(|(name, text, needle)| {
-            let f = d.join(name);
-            std::fs::write(&f, text).unwrap();
-            (
-                vec!["--scenario".to_string(), f.display().to_string()],
-                needle.to_string(),
-            )
-        })
-        .collect();
-    for (flags, needle) in [
+    ]
+}
+
+/// Bad flags of `swarm run --in-process`: (flags, what the message must name).
+fn bad_flags() -> Vec<(Vec<&'static str>, &'static str)> {
+    vec![
         (vec!["--agents", "0"], "agents"),
         // Bounded before anything is allocated for it (this once ran into the OOM killer).
         (vec!["--agents", "99999999"], "must be in 1..=100000"),
@@ -250,30 +187,41 @@ fn bad_input_is_refused_cleanly() {
             vec!["--agents", "1000", "--topology", "ring", "--t-end", "1e5"],
             "trajectory.csv needs",
         ),
-    ] {
-        cases.push((flags.into_iter().map(String::from).collect(), needle.to_string()));
+    ]
+}
+
+/// `swarm run --in-process flags…` fails as bad input: exit 2, one line naming `needle`, no
+/// output directory, no panic.
+fn refused(out: &Path, flags: &[String], needle: &str) {
+    let mut args = vec!["run", "--in-process", "--quiet", "--out", out.to_str().unwrap()];
+    args.extend(flags.iter().map(String::as_str));
+    let o = swarm(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{flags:?}: {err}");
+    assert!(err.contains(needle), "{flags:?}: message {err:?} should name {needle}");
+    assert!(!err.contains("panicked"), "{flags:?}: {err}");
+    assert!(!out.exists(), "{flags:?} left an output directory");
+    assert_eq!(err.trim().lines().count(), 1, "{flags:?}: one line, got {err:?}");
+    assert!(err.starts_with("error: "), "{flags:?}: {err:?}");
+}
+
+/// Each bad input: exit 2, one line naming the problem, no output directory, no panic.
+#[test]
+fn bad_input_is_refused_cleanly() {
+    let d = scratch("cli", "bad");
+    let mut i = 0;
+    let mut out = || {
+        i += 1;
+        d.join(format!("out{i}"))
+    };
+    for (name, text, needle) in bad_scenario_files() {
+        let f = d.join(&name);
+        std::fs::write(&f, text).unwrap();
+        refused(&out(), &["--scenario".to_string(), f.display().to_string()], &needle);
     }
-    for (i, (flags, needle)) in cases.iter().enumerate() {
-        let out = d.join(format!("out{i}"));
-        let mut args = vec![
-            "run".to_string(),
-            "--in-process".into(),
-            "--quiet".into(),
-            "--out".into(),
-            out.display().to_string(),
-        ];
-        args.extend(flags.iter().cloned());
-        let o = Command::new(SWARM).args(&args).output().unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{flags:?}: {err}");
-        assert!(
-            err.contains(needle.as_str()),
-            "{flags:?}: message {err:?} should name {needle}"
-        );
-        assert!(!err.contains("panicked"), "{flags:?}: {err}");
-        assert!(!out.exists(), "{flags:?} left an output directory");
-        assert_eq!(err.trim().lines().count(), 1, "{flags:?}: one line, got {err:?}");
-        assert!(err.starts_with("error: "), "{flags:?}: {err:?}");
+    for (flags, needle) in bad_flags() {
+        let flags: Vec<String> = flags.into_iter().map(String::from).collect();
+        refused(&out(), &flags, needle);
     }
     // A non-empty --out is refused and left untouched.
     let busy = d.join("busy");
@@ -292,7 +240,7 @@ fn bad_input_is_refused_cleanly() {
 #[test]
 fn a_swarm_beyond_the_open_files_limit_is_refused_before_it_starts() {
     use std::os::unix::process::CommandExt;
-    let d = scratch("nofile");
+    let d = scratch("cli", "nofile");
     let toml = d.join("ring1000.toml");
     std::fs::write(&toml, "agents = 1000\n[topology]\nkind = \"ring\"\n").unwrap();
     for (i, cmdline) in [

@@ -5,8 +5,8 @@ use std::path::Path;
 
 use serde_json::Value;
 
-mod support;
-use support::{json, scratch, swarm};
+mod common;
+use common::{json, scratch, swarm};
 const CHANNELS: [&str; 4] = ["velocity", "roll", "pitch", "yaw"];
 const MECHANISMS: [&str; 5] = ["dstcm", "detcm", "setcm", "periodic", "none"];
 
@@ -79,9 +79,18 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
         assert!(order.iter().any(|n| n == m), "no {m} run");
         assert!(t["mechanisms"].as_array().unwrap().iter().any(|v| v == m));
     }
-    let tol = f(&t["accuracy"]["tolerance_pct"]) / 100.0;
     let dstcm = json(&out.join("runs/dstcm/summary.json"));
-    for name in &order {
+    each_row_is_its_runs_summary(&out, &t, &order, &dstcm);
+    paper_values_stand_beside_ours(&t, &report, &dstcm);
+    the_tuned_baseline_is_as_accurate(&out, &t);
+    sync_and_disturbance_rows_hold(&out, &t);
+    figures_are_embedded(&out, &report);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Each run of the comparison has its files, and its row of tables.json is its summary's.
+fn each_row_is_its_runs_summary(out: &Path, t: &Value, order: &[String], dstcm: &Value) {
+    for name in order {
         let row = &t["runs"][name];
         let dir = out.join(row["dir"].as_str().unwrap());
         assert!(dir.ends_with(format!("runs/{name}")));
@@ -124,8 +133,11 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
             assert!(close(f(&row["accuracy_ratio"]), r, 1e-12), "{name}: {r}");
         }
     }
+}
 
-    // The paper's values beside ours, and only for its own three configurations.
+/// The paper's values beside ours, and only for its own three configurations; report cells
+/// spot-checked against the summaries.
+fn paper_values_stand_beside_ours(t: &Value, report: &str, dstcm: &Value) {
     let p = &t["runs"]["dstcm"]["table2"]["velocity"]["paper"];
     assert_eq!((f(&p["ise"]), f(&p["itae"]), f(&p["ts"])), (22.7461, 26.0462, 29.953));
     assert_eq!(t["runs"]["setcm"]["table3"]["yaw"]["paper"]["rmse"], 1.1396);
@@ -145,9 +157,12 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
     ] {
         assert!(report.contains(&cell), "report.md lacks the cell {cell:?}");
     }
+}
 
-    // The fair baseline: the tuned runs are as accurate as DSTCM, within the tolerance, and
-    // the in-process search saw exactly what the multi-process run did.
+/// The fair baseline: the tuned runs are as accurate as DSTCM, within the tolerance, and the
+/// in-process search saw exactly what the multi-process run did.
+fn the_tuned_baseline_is_as_accurate(out: &Path, t: &Value) {
+    let tol = f(&t["accuracy"]["tolerance_pct"]) / 100.0;
     for b in t["baseline"].as_array().unwrap() {
         let run = b["run"].as_str().unwrap();
         let row = &t["runs"][run];
@@ -174,8 +189,10 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
     }
     // With the paper's σ₁ the event-triggered ones fire only at t = 0 (model.md §9.4).
     assert_eq!(t["runs"]["detcm"]["messages"]["broadcasts_sent"], 12);
+}
 
-    // The sync metric, recomputed from the CSV.
+/// The sync metric, recomputed from the CSV; the stronger disturbance's run.
+fn sync_and_disturbance_rows_hold(out: &Path, t: &Value) {
     for name in ["dstcm", "none"] {
         let s = star_sync(&out.join(format!("runs/{name}/trajectory.csv")), 0.005, 6000);
         for c in 0..4 {
@@ -197,8 +214,10 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
     for c in 0..4 {
         assert_eq!(f(&t["runs"]["dstcm"]["widest_opening"][c]), 0.0);
     }
+}
 
-    // Figures: the DSTCM run's and the comparison's, PNG and SVG.
+/// The DSTCM run's and the comparison's figures, PNG and SVG, embedded in report.md.
+fn figures_are_embedded(out: &Path, report: &str) {
     let figs: Vec<(String, u64)> = std::fs::read_dir(out.join("figures"))
         .unwrap()
         .flatten()
@@ -220,7 +239,6 @@ fn compare_regenerates_the_papers_tables_from_its_runs() {
         );
     }
     assert!(out.join("figures/disturbance-x8").is_dir());
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-mod support;
-use support::{scratch, summary, swarm, swarm_ok, SWARM};
+mod common;
+use common::{alive, both_modes, scratch, summary, swarm, swarm_into, swarm_ok_into, words, SWARM};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -70,22 +70,7 @@ fn rows(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 #[test]
 fn kill_by_flag_is_detected_and_matches_in_process() {
     let d = scratch("faults", "kill");
-    let (a, b) = (d.join("in"), d.join("mp"));
-    swarm_ok(&[
-        "run",
-        "--in-process",
-        "--kill",
-        "2@12",
-        "--quiet",
-        "--out",
-        a.to_str().unwrap(),
-    ]);
-    swarm_ok(&["run", "--kill", "2@12", "--quiet", "--out", b.to_str().unwrap()]);
-    let (si, sm) = (summary(&a), summary(&b));
-    assert_eq!(
-        si["trajectory_sha256"], sm["trajectory_sha256"],
-        "multi-process and in-process trajectories differ"
-    );
+    let (_, sm) = both_modes(&d, &["--kill", "2@12"]);
     let f = &sm["faults"][0];
     assert_eq!(
         (f["agent"].as_u64(), f["kind"].as_str(), f["at_step"].as_u64()),
@@ -97,16 +82,10 @@ fn kill_by_flag_is_detected_and_matches_in_process() {
     // we only insist on the order of magnitude.
     let ms = f["detected_after_ms"].as_f64().unwrap();
     assert!(ms < 250.0, "detection took {ms} ms");
-    let alive: Vec<bool> = sm["uavs"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|u| u["alive"].as_bool().unwrap())
-        .collect();
-    assert_eq!(alive, [true, false, true]);
+    assert_eq!(alive(&sm), [true, false, true]);
     assert_eq!(sm["constraints_held"], true);
     // Survivors keep their envelopes and their prescribed-time bounds after the kill.
-    let (h, data) = rows(&b);
+    let (h, data) = rows(&d.join("mp"));
     let col = |name: &str| h.iter().position(|c| c == name).unwrap();
     for row in data.iter().filter(|r| r[col("uav")] != 2.0) {
         let t = row[col("t")];
@@ -249,51 +228,21 @@ fn dead_plant_fails_the_run_quickly_and_cleanly() {
 #[test]
 fn five_deaths_in_one_step_are_survived_in_both_modes() {
     let d = scratch("faults", "five");
-    let (a, b) = (d.join("in"), d.join("mp"));
-    for (dir, extra) in [(&a, Some("--in-process")), (&b, None)] {
-        let mut args = vec!["run", "--agents", "10", "--topology", "ring", "--t-end", "3"];
-        for id in 1..=5 {
-            args.extend(["--kill", ["1@1", "2@1", "3@1", "4@1", "5@1"][id - 1]]);
-        }
-        args.extend(["--quiet", "--out", dir.to_str().unwrap()]);
-        args.extend(extra);
-        swarm_ok(&args);
-    }
-    let (si, sm) = (summary(&a), summary(&b));
-    assert_eq!(sm["status"], "completed", "{sm}");
-    assert_eq!(si["trajectory_sha256"], sm["trajectory_sha256"]);
+    let kills = "--kill 1@1 --kill 2@1 --kill 3@1 --kill 4@1 --kill 5@1";
+    let (_, sm) = both_modes(&d, &words(&format!("--agents 10 --topology ring --t-end 3 {kills}")));
     let faults = sm["faults"].as_array().unwrap();
     assert_eq!(faults.len(), 5, "{faults:?}");
-    let alive: Vec<bool> = sm["uavs"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|u| u["alive"].as_bool().unwrap())
-        .collect();
-    assert_eq!(alive, [false, false, false, false, false, true, true, true, true, true]);
+    assert_eq!(
+        alive(&sm),
+        [false, false, false, false, false, true, true, true, true, true]
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
 fn dropped_broadcasts_are_counted_identically_in_both_modes() {
     let d = scratch("faults", "drop");
-    let (a, b) = (d.join("in"), d.join("mp"));
-    for (dir, extra) in [(&a, Some("--in-process")), (&b, None)] {
-        let mut args = vec![
-            "run",
-            "--drop",
-            "0.2",
-            "--seed",
-            "7",
-            "--quiet",
-            "--out",
-            dir.to_str().unwrap(),
-        ];
-        args.extend(extra);
-        swarm_ok(&args);
-    }
-    let (si, sm) = (summary(&a), summary(&b));
-    assert_eq!(si["trajectory_sha256"], sm["trajectory_sha256"]);
+    let (si, sm) = both_modes(&d, &["--drop", "0.2", "--seed", "7"]);
     let m = &sm["messages"];
     let (sent, dropped, got) = (
         m["broadcasts_sent"].as_u64().unwrap(),
@@ -302,7 +251,11 @@ fn dropped_broadcasts_are_counted_identically_in_both_modes() {
     );
     assert!(dropped > 0 && got == sent - dropped, "{m}");
     assert_eq!(si["messages"]["broadcasts_dropped"], m["broadcasts_dropped"]);
-    let rows = std::fs::read_to_string(b.join("triggers.csv")).unwrap().lines().count() as u64 - 1;
+    let rows = std::fs::read_to_string(d.join("mp/triggers.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1;
     assert_eq!(rows, got);
     // About a fifth lost.
     let frac = dropped as f64 / sent as f64;
@@ -310,46 +263,39 @@ fn dropped_broadcasts_are_counted_identically_in_both_modes() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Of the run in `dir`: the largest yaw boundary U of UAV 2, whether every state is finite,
+/// and the time of every row.
+fn yaw_opening(dir: &Path) -> (f64, bool, Vec<f64>) {
+    let (h, data) = rows(dir);
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let opened = data
+        .iter()
+        .filter(|r| r[col("uav")] == 2.0)
+        .map(|r| r[col("U_yaw")])
+        .fold(0.0, f64::max);
+    let finite = data.iter().all(|r| STATE.iter().all(|c| r[col(c)].is_finite()));
+    (opened, finite, data.iter().map(|r| r[col("t")]).collect())
+}
+
 #[test]
 fn scaled_disturbance_holds_at_x8_and_diverges_at_x10_in_both_modes() {
     let d = scratch("faults", "div");
-    let x8 = root().join("scenarios/disturbance-x8.toml");
-    let x10 = root().join("scenarios/disturbance-x10.toml");
+    let scenario = |x: &str| {
+        root()
+            .join(format!("scenarios/disturbance-{x}.toml"))
+            .display()
+            .to_string()
+    };
     let mut shas = vec![];
-    for (mode, extra) in [("in", Some("--in-process")), ("mp", None)] {
+    for (mode, extra) in [("in", "--in-process"), ("mp", "")] {
         let out8 = d.join(format!("x8-{mode}"));
-        let mut args = vec![
-            "run",
-            "--scenario",
-            x8.to_str().unwrap(),
-            "--quiet",
-            "--out",
-            out8.to_str().unwrap(),
-        ];
-        args.extend(extra);
-        assert!(swarm(&args).status.success());
-        let s = summary(&out8);
-        assert_eq!(s["constraints_held"], true);
-        let (h, data) = rows(&out8);
-        let col = |n: &str| h.iter().position(|c| c == n).unwrap();
-        let opened = data
-            .iter()
-            .filter(|r| r[col("uav")] == 2.0)
-            .map(|r| r[col("U_yaw")])
-            .fold(0.0, f64::max);
+        swarm_ok_into(&out8, &format!("run --scenario {} --quiet {extra}", scenario("x8")));
+        assert_eq!(summary(&out8)["constraints_held"], true);
+        let (opened, _, _) = yaw_opening(&out8);
         assert!(opened > 0.55, "yaw boundary opened only to {opened}");
 
         let out10 = d.join(format!("x10-{mode}"));
-        let mut args = vec![
-            "run",
-            "--scenario",
-            x10.to_str().unwrap(),
-            "--quiet",
-            "--out",
-            out10.to_str().unwrap(),
-        ];
-        args.extend(extra);
-        let o = swarm(&args);
+        let o = swarm_into(&out10, &format!("run --scenario {} --quiet {extra}", scenario("x10")));
         assert_eq!(o.status.code(), Some(1));
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(
@@ -360,13 +306,9 @@ fn scaled_disturbance_holds_at_x8_and_diverges_at_x10_in_both_modes() {
         let s = summary(&out10);
         assert_eq!(s["status"], "diverged");
         assert_eq!(s["divergence"]["uav"], 2);
-        let (h, data) = rows(&out10);
-        let col = |n: &str| h.iter().position(|c| c == n).unwrap();
-        assert!(
-            data.iter().all(|r| STATE.iter().all(|c| r[col(c)].is_finite())),
-            "a NaN row"
-        );
-        let last_t = data.last().unwrap()[col("t")];
+        let (_, finite, t) = yaw_opening(&out10);
+        assert!(finite, "a NaN row");
+        let last_t = *t.last().unwrap();
         assert!((18.0..18.3).contains(&last_t), "{last_t}");
         shas.push(s["trajectory_sha256"].clone());
     }

@@ -3,60 +3,22 @@
 
 use std::path::Path;
 
-mod support;
-use support::{scratch, summary, swarm};
+mod common;
+use common::{alive, every_broadcast_received, scratch, swarm, words};
 
-/// Runs `args` in both modes into `d/in` and `d/mp`; asserts success and identical
-/// trajectories; returns the multi-process summary.
+/// Runs `args` in both modes (`common::both_modes`); the faults must match too, and every
+/// broadcast sent be received. Returns the multi-process summary.
 fn both_modes(d: &Path, args: &[&str]) -> serde_json::Value {
-    let (a, b) = (d.join("in"), d.join("mp"));
-    let mut inp = vec!["run", "--in-process", "--quiet", "--out", a.to_str().unwrap()];
-    inp.extend_from_slice(args);
-    let o = swarm(&inp);
-    assert!(o.status.success(), "in-process: {}", String::from_utf8_lossy(&o.stderr));
-    let mut mp = vec!["run", "--quiet", "--out", b.to_str().unwrap()];
-    mp.extend_from_slice(args);
-    let o = swarm(&mp);
-    assert!(
-        o.status.success(),
-        "multi-process: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let (si, sm) = (summary(&a), summary(&b));
-    assert_eq!(
-        si["trajectory_sha256"], sm["trajectory_sha256"],
-        "multi-process and in-process trajectories differ"
-    );
-    assert_eq!(si["messages"]["broadcasts_sent"], sm["messages"]["broadcasts_sent"]);
-    assert_eq!(
-        si["faults"].as_array().unwrap().len(),
-        sm["faults"].as_array().unwrap().len()
-    );
-    for (fi, fm) in si["faults"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .zip(sm["faults"].as_array().unwrap())
-    {
+    let (si, sm) = common::both_modes(d, args);
+    let (fi, fm) = (si["faults"].as_array().unwrap(), sm["faults"].as_array().unwrap());
+    assert_eq!(fi.len(), fm.len(), "{fi:?} vs {fm:?}");
+    for (fi, fm) in fi.iter().zip(fm) {
         for key in ["agent", "kind", "at_step", "rejoined_at_step"] {
             assert_eq!(fi[key], fm[key], "{key}");
         }
     }
-    assert_eq!(sm["status"], "completed");
-    assert_eq!(
-        sm["messages"]["broadcasts_sent"], sm["messages"]["broadcasts_received_by_coordinator"],
-        "every broadcast sent was received"
-    );
+    every_broadcast_received(&sm);
     sm
-}
-
-fn alive(s: &serde_json::Value) -> Vec<bool> {
-    s["uavs"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|u| u["alive"].as_bool().unwrap())
-        .collect()
 }
 
 #[test]
@@ -128,27 +90,8 @@ fn restarted_agent_rejoins_and_reconverges_identically_in_both_modes() {
 #[test]
 fn two_restarts_at_one_boundary_and_a_second_kill_in_a_ring() {
     let d = scratch("restart", "ring");
-    let s = both_modes(
-        &d,
-        &[
-            "--agents",
-            "10",
-            "--topology",
-            "ring",
-            "--t-end",
-            "6",
-            "--kill",
-            "3@1",
-            "--kill",
-            "4@1",
-            "--restart",
-            "3@2",
-            "--restart",
-            "4@2",
-            "--kill",
-            "3@4",
-        ],
-    );
+    let plan = "--kill 3@1 --kill 4@1 --restart 3@2 --restart 4@2 --kill 3@4";
+    let s = both_modes(&d, &words(&format!("--agents 10 --topology ring --t-end 6 {plan}")));
     let faults = s["faults"].as_array().unwrap();
     let got: Vec<(u64, u64, Option<u64>)> = faults
         .iter()

@@ -446,31 +446,37 @@ mod tests {
         assert_eq!(Paused::decode(&[0; 4]), None);
     }
 
+    /// A launcher on a thread of its own: it opens its end, waits for the first pause and
+    /// answers it (`answer`) or drops its end without answering; returns once its end is open.
+    fn launcher(c: &TransportConfig, answer: bool) -> std::thread::JoinHandle<Paused> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let c = c.clone();
+        let thread = std::thread::spawn(move || {
+            let ep = Endpoint::open(&c, Role::Launcher).expect("launcher");
+            let mut link = LauncherLink::open(&ep).expect("link");
+            tx.send(()).expect("ready");
+            let p = loop {
+                if let Some(p) = link.next_pause(Duration::from_millis(50)).expect("next") {
+                    break p;
+                }
+            };
+            if answer {
+                link.go(p.step).expect("go");
+            }
+            p
+        });
+        rx.recv().expect("launcher ready");
+        thread
+    }
+
     #[test]
     fn the_coordinator_goes_on_when_the_launcher_answers_its_step() {
         let c = cfg("go");
-        let (tx, rx) = std::sync::mpsc::channel();
-        let launcher = std::thread::spawn({
-            let c = c.clone();
-            move || {
-                let ep = Endpoint::open(&c, Role::Launcher).expect("launcher");
-                let mut link = LauncherLink::open(&ep).expect("link");
-                tx.send(()).expect("ready");
-                let p = loop {
-                    if let Some(p) = link.next_pause(Duration::from_millis(50)).expect("next") {
-                        break p;
-                    }
-                };
-                link.go(p.step).expect("go");
-                // The coordinator must have read it before this end goes.
-                std::thread::sleep(Duration::from_millis(200));
-                p
-            }
-        });
-        rx.recv().expect("launcher ready");
+        let launcher = launcher(&c, true);
         let ep = Endpoint::open(&c, Role::Coordinator).expect("coordinator");
         let mut link = PauseLink::open(&ep).expect("link");
         let t = Instant::now();
+        // The go is read even if the launcher's end is gone by then.
         link.pause(17, &[3], Duration::from_secs(10)).expect("pause");
         assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
         let seen = launcher.join().expect("launcher thread");
@@ -491,19 +497,8 @@ mod tests {
         let e = link.pause(3, &[], Duration::from_secs(10)).unwrap_err();
         assert!(matches!(e, PauseError::NoLauncher { step: 3, .. }), "{e}");
         assert!(e.to_string().contains(&format!("{}/launcher", c.run_id)), "{e}");
-
         // A launcher that reads the pause, then drops its end without answering.
-        let (tx, rx) = std::sync::mpsc::channel();
-        let launcher = std::thread::spawn({
-            let c = c.clone();
-            move || {
-                let ep = Endpoint::open(&c, Role::Launcher).expect("launcher");
-                let mut link = LauncherLink::open(&ep).expect("link");
-                tx.send(()).expect("ready");
-                while link.next_pause(Duration::from_millis(50)).expect("next").is_none() {}
-            }
-        });
-        rx.recv().expect("launcher ready");
+        let launcher = launcher(&c, false);
         let t = Instant::now();
         let e = link.pause(4, &[1], Duration::from_secs(10)).unwrap_err();
         launcher.join().expect("launcher thread");
