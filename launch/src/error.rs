@@ -90,14 +90,6 @@ impl From<dstc_core::scenario::ScenarioError> for Failure {
     }
 }
 
-// Transitional: an I/O error that names no file. Each call site is to say which file or process
-// (`run_context`) instead; this impl goes when the last one does.
-impl From<std::io::Error> for Failure {
-    fn from(e: std::io::Error) -> Self {
-        Failure::new(Kind::Run, e)
-    }
-}
-
 /// Classifies a fallible result's error, keeping it as the source, optionally with context.
 pub trait ResultExt<T> {
     /// The error is bad input.
