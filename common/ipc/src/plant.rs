@@ -70,9 +70,7 @@ trait Rows {
 
 impl Rows for TrajectoryRecorder {
     fn record(&mut self, k: u64, r: &Row<'_>, last: bool) -> Result<()> {
-        Ok(TrajectoryRecorder::record(
-            self, k, r.states, r.tels, r.controls, r.alive, last,
-        )?)
+        Ok(self.row(k, r, last)?)
     }
 }
 

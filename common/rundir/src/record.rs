@@ -4,10 +4,9 @@ use crate::output::{
     Channels, Divergence, Messages, Mode, Status, Summary, Timing, TrajectorySpool, TrajectoryWriter, TriggerLog,
     UavSummary,
 };
-use dstc_core::control::{Broadcast, Telemetry};
+use dstc_core::control::Broadcast;
 use dstc_core::metrics::ChannelMetrics;
 use dstc_core::metrics::SwarmMetrics;
-use dstc_core::model::{Controls, UavState};
 use dstc_core::scenario::Resolved;
 use dstc_core::sim::{Outcome, Row, RunResult, StepSink};
 use serde::{Deserialize, Serialize};
@@ -103,25 +102,6 @@ impl TrajectoryRecorder {
             }
         }
         Ok(())
-    }
-
-    /// [`Self::row`] from the row's slices, as the plant driver calls it.
-    pub fn record(
-        &mut self,
-        k: u64,
-        states: &[UavState],
-        tels: &[Telemetry],
-        controls: &[Controls],
-        alive: &[bool],
-        last: bool,
-    ) -> std::io::Result<()> {
-        let row = Row {
-            states,
-            tels,
-            controls,
-            alive,
-        };
-        self.row(k, &row, last)
     }
 
     pub fn finish(self) -> std::io::Result<TrajectoryReport> {
