@@ -1,8 +1,10 @@
-//! The child processes of `swarm bench` and `swarm compare` (each a `swarm` of its own): spawned
-//! in a process group of their own, their output captured or written to a log file, reaped with
-//! wait4(2) so that their CPU time and peak RSS come back with them, waited for within a
-//! deadline that also watches Ctrl-C, and stopped — SIGTERM to the group, SIGKILL after a grace
-//! period — and reaped on a deadline, on Ctrl-C, on a failure elsewhere or on drop.
+//! The child processes of `swarm`: the runs of `swarm bench` and `swarm compare` (each a
+//! `swarm` of its own), the processes of a multi-process run and the wake-up probe. Each is
+//! spawned in a process group of its own, its output captured, written to a log file or piped
+//! to the caller, reaped with wait4(2) so that its CPU time and peak RSS come back with it,
+//! waited for within a deadline that also watches Ctrl-C, and stopped — SIGTERM to the group,
+//! SIGKILL after a grace period — and reaped on a deadline, on Ctrl-C, on a failure elsewhere
+//! or on drop.
 //!
 //! The own group: a terminal's Ctrl-C reaches only the parent, which then stops each child once,
 //! in order; and stopping the group stops whatever the child started in it (a run's processes
@@ -54,12 +56,15 @@ pub struct Finished {
     pub stderr: String,
 }
 
-/// Where a child's stdout and stderr go.
+/// Where a child's stdout and stderr go (its stdin is closed).
 pub enum Output<'a> {
-    /// Read into [`Finished`].
+    /// stdout and stderr read into [`Finished`] (or [`Child::printed`]).
     Capture,
     /// Both appended to this file (created or truncated).
     Log(&'a Path),
+    /// stdout read as with [`Output::Capture`], stderr into this file (created or truncated):
+    /// the floor's coordinator prints its result on stdout.
+    CaptureStdout(&'a Path),
 }
 
 /// The flag Ctrl-C sets; the handler is installed on the first call. The terminal's SIGINT
@@ -92,7 +97,8 @@ pub struct Child {
 }
 
 impl Child {
-    /// Starts `cmd` (stdin closed) as `what` (how errors name it), in a group of its own.
+    /// Starts `cmd` as `what` (how errors name it), in a group of its own, its streams as
+    /// `out` says.
     pub fn spawn(mut cmd: Command, what: impl Into<String>, out: Output, grace: Duration) -> Result<Self, Failure> {
         let what = what.into();
         cmd.process_group(0).stdin(Stdio::null());
@@ -101,11 +107,14 @@ impl Child {
                 cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
             }
             Output::Log(path) => {
-                let log = File::create(path).run_context(|| format!("creating the log {}", path.display()))?;
+                let log = create_log(path)?;
                 let err = log
                     .try_clone()
                     .run_context(|| format!("opening the log {} twice", path.display()))?;
                 cmd.stdout(log).stderr(err);
+            }
+            Output::CaptureStdout(path) => {
+                cmd.stdout(Stdio::piped()).stderr(create_log(path)?);
             }
         }
         let started = Instant::now();
@@ -121,6 +130,22 @@ impl Child {
             stdout: child.stdout.take().map(reader),
             stderr: child.stderr.take().map(reader),
         })
+    }
+
+    /// Its pid, which is also its process group's id.
+    pub fn pid(&self) -> u32 {
+        self.pid as u32
+    }
+
+    /// How long a stop gives it between SIGTERM and SIGKILL.
+    pub fn grace(&self) -> Duration {
+        self.grace
+    }
+
+    /// What it printed on captured streams (stdout, stderr), once it has ended: the readers
+    /// end with it. Empty for a stream not captured, or taken before.
+    pub fn printed(&mut self) -> (String, String) {
+        (text(self.stdout.take()), text(self.stderr.take()))
     }
 
     /// The exit of a child that has ended, reaping it; None while it runs.
@@ -179,11 +204,20 @@ impl Child {
             .run_context(|| format!("waiting for {}", self.what))?
             .ok_or_else(|| Failure::run(format!("{} was not reaped", self.what)))?;
         let exit = self.exit(status, usage);
-        Ok(Finished {
-            exit,
-            stdout: text(self.stdout.take()),
-            stderr: text(self.stderr.take()),
-        })
+        let (stdout, stderr) = self.printed();
+        Ok(Finished { exit, stdout, stderr })
+    }
+
+    /// SIGKILL to its group and reap it at once (a planned fault); None if it was reaped
+    /// already.
+    pub fn kill_now(&mut self) -> Result<Option<Exit>, Failure> {
+        if self.reaped {
+            return Ok(None);
+        }
+        self.signal(libc::SIGKILL);
+        let reaped = wait4(self.pid, 0).run_context(|| format!("reaping {}", self.what))?;
+        self.after_reap();
+        Ok(reaped.map(|(status, usage)| self.exit(status, usage)))
     }
 
     fn exit(&self, status: ExitStatus, usage: Usage) -> Exit {
@@ -195,7 +229,7 @@ impl Child {
     }
 
     /// Sends `sig` to the child's group, unless the child was reaped (its pid may be reused).
-    fn signal(&self, sig: i32) {
+    pub fn signal(&self, sig: i32) {
         if !self.reaped {
             // SAFETY: kill(2) on the process group we created for our own unreaped child; at
             // worst ESRCH.
@@ -230,13 +264,14 @@ impl Child {
 impl Drop for Child {
     fn drop(&mut self) {
         let grace = self.grace;
-        stop_all(std::slice::from_mut(self), grace);
+        stop_all(std::iter::once(self), grace);
     }
 }
 
 /// Stops every child that is still running: SIGTERM to each group at once, up to `grace` for
 /// them to end (a `swarm run` stops its own processes then), SIGKILL for the rest; all reaped.
-pub fn stop_all(children: &mut [Child], grace: Duration) {
+pub fn stop_all<'a>(children: impl IntoIterator<Item = &'a mut Child>, grace: Duration) {
+    let mut children: Vec<&mut Child> = children.into_iter().filter(|c| !c.reaped).collect();
     for c in children.iter() {
         c.signal(libc::SIGTERM);
     }
@@ -259,9 +294,13 @@ pub fn stop_all(children: &mut [Child], grace: Duration) {
         }
         std::thread::sleep(POLL);
     }
-    for c in children.iter_mut() {
+    for c in children {
         c.kill_and_reap();
     }
+}
+
+fn create_log(path: &Path) -> Result<File, Failure> {
+    File::create(path).run_context(|| format!("creating the log {}", path.display()))
 }
 
 fn reader(mut r: impl Read + Send + 'static) -> JoinHandle<Vec<u8>> {
@@ -306,108 +345,4 @@ fn wait4(pid: libc::pid_t, flags: i32) -> std::io::Result<Option<(ExitStatus, Us
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn sh(script: &str) -> Command {
-        let mut c = Command::new("/bin/sh");
-        c.args(["-c", script]);
-        c
-    }
-
-    const GRACE: Duration = Duration::from_secs(2);
-
-    /// Whether `pid` runs (a zombie that nobody reaped yet does not).
-    fn alive(pid: u32) -> bool {
-        std::fs::read_to_string(format!("/proc/{pid}/stat"))
-            .ok()
-            .and_then(|s| s.rsplit_once(") ").map(|(_, rest)| !rest.starts_with('Z')))
-            .unwrap_or(false)
-    }
-
-    /// Whether `pid` is gone within 5 s (a signal is delivered asynchronously).
-    fn ends(pid: u32) -> bool {
-        let t = Instant::now();
-        while alive(pid) {
-            if t.elapsed() > Duration::from_secs(5) {
-                return false;
-            }
-            std::thread::sleep(POLL);
-        }
-        true
-    }
-
-    /// The pid a child wrote into `file`, waiting up to 10 s for it.
-    fn pid_in(file: &Path) -> u32 {
-        let t = Instant::now();
-        loop {
-            let text = std::fs::read_to_string(file).unwrap_or_default();
-            if let Ok(p) = text.trim().parse() {
-                return p;
-            }
-            assert!(t.elapsed() < Duration::from_secs(10), "no pid in {}", file.display());
-            std::thread::sleep(POLL);
-        }
-    }
-
-    fn scratch(tag: &str) -> std::path::PathBuf {
-        crate::testing::scratch(&format!("child-{tag}"))
-    }
-
-    #[test]
-    fn a_finished_child_returns_its_output_status_and_usage() {
-        let c = Child::spawn(
-            sh("echo out; echo err >&2; exit 3"),
-            "the probe",
-            Output::Capture,
-            GRACE,
-        )
-        .unwrap();
-        let f = c.wait_within(Duration::from_secs(20), &AtomicBool::new(false)).unwrap();
-        assert_eq!(f.exit.status.code(), Some(3));
-        assert_eq!((f.stdout.as_str(), f.stderr.as_str()), ("out\n", "err\n"));
-        assert!(f.exit.wall_s > 0.0 && f.exit.usage.cpu_s() >= 0.0);
-    }
-
-    #[test]
-    fn the_deadline_stops_and_reaps_the_whole_group() {
-        let d = scratch("deadline");
-        let pidfile = d.join("pid");
-        let t = Instant::now();
-        // The shell's sleep shares its group: it must go too.
-        let script = format!("sleep 30 & echo $! > {}; wait", pidfile.display());
-        let c = Child::spawn(sh(&script), "the sleeper", Output::Capture, GRACE).unwrap();
-        let sleeper = pid_in(&pidfile);
-        assert!(alive(sleeper));
-        let e = c
-            .wait_within(Duration::from_millis(300), &AtomicBool::new(false))
-            .unwrap_err();
-        assert!(!e.is_input() && !e.is_interrupted());
-        assert_eq!(e.to_string(), "the sleeper did not finish within 0.3 s; stopped it");
-        assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
-        assert!(ends(sleeper), "the group survived");
-        let _ = std::fs::remove_dir_all(&d);
-    }
-
-    #[test]
-    fn ctrl_c_interrupts_a_wait_and_drop_stops_a_child_writing_its_log() {
-        let stop = AtomicBool::new(true);
-        let c = Child::spawn(sh("sleep 30"), "the sleeper", Output::Capture, GRACE).unwrap();
-        let e = c.wait_within(Duration::from_secs(60), &stop).unwrap_err();
-        assert!(e.is_interrupted(), "{e}");
-        assert_eq!(e.to_string(), "interrupted during the sleeper");
-
-        let d = scratch("log");
-        let (log, pidfile) = (d.join("x.log"), d.join("pid"));
-        let script = format!("echo started; sleep 30 & echo $! > {}; wait", pidfile.display());
-        let mut c = Child::spawn(sh(&script), "the logger", Output::Log(&log), GRACE).unwrap();
-        let sleeper = pid_in(&pidfile);
-        assert!(c.try_wait().unwrap().is_none());
-        drop(c);
-        assert!(ends(sleeper), "the group survived");
-        assert_eq!(std::fs::read_to_string(&log).unwrap(), "started\n");
-        let missing = Child::spawn(sh("true"), "x", Output::Log(&d.join("no/such/dir.log")), GRACE);
-        assert!(missing.err().is_some_and(|f| f.to_string().contains("no/such/dir.log")));
-        let _ = std::fs::remove_dir_all(&d);
-    }
-}
+mod tests;

@@ -5,8 +5,7 @@
 //! with their null work under the same supervisor.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use dstc_core::scenario::Resolved;
@@ -78,15 +77,17 @@ fn coordinator_args(opt: &MultiOptions) -> Vec<String> {
     v
 }
 
-/// Runs the scenario across processes, writing into `dir`. Returns the summary.
+/// Runs the scenario across processes, writing into `dir`; Ctrl-C ([`crate::child::ctrl_c`])
+/// stops it with partial results. Returns the summary.
 pub fn run(
     r: &Resolved,
     dir: &Path,
     opt: &MultiOptions,
-    interrupted: &Arc<AtomicBool>,
     wall: Instant,
     progress: Option<indicatif::ProgressBar>,
 ) -> Result<Summary, Failure> {
+    // Installed before any process starts: a Ctrl-C from then on stops them.
+    let interrupted = crate::child::ctrl_c();
     let s = &r.scenario;
     let n = s.agents;
     if s.comm_delay_steps == 0 {
@@ -98,6 +99,7 @@ pub fn run(
     let place = placer(opt.placement, opt.spin_us, cpus);
     let mut launch = Launch::new(r, dir, opt.step_timeout_ms, opt.agents_per_process, place)?;
     launch.specs[0].args.extend(coordinator_args(opt));
+    launch.plant_grace = plant_grace(r, opt.trajectory_writes);
     if opt.trajectory_writes == node::TrajectoryWrites::Deferred {
         launch.specs[1].args.push("--defer-trajectory".into());
     }
@@ -118,7 +120,6 @@ pub fn run(
         respawn: &launch.respawn,
         interrupted,
         progress: progress.as_ref(),
-        plant_grace: plant_grace(r, opt.trajectory_writes),
         pause: pause.as_ref(),
     };
     let outcome = launch

@@ -6,8 +6,7 @@
 //! `measure::floor` runs that as a child, so its CPU time and RSS are the floor's own.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 
 use dstc_core::scenario::{Resolved, Scenario, TopologyKind};
 use dstc_node::FlavorArg;
@@ -162,22 +161,17 @@ fn temp_dir() -> PathBuf {
 fn launch(p: &Plan, dir: &Path) -> Result<FloorLine, Failure> {
     // As `swarm run`'s processes: a shell's soft limit (often 1024) is too low at large N.
     dstc_node::raise_open_files_limit();
-    let interrupted = Arc::new(AtomicBool::new(false));
-    let flag = interrupted.clone();
-    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+    // Installed before any process starts: a Ctrl-C from then on stops them.
+    let interrupted = crate::child::ctrl_c();
     let cpus = dstc_node::allowed_cpus().unwrap_or_else(|_| vec![0]);
     let place = multi::placer(p.policy.placement, p.policy.spin_us(), cpus);
     let mut launch = Launch::new(&p.r, dir, STEP_TIMEOUT_MS, p.per, place)?;
     null_work(&mut launch.specs, p.flavor, p.warmup, p.every);
     let mut procs = Vec::with_capacity(launch.specs.len());
-    let mut said = None;
-    let outcome = launch.spawn(&mut procs).and_then(|()| {
-        // The coordinator's stdout carries the result: read here, not by the supervisor.
-        said = procs[0].take_stdout().map(read_all);
-        launch.supervise(&mut procs, &interrupted)
-    });
+    let outcome = launch.spawn(&mut procs).and_then(|()| launch.supervise(&mut procs));
     launch.tear_down(&mut procs, p.flavor);
-    let out = said.and_then(|h| h.join().ok()).unwrap_or_default();
+    // The coordinator's stdout carries the result, captured while it ran.
+    let out = procs.first_mut().map(|c| c.stdout()).unwrap_or_default();
     if interrupted.load(Ordering::SeqCst) {
         return Err(Failure::interrupted("interrupted during the floor"));
     }
@@ -216,14 +210,6 @@ fn null_work(specs: &mut [Spec], flavor: FlavorArg, warmup: u64, every: u64) {
             _ => s.args.extend(["--broadcast-every".into(), every.to_string()]),
         }
     }
-}
-
-fn read_all(mut r: impl std::io::Read + Send + 'static) -> std::thread::JoinHandle<String> {
-    std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = r.read_to_string(&mut s);
-        s
-    })
 }
 
 fn line(p: &Plan, launch: &Launch, c: CoordinatorLine) -> FloorLine {

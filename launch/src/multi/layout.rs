@@ -4,13 +4,12 @@
 //! the one supervisor of [`super`].
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
+use std::time::Duration;
 
 use dstc_core::scenario::Resolved;
 use dstc_node as node;
 
-use super::proc::{spawn, Stdout};
+use super::proc::Stdout;
 use super::{binary, new_run_id, Events, KillLog, Proc, Respawn, Supervisor, STOP_GRACE};
 use crate::{Failure, ResultExt};
 
@@ -130,6 +129,9 @@ pub(crate) fn specs(
 pub(crate) struct Launch {
     pub run_id: String,
     pub specs: Vec<Spec>,
+    /// How long the plant may take to stop after SIGTERM ([`STOP_GRACE`] unless set): after a
+    /// stop it may still write the trajectory from its spool.
+    pub plant_grace: Duration,
     pub(super) respawn: Respawn,
 }
 
@@ -155,6 +157,7 @@ impl Launch {
         Ok(Self {
             run_id,
             specs,
+            plant_grace: STOP_GRACE,
             respawn: Respawn {
                 bin: bins.agent,
                 common,
@@ -164,11 +167,11 @@ impl Launch {
         })
     }
 
-    /// Starts every process in order, the coordinator's stdout piped for the caller (the floor
-    /// reads its result line there); on a failure the ones started are in `procs`, for
-    /// [`Launch::tear_down`].
+    /// Starts every process in order, the coordinator's stdout captured for the caller (the
+    /// floor reads its result line there, [`Proc::stdout`]); on a failure the ones started are
+    /// in `procs`, for [`Launch::tear_down`].
     pub(crate) fn spawn(&self, procs: &mut Vec<Proc>) -> Result<(), Failure> {
-        self.spawn_with(procs, Stdout::Piped)
+        self.spawn_with(procs, Stdout::Captured)
     }
 
     /// As [`Launch::spawn`], every stdout into its process's log (a real run).
@@ -179,36 +182,32 @@ impl Launch {
     fn spawn_with(&self, procs: &mut Vec<Proc>, coordinator: Stdout) -> Result<(), Failure> {
         for (i, s) in self.specs.iter().enumerate() {
             let stdout = if i == 0 { coordinator } else { Stdout::Log };
-            procs.push(spawn(&s.name, &s.name, &s.bin, &s.args, &self.respawn.logs, stdout)?);
+            let grace = if i == 1 { self.plant_grace } else { STOP_GRACE };
+            let logs = &self.respawn.logs;
+            procs.push(Proc::spawn(&s.name, &s.name, &s.bin, &s.args, logs, stdout, grace)?);
         }
         Ok(())
     }
 
     /// Supervises a run with no kills, restarts or progress bar (the floor) until every process
-    /// has ended; returns the first failure.
-    pub(crate) fn supervise(
-        &self,
-        procs: &mut Vec<Proc>,
-        interrupted: &Arc<AtomicBool>,
-    ) -> Result<Option<String>, Failure> {
+    /// has ended or Ctrl-C ([`crate::child::ctrl_c`]) stopped them; returns the first failure.
+    pub(crate) fn supervise(&self, procs: &mut Vec<Proc>) -> Result<Option<String>, Failure> {
         let supervisor = Supervisor {
             plan: &[],
             restarts: &[],
             respawn: &self.respawn,
-            interrupted,
+            interrupted: crate::child::ctrl_c(),
             progress: None,
-            plant_grace: STOP_GRACE,
             pause: None,
         };
         supervisor.supervise(procs, &mut KillLog::default(), Events::new())
     }
 
-    /// Whatever happened: nobody survives, everybody is reaped, the run's shared memory (of the
-    /// service type `flavor`) goes.
+    /// Whatever happened: nobody survives (SIGTERM, then SIGKILL after the longest grace),
+    /// everybody is reaped, the run's shared memory (of the service type `flavor`) goes.
     pub(crate) fn tear_down(&self, procs: &mut [Proc], flavor: node::FlavorArg) {
-        for p in procs.iter_mut() {
-            p.kill_and_reap();
-        }
+        let grace = procs.iter().map(|p| p.child.grace()).max().unwrap_or(STOP_GRACE);
+        crate::child::stop_all(procs.iter_mut().map(|p| &mut p.child), grace);
         let cleaned = match flavor {
             node::FlavorArg::Futex => dstc_transport::cleanup_run(&self.run_id),
             node::FlavorArg::Socket => dstc_transport::cleanup_run_as::<dstc_transport::Socket>(&self.run_id),
@@ -217,7 +216,7 @@ impl Launch {
             tracing::warn!("cleaning the run's iceoryx2 resources: {e}");
         }
         // Every child is reaped: whatever their nodes left behind can go.
-        let pids: Vec<u32> = procs.iter().map(|p| p.child.id()).collect();
+        let pids: Vec<u32> = procs.iter().map(|p| p.child.pid()).collect();
         dstc_transport::sweep_nodes_of(&pids);
         dstc_transport::sweep_service_records_of(&self.run_id);
     }

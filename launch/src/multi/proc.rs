@@ -1,20 +1,22 @@
-//! The child processes of a run: starting one with its log, signalling it, reaping it with its
-//! resource use, and reading the reason it gave for an error exit.
+//! The child processes of a run: a [`Child`] each, started with its log, with what its exit
+//! was when it was reaped (its resource use for the summary), and the reason it gave for an
+//! error exit.
 
-use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, ExitStatus};
+use std::time::Duration;
 
 use dstc_node as node;
 use dstc_rundir::output::ProcessUsage;
 
+use crate::child::{Child, Exit, Output};
 use crate::{Failure, ResultExt};
 
 /// A child process of the run.
 pub(crate) struct Proc {
     pub(super) name: String,
     pub(super) child: Child,
-    pub(super) status: Option<std::process::ExitStatus>,
+    pub(super) status: Option<ExitStatus>,
     /// When its exit was reaped.
     pub(super) exited_unix_s: f64,
     /// Resource use reported by wait4(2) when it was reaped.
@@ -22,48 +24,69 @@ pub(crate) struct Proc {
 }
 
 impl Proc {
-    /// Reaps the child if it has exited (or waits for it with `block`), recording its resource
-    /// use. Uses wait4(2) directly: std's `try_wait` does not return the rusage.
-    pub(super) fn reap(&mut self, block: bool) -> std::io::Result<Option<std::process::ExitStatus>> {
-        if self.status.is_some() {
-            return Ok(self.status);
+    /// Starts `bin args…` as the process `name`, its output into `logs/<log_name>.log` (its
+    /// stdout captured instead with [`Stdout::Captured`]), given `grace` to stop after SIGTERM.
+    pub(super) fn spawn(
+        name: &str,
+        log_name: &str,
+        bin: &Path,
+        args: &[String],
+        logs: &Path,
+        stdout: Stdout,
+        grace: Duration,
+    ) -> Result<Self, Failure> {
+        let path = logs.join(format!("{log_name}.log"));
+        let out = match stdout {
+            Stdout::Log => Output::Log(&path),
+            Stdout::Captured => Output::CaptureStdout(&path),
+        };
+        let mut cmd = Command::new(bin);
+        cmd.args(args);
+        // Its own process group (`Child`): a terminal's Ctrl-C reaches only the launcher, which
+        // then stops the children with SIGTERM (handled by iceoryx2, so they leave nothing
+        // behind).
+        Ok(Self {
+            name: name.into(),
+            child: Child::spawn(cmd, name, out, grace)?,
+            status: None,
+            exited_unix_s: 0.0,
+            usage: None,
+        })
+    }
+
+    /// Reaps the child if it has exited, recording its exit and resource use.
+    pub(super) fn reap(&mut self) -> Result<Option<ExitStatus>, Failure> {
+        if self.status.is_none() {
+            if let Some(exit) = self.child.try_wait()? {
+                self.ended(exit);
+            }
         }
-        let mut raw = 0i32;
-        // SAFETY: zeroed rusage is a valid value; wait4 on our own unreaped child pid.
-        let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-        let flags = if block { 0 } else { libc::WNOHANG };
-        let pid = unsafe { libc::wait4(self.child.id() as i32, &mut raw, flags, &mut ru) };
-        if pid < 0 {
-            return Err(std::io::Error::last_os_error());
+        Ok(self.status)
+    }
+
+    /// SIGKILL and reap at once (a planned fault), recording its exit.
+    pub(super) fn kill_now(&mut self) -> Result<(), Failure> {
+        if let Some(exit) = self.child.kill_now()? {
+            self.ended(exit);
         }
-        if pid == 0 {
-            return Ok(None);
-        }
-        let st = <std::process::ExitStatus as std::os::unix::process::ExitStatusExt>::from_raw(raw);
-        let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        Ok(())
+    }
+
+    fn ended(&mut self, exit: Exit) {
         self.usage = Some(ProcessUsage {
             name: self.name.clone(),
-            pid: self.child.id(),
-            peak_rss_kib: ru.ru_maxrss as u64,
-            user_s: secs(ru.ru_utime),
-            sys_s: secs(ru.ru_stime),
+            pid: self.child.pid(),
+            peak_rss_kib: exit.usage.max_rss_kib,
+            user_s: exit.usage.user_s,
+            sys_s: exit.usage.sys_s,
         });
-        self.status = Some(st);
+        self.status = Some(exit.status);
         self.exited_unix_s = node::unix_s();
-        Ok(Some(st))
     }
 
-    /// Its stdout, if piped and not taken yet: the caller reads it instead of the supervisor.
-    pub(crate) fn take_stdout(&mut self) -> Option<std::process::ChildStdout> {
-        self.child.stdout.take()
-    }
-
-    /// SIGKILL and reap.
-    pub(super) fn kill_and_reap(&mut self) {
-        if self.status.is_none() {
-            signal(self, libc::SIGKILL);
-            let _ = self.reap(true);
-        }
+    /// What it printed on its captured stdout ([`Stdout::Captured`]), once it has ended.
+    pub(crate) fn stdout(&mut self) -> String {
+        self.child.printed().0
     }
 }
 
@@ -97,51 +120,8 @@ pub fn new_run_id() -> String {
 pub(crate) enum Stdout {
     /// Into its log, with its stderr.
     Log,
-    /// A pipe the caller reads ([`Proc::take_stdout`]): the floor's coordinator prints its
-    /// result there.
-    Piped,
-}
-
-/// Starts `bin args…` as the process `name`, its stderr into `logs/<log_name>.log`.
-pub(super) fn spawn(
-    name: &str,
-    log_name: &str,
-    bin: &Path,
-    args: &[String],
-    logs: &Path,
-    stdout: Stdout,
-) -> Result<Proc, Failure> {
-    let path = logs.join(format!("{log_name}.log"));
-    let log = File::create(&path).run_context(|| format!("creating {}", path.display()))?;
-    let mut cmd = Command::new(bin);
-    // Own process group: a terminal's Ctrl-C reaches only the launcher, which then stops the
-    // children with SIGTERM (handled by iceoryx2, so they leave nothing behind).
-    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    let err = log.try_clone().run_context(|| format!("opening {}", path.display()))?;
-    cmd.args(args).stdin(Stdio::null()).stderr(err);
-    match stdout {
-        Stdout::Log => cmd.stdout(log),
-        Stdout::Piped => cmd.stdout(Stdio::piped()),
-    };
-    let child = cmd
-        .spawn()
-        .run_context(|| format!("cannot start {name} ({})", bin.display()))?;
-    Ok(Proc {
-        name: name.into(),
-        child,
-        status: None,
-        exited_unix_s: 0.0,
-        usage: None,
-    })
-}
-
-pub(super) fn signal(p: &Proc, sig: i32) {
-    if p.status.is_none() {
-        // SAFETY: kill(2) on a child we have not reaped yet, so the pid is still ours.
-        unsafe {
-            libc::kill(p.child.id() as i32, sig);
-        }
-    }
+    /// Read by a thread, for [`Proc::stdout`]: the floor's coordinator prints its result there.
+    Captured,
 }
 
 /// The last `swarm-…` error line of process `name`'s log in the directory `logs`.

@@ -9,20 +9,19 @@ use std::time::{Duration, Instant};
 use dstc_node as node;
 
 use super::pause::PauseThread;
-use super::proc::{signal, spawn, Proc, Stdout};
+use super::proc::{Proc, Stdout};
 use super::{hosted_ids, last_error_line, KillLog, Respawn, STOP_GRACE};
-use crate::{Failure, ResultExt};
+use crate::Failure;
 
 /// What the supervision of a run's processes is given: the fault plan and how to start an
-/// agent again, Ctrl-C, the progress bar, the plant's stop grace, and the launcher's end of the
-/// pauses (in a run with kills or restarts).
+/// agent again, Ctrl-C, the progress bar, and the launcher's end of the pauses (in a run with
+/// kills or restarts).
 pub(super) struct Supervisor<'a> {
     pub(super) plan: &'a [dstc_core::sim::Kill],
     pub(super) restarts: &'a [dstc_core::sim::Restart],
     pub(super) respawn: &'a Respawn,
     pub(super) interrupted: &'a AtomicBool,
     pub(super) progress: Option<&'a indicatif::ProgressBar>,
-    pub(super) plant_grace: Duration,
     pub(super) pause: Option<&'a PauseThread>,
 }
 
@@ -117,7 +116,7 @@ impl Supervisor<'_> {
             let name = format!("agent-{}", kill.agent);
             if let Some(proc) = procs.iter_mut().find(|q| q.name == name && q.status.is_none()) {
                 let at = node::unix_s();
-                proc.kill_and_reap();
+                proc.kill_now()?;
                 kills.killed.push((kill.agent, step, at));
                 tracing::info!(agent = kill.agent, step, "killed");
             }
@@ -138,7 +137,15 @@ impl Supervisor<'_> {
             let name = format!("agent-{}", x.agent);
             let log = format!("agent-{}.restart-{step}", x.agent);
             let r = &self.respawn;
-            procs.push(spawn(&name, &log, &r.bin, &args, &r.logs, Stdout::Log)?);
+            procs.push(Proc::spawn(
+                &name,
+                &log,
+                &r.bin,
+                &args,
+                &r.logs,
+                Stdout::Log,
+                STOP_GRACE,
+            )?);
             tracing::info!(agent = x.agent, step, "restarted");
         }
         if let Some(pause) = self.pause {
@@ -152,7 +159,7 @@ impl Supervisor<'_> {
     fn reap(&self, procs: &mut [Proc], seen: &mut Seen) -> Result<(), Failure> {
         let stopping = self.interrupted.load(Ordering::SeqCst);
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-            let Some(st) = p.reap(false).run_context(|| format!("reaping {}", p.name))? else {
+            let Some(st) = p.reap()? else {
                 continue;
             };
             if st.success() {
@@ -190,18 +197,11 @@ impl Supervisor<'_> {
     fn stop(&self, procs: &[Proc], seen: &mut Seen) {
         if (seen.failure.is_some() || self.interrupted.load(Ordering::SeqCst)) && seen.stop_since.is_none() {
             seen.stop_since = Some(Instant::now());
-            procs.iter().for_each(|p| signal(p, libc::SIGTERM));
+            procs.iter().for_each(|p| p.child.signal(libc::SIGTERM));
         }
         if let Some(t) = seen.stop_since {
-            for p in procs {
-                let grace = if p.name == "plant" {
-                    self.plant_grace
-                } else {
-                    STOP_GRACE
-                };
-                if t.elapsed() > grace {
-                    signal(p, libc::SIGKILL);
-                }
+            for p in procs.iter().filter(|p| t.elapsed() > p.child.grace()) {
+                p.child.signal(libc::SIGKILL);
             }
         }
     }

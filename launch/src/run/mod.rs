@@ -1,8 +1,6 @@
 //! `swarm run`.
 
 use std::io::IsTerminal;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Instant;
 
 use dstc_core::scenario::{Resolved, Scenario};
@@ -169,9 +167,6 @@ fn stage(a: &RunArgs, p: &Plan) -> Result<outdir::Staged, Failure> {
 /// The run across processes (`multi`), Ctrl-C stopping it with partial results kept.
 fn across_processes(a: &RunArgs, p: &Plan, staged: outdir::Staged, wall: Instant) -> Result<(), Failure> {
     let r = &p.r;
-    let interrupted = Arc::new(AtomicBool::new(false));
-    let flag = interrupted.clone();
-    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
     let opt = multi::MultiOptions {
         realtime: a.realtime,
         step_timeout_ms: p.step_timeout_ms,
@@ -182,7 +177,7 @@ fn across_processes(a: &RunArgs, p: &Plan, staged: outdir::Staged, wall: Instant
         kills: p.kills.clone(),
         restarts: p.restarts.clone(),
     };
-    let summary = multi::run(r, &staged.tmp, &opt, &interrupted, wall, progress_bar(a, r.steps))?;
+    let summary = multi::run(r, &staged.tmp, &opt, wall, progress_bar(a, r.steps))?;
     write_summary(&RunFiles::new(&staged.tmp), &summary)?;
     plots(a, &staged.tmp)?;
     let dir = staged.commit()?;
