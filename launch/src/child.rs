@@ -14,7 +14,7 @@ use std::fs::File;
 use std::io::Read;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::Path;
-use std::process::{Command, ExitStatus, Stdio};
+use std::process::{ChildStdin, ChildStdout, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Once};
 use std::thread::JoinHandle;
@@ -56,7 +56,7 @@ pub struct Finished {
     pub stderr: String,
 }
 
-/// Where a child's stdout and stderr go (its stdin is closed).
+/// Where a child's standard streams go. Its stdin is closed, but with [`Output::Pipes`].
 pub enum Output<'a> {
     /// stdout and stderr read into [`Finished`] (or [`Child::printed`]).
     Capture,
@@ -65,6 +65,9 @@ pub enum Output<'a> {
     /// stdout read as with [`Output::Capture`], stderr into this file (created or truncated):
     /// the floor's coordinator prints its result on stdout.
     CaptureStdout(&'a Path),
+    /// stdin and stdout are pipes the caller takes ([`Child::take_pipes`]), stderr discarded:
+    /// a ping-pong with the child.
+    Pipes,
 }
 
 /// The flag Ctrl-C sets; the handler is installed on the first call. The terminal's SIGINT
@@ -94,6 +97,8 @@ pub struct Child {
     grace: Duration,
     stdout: Option<JoinHandle<Vec<u8>>>,
     stderr: Option<JoinHandle<Vec<u8>>>,
+    /// The pipes of [`Output::Pipes`], until taken.
+    pipes: Option<(ChildStdin, ChildStdout)>,
 }
 
 impl Child {
@@ -116,19 +121,30 @@ impl Child {
             Output::CaptureStdout(path) => {
                 cmd.stdout(Stdio::piped()).stderr(create_log(path)?);
             }
+            Output::Pipes => {
+                cmd.stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::null());
+            }
         }
+        let piped = matches!(out, Output::Pipes);
         let started = Instant::now();
         let mut child = cmd
             .spawn()
             .run_context(|| format!("cannot start {what} ({})", cmd.get_program().to_string_lossy()))?;
+        let stdout = child.stdout.take();
+        let (stdout, pipes) = if piped {
+            (None, child.stdin.take().zip(stdout))
+        } else {
+            (stdout.map(reader), None)
+        };
         Ok(Self {
             what,
             pid: child.id() as libc::pid_t,
             started,
             reaped: false,
             grace,
-            stdout: child.stdout.take().map(reader),
+            stdout,
             stderr: child.stderr.take().map(reader),
+            pipes,
         })
     }
 
@@ -140,6 +156,11 @@ impl Child {
     /// How long a stop gives it between SIGTERM and SIGKILL.
     pub fn grace(&self) -> Duration {
         self.grace
+    }
+
+    /// The pipes to its stdin and from its stdout ([`Output::Pipes`]), once.
+    pub fn take_pipes(&mut self) -> Option<(ChildStdin, ChildStdout)> {
+        self.pipes.take()
     }
 
     /// What it printed on captured streams (stdout, stderr), once it has ended: the readers

@@ -4,12 +4,13 @@
 //! machine (the same VM has measured 3× apart on different days; docs/BENCHMARKS.md).
 
 use std::io::{Read, Write};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::ResultExt;
+use crate::child::{Child, Output};
+use crate::{Failure, ResultExt};
 
 /// Round trips per probe: ≈ 0.1–0.4 s on a VM.
 const ROUND_TRIPS: u32 = 20_000;
@@ -43,55 +44,44 @@ pub fn probe(cpus: &[usize]) -> SwitchCost {
     }
 }
 
+/// How long stopping the probe child (on drop) gives it between SIGTERM and SIGKILL.
+const PROBE_GRACE: Duration = Duration::from_secs(2);
+
 /// The parent side, in a thread of its own so that pinning it leaves the bench's other threads
 /// (and the children they spawn) unpinned.
-fn round_trip_us(parent_cpu: usize, child_cpu: usize) -> std::io::Result<f64> {
+fn round_trip_us(parent_cpu: usize, child_cpu: usize) -> Result<f64, Failure> {
     std::thread::scope(|s| {
-        s.spawn(|| -> std::io::Result<f64> {
-            dstc_node::pin_to_cpu(parent_cpu)?;
-            let mut child = Command::new(std::env::current_exe()?)
-                .args(["bench", "--switch-probe-child", "--probe-cpu", &child_cpu.to_string()])
-                .stdin(Stdio::piped())
-                .stdout(Stdio::piped())
-                .stderr(Stdio::null())
-                .spawn()?;
-            let res = (|| {
-                let (Some(mut to), Some(mut from)) = (child.stdin.take(), child.stdout.take()) else {
-                    return Err(std::io::Error::other("no pipe to the probe child"));
-                };
-                let mut b = [0u8; 1];
-                // Warm-up: the child is exec'd and pinned once it answers.
-                for _ in 0..200 {
-                    to.write_all(&b)?;
-                    from.read_exact(&mut b)?;
-                }
-                let t0 = Instant::now();
-                for _ in 0..ROUND_TRIPS {
-                    to.write_all(&b)?;
-                    from.read_exact(&mut b)?;
-                }
-                Ok(t0.elapsed().as_secs_f64() * 1e6 / ROUND_TRIPS as f64)
-            })();
-            // EOF on its stdin ends the child; a child that misbehaved is killed.
-            let deadline = Instant::now() + Duration::from_secs(2);
-            while child.try_wait()?.is_none() {
-                if Instant::now() > deadline {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(1));
+        s.spawn(|| -> Result<f64, Failure> {
+            dstc_node::pin_to_cpu(parent_cpu)
+                .run_context(|| format!("pinning the wake-up probe to CPU {parent_cpu}"))?;
+            let mut cmd = Command::new(std::env::current_exe().run_context(|| "cannot locate swarm")?);
+            cmd.args(["bench", "--switch-probe-child", "--probe-cpu", &child_cpu.to_string()]);
+            // Dropped after its pipes: EOF on its stdin ends the child, and the drop stops one
+            // that misbehaved and reaps it.
+            let mut child = Child::spawn(cmd, "the wake-up probe", Output::Pipes, PROBE_GRACE)?;
+            let (mut to, mut from) = child
+                .take_pipes()
+                .ok_or_else(|| Failure::run("no pipe to the wake-up probe"))?;
+            let mut b = [0u8; 1];
+            let mut ping = || to.write_all(&b).and_then(|()| from.read_exact(&mut b));
+            // Warm-up: the child is exec'd and pinned once it answers.
+            for _ in 0..200 {
+                ping().run_context(|| "the wake-up probe's warm-up")?;
             }
-            res
+            let t0 = Instant::now();
+            for _ in 0..ROUND_TRIPS {
+                ping().run_context(|| "the wake-up probe's round trips")?;
+            }
+            Ok(t0.elapsed().as_secs_f64() * 1e6 / ROUND_TRIPS as f64)
         })
         .join()
-        .unwrap_or_else(|_| Err(std::io::Error::other("probe thread panicked")))
+        .unwrap_or_else(|_| Err(Failure::run("the wake-up probe's thread panicked")))
     })
 }
 
 /// `swarm bench --switch-probe-child --probe-cpu C`: pins itself to C and echoes every byte of
 /// stdin to stdout until EOF.
-pub fn child(cpu: Option<usize>) -> Result<(), crate::Failure> {
+pub fn child(cpu: Option<usize>) -> Result<(), Failure> {
     if let Some(c) = cpu {
         dstc_node::pin_to_cpu(c).run_context(|| format!("pinning the wake-up probe to CPU {c}"))?;
     }

@@ -117,6 +117,22 @@ fn ended(c: &mut Child) -> Exit {
 }
 
 #[test]
+fn pipes_carry_a_ping_pong_and_their_close_ends_the_child() {
+    let mut c = Child::spawn(Command::new("cat"), "the echo", Output::Pipes, GRACE).unwrap();
+    let (mut to, mut from) = c.take_pipes().unwrap();
+    assert!(c.take_pipes().is_none(), "the pipes are taken once");
+    let mut b = [7u8; 1];
+    for i in 0..10u8 {
+        b[0] = i;
+        std::io::Write::write_all(&mut to, &b).unwrap();
+        from.read_exact(&mut b).unwrap();
+        assert_eq!(b[0], i);
+    }
+    drop((to, from));
+    assert_eq!(ended(&mut c).status.code(), Some(0));
+}
+
+#[test]
 fn captured_stdout_beside_a_log_and_a_kill_now_reaps_with_the_signal() {
     let d = scratch("split");
     let log = d.join("c.log");
