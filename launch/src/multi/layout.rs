@@ -183,8 +183,8 @@ impl Launch {
         for (i, s) in self.specs.iter().enumerate() {
             let stdout = if i == 0 { coordinator } else { Stdout::Log };
             let grace = if i == 1 { self.plant_grace } else { STOP_GRACE };
-            let logs = &self.respawn.logs;
-            procs.push(Proc::spawn(&s.name, &s.name, &s.bin, &s.args, logs, stdout, grace)?);
+            let log = self.respawn.logs.join(format!("{}.log", s.name));
+            procs.push(Proc::spawn(s, &log, stdout, grace)?);
         }
         Ok(())
     }

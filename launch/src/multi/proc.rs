@@ -9,6 +9,7 @@ use std::time::Duration;
 use dstc_node as node;
 use dstc_rundir::output::ProcessUsage;
 
+use super::Spec;
 use crate::child::{Child, Exit, Output};
 use crate::{Failure, ResultExt};
 
@@ -24,30 +25,21 @@ pub(crate) struct Proc {
 }
 
 impl Proc {
-    /// Starts `bin args…` as the process `name`, its output into `logs/<log_name>.log` (its
-    /// stdout captured instead with [`Stdout::Captured`]), given `grace` to stop after SIGTERM.
-    pub(super) fn spawn(
-        name: &str,
-        log_name: &str,
-        bin: &Path,
-        args: &[String],
-        logs: &Path,
-        stdout: Stdout,
-        grace: Duration,
-    ) -> Result<Self, Failure> {
-        let path = logs.join(format!("{log_name}.log"));
+    /// Starts the process `s`, its output into `log` (its stdout captured instead with
+    /// [`Stdout::Captured`]), given `grace` to stop after SIGTERM.
+    pub(super) fn spawn(s: &Spec, log: &Path, stdout: Stdout, grace: Duration) -> Result<Self, Failure> {
         let out = match stdout {
-            Stdout::Log => Output::Log(&path),
-            Stdout::Captured => Output::CaptureStdout(&path),
+            Stdout::Log => Output::Log(log),
+            Stdout::Captured => Output::CaptureStdout(log),
         };
-        let mut cmd = Command::new(bin);
-        cmd.args(args);
+        let mut cmd = Command::new(&s.bin);
+        cmd.args(&s.args);
         // Its own process group (`Child`): a terminal's Ctrl-C reaches only the launcher, which
         // then stops the children with SIGTERM (handled by iceoryx2, so they leave nothing
         // behind).
         Ok(Self {
-            name: name.into(),
-            child: Child::spawn(cmd, name, out, grace)?,
+            name: s.name.clone(),
+            child: Child::spawn(cmd, &s.name, out, grace)?,
             status: None,
             exited_unix_s: 0.0,
             usage: None,

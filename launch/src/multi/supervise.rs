@@ -10,7 +10,7 @@ use dstc_node as node;
 
 use super::pause::PauseThread;
 use super::proc::{Proc, Stdout};
-use super::{hosted_ids, last_error_line, KillLog, Respawn, STOP_GRACE};
+use super::{hosted_ids, last_error_line, KillLog, Respawn, Spec, STOP_GRACE};
 use crate::Failure;
 
 /// What the supervision of a run's processes is given: the fault plan and how to start an
@@ -134,18 +134,14 @@ impl Supervisor<'_> {
             }
             args.extend(self.respawn.common.iter().cloned());
             args.extend((self.respawn.place)(x.agent as usize + 1));
-            let name = format!("agent-{}", x.agent);
-            let log = format!("agent-{}.restart-{step}", x.agent);
             let r = &self.respawn;
-            procs.push(Proc::spawn(
-                &name,
-                &log,
-                &r.bin,
-                &args,
-                &r.logs,
-                Stdout::Log,
-                STOP_GRACE,
-            )?);
+            let spec = Spec {
+                name: format!("agent-{}", x.agent),
+                bin: r.bin.clone(),
+                args,
+            };
+            let log = r.logs.join(format!("agent-{}.restart-{step}.log", x.agent));
+            procs.push(Proc::spawn(&spec, &log, Stdout::Log, STOP_GRACE)?);
             tracing::info!(agent = x.agent, step, "restarted");
         }
         if let Some(pause) = self.pause {
