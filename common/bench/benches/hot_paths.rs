@@ -2,7 +2,7 @@
 //! per mechanism (release, sense, act; warm, and DSTCM on cold caches as in a run with many
 //! agent processes per core), the triggers alone, the IT2 fuzzy basis, and every wire
 //! message encoded into a sample loaned from a real iceoryx2 service, sent, received and
-//! decoded, and one row of `trajectory.csv`. `cargo bench -p dstc-common --bench hot_paths` (≈ 30 s once built).
+//! decoded, and one row of `trajectory.csv`. `cargo bench -p dstc-bench --bench hot_paths` (≈ 30 s once built).
 //!
 //! The agent step replays the paper run: UAV 1's recorded states, and its neighbours'
 //! broadcasts pushed into its `Inbox` at the steps they were sent, so every call does the work
@@ -11,7 +11,8 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion};
 
 use dstc_core::control::{AgentController, Broadcast, Commands, Inbox, NeighbourValues, Telemetry};
 use dstc_core::fuzzy::It2Basis;
@@ -240,106 +241,117 @@ fn loopback(
     (ep, publ, sub, ex)
 }
 
-fn messages(c: &mut Criterion) {
-    let rp = Replay::record("dstcm");
-    let mut g = c.benchmark_group("msg_ipc");
+type Group<'a> = BenchmarkGroup<'a, WallTime>;
 
-    {
-        let (_ep, mut publ, mut sub, ex) = loopback(3, "ctl", Topic::Control);
-        let m = ControlMsg {
-            header: Header {
-                run: ex.run,
-                step: 1000,
-                sender: msg::COORDINATOR,
-            },
-            command: Command::Step { last: false },
-        };
-        // Capacity as the coordinator loans it: the topic's maximum.
-        let cap = publ.max_len();
-        g.bench_function("control", |b| {
-            b.iter(|| {
-                publ.send_with(cap, |buf| m.encode(buf)).expect("send");
-                let mut got = None;
-                sub.drain(|bytes| got = ControlMsg::decode(bytes, &ex).ok())
-                    .expect("drain");
-                got.expect("received")
-            })
-        });
-    }
-    {
-        let (_ep, mut publ, mut sub, ex) = loopback(3, "bc", Topic::BroadcastFrom(2));
-        let m = AgentMsg::broadcast(
-            ex.run,
-            &Broadcast {
-                uav: 2,
-                step: 1000,
-                mask: 0x0f,
-                values: [0.1, -0.2, 0.3, -0.4],
-            },
-        );
-        let cap = publ.max_len();
-        g.bench_function("broadcast", |b| {
-            b.iter(|| {
-                publ.send_with(cap, |buf| m.encode(buf)).expect("send");
-                let mut got = None;
-                sub.drain(|bytes| got = AgentMsg::decode(bytes, &ex).ok())
-                    .expect("drain");
-                got.expect("received")
-            })
-        });
-    }
-    {
-        let (_ep, mut publ, mut sub, ex) = loopback(3, "cs", Topic::Controls);
-        let m = ControlsMsg {
-            header: Header {
-                run: ex.run,
-                step: 1000,
-                sender: 1,
-            },
-            controls: Controls {
-                thrust_n: 12.5,
-                surfaces_rad: Vector3::new(0.01, -0.02, 0.003),
-            },
-            telemetry: rp.telemetry,
-            violation: None,
-        };
-        let cap = publ.max_len();
-        g.bench_function("controls", |b| {
-            b.iter(|| {
-                publ.send_with(cap, |buf| m.encode(buf)).expect("send");
-                let mut got = None;
-                sub.drain(|bytes| got = ControlsMsg::decode(bytes, &ex).ok())
-                    .expect("drain");
-                got.expect("received")
-            })
-        });
-    }
-    for n in [3usize, 100] {
-        let (_ep, mut publ, mut sub, ex) = loopback(n, &format!("st{n}"), Topic::States);
-        let states = vec![rp.states[1000]; n];
-        let cap = publ.max_len();
-        // What one agent does with the sample: check the header, decode its own state.
-        g.bench_function(BenchmarkId::new("states", n), |b| {
-            b.iter(|| {
-                publ.send_with(cap, |buf| {
-                    StatesMsg::encode(ex.run, 1000, StatesKind::States, &states, &[], &[], buf)
-                })
-                .expect("send");
-                let mut got = None;
-                sub.drain(|bytes| {
-                    got = StatesMsg::head(bytes, &ex)
-                        .and_then(|_| StatesMsg::state_of(bytes, &ex, n as u32))
-                        .ok()
-                })
-                .expect("drain");
-                got.expect("received")
-            })
-        });
-    }
-    g.finish();
+/// Benches `id` in `g` (`msg_ipc/<id>`, as a plain name would be): one message `encode`d into a sample of the topic's maximum size (as
+/// the roles loan it), sent, received and `decode`d.
+fn round_trip<T, E>(
+    g: &mut Group<'_>,
+    id: BenchmarkId,
+    (publ, sub): (&mut dstc_transport::Publisher, &mut dstc_transport::Subscriber),
+    encode: impl Fn(&mut [u8]) -> Result<usize, E>,
+    decode: impl Fn(&[u8]) -> Option<T>,
+) where
+    E: Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
+{
+    let cap = publ.max_len();
+    g.bench_function(id, |b| {
+        b.iter(|| {
+            publ.send_with(cap, &encode).expect("send");
+            let mut got = None;
+            sub.drain(|bytes| got = decode(bytes)).expect("drain");
+            got.expect("received")
+        })
+    });
+}
 
-    // The codec alone, into a stack buffer of the controls topic's sample size: what the
-    // transport adds is the difference to msg_ipc/controls.
+/// The coordinator's step release.
+fn ipc_control(g: &mut Group<'_>) {
+    let (_ep, mut publ, mut sub, ex) = loopback(3, "ctl", Topic::Control);
+    let m = ControlMsg {
+        header: Header {
+            run: ex.run,
+            step: 1000,
+            sender: msg::COORDINATOR,
+        },
+        command: Command::Step { last: false },
+    };
+    round_trip(
+        g,
+        BenchmarkId::from_parameter("control"),
+        (&mut publ, &mut sub),
+        |buf| m.encode(buf),
+        |bytes| ControlMsg::decode(bytes, &ex).ok(),
+    );
+}
+
+/// One agent's broadcast of its four channels.
+fn ipc_broadcast(g: &mut Group<'_>) {
+    let (_ep, mut publ, mut sub, ex) = loopback(3, "bc", Topic::BroadcastFrom(2));
+    let m = AgentMsg::broadcast(
+        ex.run,
+        &Broadcast {
+            uav: 2,
+            step: 1000,
+            mask: 0x0f,
+            values: [0.1, -0.2, 0.3, -0.4],
+        },
+    );
+    round_trip(
+        g,
+        BenchmarkId::from_parameter("broadcast"),
+        (&mut publ, &mut sub),
+        |buf| m.encode(buf),
+        |bytes| AgentMsg::decode(bytes, &ex).ok(),
+    );
+}
+
+/// One agent's controls with its telemetry.
+fn ipc_controls(g: &mut Group<'_>, telemetry: Telemetry) {
+    let (_ep, mut publ, mut sub, ex) = loopback(3, "cs", Topic::Controls);
+    let m = ControlsMsg {
+        header: Header {
+            run: ex.run,
+            step: 1000,
+            sender: 1,
+        },
+        controls: Controls {
+            thrust_n: 12.5,
+            surfaces_rad: Vector3::new(0.01, -0.02, 0.003),
+        },
+        telemetry,
+        violation: None,
+    };
+    round_trip(
+        g,
+        BenchmarkId::from_parameter("controls"),
+        (&mut publ, &mut sub),
+        |buf| m.encode(buf),
+        |bytes| ControlsMsg::decode(bytes, &ex).ok(),
+    );
+}
+
+/// The plant's states of `n` UAVs; the reader does what one agent does with the sample:
+/// check the header, decode its own state.
+fn ipc_states(g: &mut Group<'_>, n: usize, state: UavState) {
+    let (_ep, mut publ, mut sub, ex) = loopback(n, &format!("st{n}"), Topic::States);
+    let states = vec![state; n];
+    round_trip(
+        g,
+        BenchmarkId::new("states", n),
+        (&mut publ, &mut sub),
+        |buf| StatesMsg::encode(ex.run, 1000, StatesKind::States, &states, &[], &[], buf),
+        |bytes| {
+            StatesMsg::head(bytes, &ex)
+                .and_then(|_| StatesMsg::state_of(bytes, &ex, n as u32))
+                .ok()
+        },
+    );
+}
+
+/// The codec alone, into a stack buffer of the controls topic's sample size: what the
+/// transport adds is the difference to msg_ipc/controls.
+fn codec(c: &mut Criterion, telemetry: Telemetry) {
     let mut g = c.benchmark_group("msg_codec");
     let ex = Expect { run: 7, agents: 3 };
     let m = ControlsMsg {
@@ -349,7 +361,7 @@ fn messages(c: &mut Criterion) {
             sender: 1,
         },
         controls: Controls::default(),
-        telemetry: rp.telemetry,
+        telemetry,
         violation: None,
     };
     let mut buf = [0u8; 4096];
@@ -360,6 +372,20 @@ fn messages(c: &mut Criterion) {
         })
     });
     g.finish();
+}
+
+/// Every wire message through a real iceoryx2 service (`msg_ipc`), and the codec alone.
+fn messages(c: &mut Criterion) {
+    let rp = Replay::record("dstcm");
+    let mut g = c.benchmark_group("msg_ipc");
+    ipc_control(&mut g);
+    ipc_broadcast(&mut g);
+    ipc_controls(&mut g, rp.telemetry);
+    for n in [3usize, 100] {
+        ipc_states(&mut g, n, rp.states[1000]);
+    }
+    g.finish();
+    codec(c, rp.telemetry);
 }
 
 /// One row of `trajectory.csv` (≈ 50 shortest round-trip floats and the state hash), written

@@ -5,10 +5,13 @@
 mod initial;
 mod mechanism;
 mod print;
+mod resolve;
 mod topology;
+mod validate;
 
 pub use initial::InitialCondition;
 pub use print::{commented_toml, commented_toml_with};
+pub use resolve::Resolved;
 pub use topology::{Graph, Topology, TopologyKind};
 
 use serde::{Deserialize, Serialize};
@@ -22,9 +25,8 @@ pub const MAX_AGENTS: usize = 100_000;
 pub const MAX_DELAY_STEPS: u64 = 10_000;
 
 use crate::control::{CommandProfile, ControllerParams};
-use crate::model::{Disturbance, FixedWingParams, UavState};
-use crate::perf::ChannelParams;
-use crate::trigger::{Dstcm, Mechanism, MechanismError, MechanismName, Registry, TriggerMechanism};
+use crate::model::{Disturbance, FixedWingParams};
+use crate::trigger::{Dstcm, MechanismError, MechanismName, TriggerMechanism};
 
 /// Error of loading or validating a scenario; every message names the offending field.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -137,18 +139,6 @@ impl Default for Scenario {
     }
 }
 
-/// A validated scenario with its graph and initial states.
-#[derive(Clone, Debug)]
-pub struct Resolved {
-    pub scenario: Scenario,
-    pub graph: Graph,
-    pub initial_states: Vec<UavState>,
-    /// Number of steps `round(t_end / dt)`.
-    pub steps: u64,
-    /// `scenario.mechanism` with its parameters, from the registry it was resolved against.
-    pub mechanism: Mechanism,
-}
-
 impl Scenario {
     /// Parses a TOML override of the paper scenario; `path` only labels errors.
     pub fn from_toml(text: &str, path: &str) -> Result<Self, ScenarioError> {
@@ -179,243 +169,6 @@ impl Scenario {
     pub fn to_toml(&self) -> Result<String, ScenarioError> {
         toml::to_string(self).map_err(|e| invalid("scenario", e.to_string()))
     }
-
-    /// Validates every field and builds the graph, the initial states and the mechanism, which
-    /// must be one of [`Registry::builtin`].
-    ///
-    /// `agents` is bounded by [`MAX_AGENTS`]; a multi-process run is further bounded by the
-    /// machine's memory (the launcher checks it).
-    pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
-        self.resolve_with(Registry::builtin())
-    }
-
-    /// [`Scenario::resolve`] against `registry`: `mechanism` and every `[mechanisms.<name>]`
-    /// table must name a mechanism registered there.
-    pub fn resolve_with(&self, registry: &Registry) -> Result<Resolved, ScenarioError> {
-        let n = self.agents;
-        if !(1..=MAX_AGENTS).contains(&n) {
-            return Err(invalid("agents", format!("must be in 1..={MAX_AGENTS} (got {n})")));
-        }
-        positive_finite("dt", self.dt)?;
-        positive_finite("t_end", self.t_end)?;
-        if self.dt > self.t_end {
-            return Err(invalid(
-                "dt",
-                format!("must not exceed t_end (dt = {}, t_end = {})", self.dt, self.t_end),
-            ));
-        }
-        let steps = (self.t_end / self.dt).round();
-        if steps > 1e9 {
-            return Err(invalid("t_end", format!("t_end / dt = {steps} steps is too many")));
-        }
-        // Each agent's inbox holds the broadcasts in flight, so the delay sizes it.
-        if self.comm_delay_steps > MAX_DELAY_STEPS || self.comm_delay_steps as f64 > steps {
-            return Err(invalid(
-                "comm_delay_steps",
-                format!(
-                    "must be at most {MAX_DELAY_STEPS} and at most the run's {steps} steps (got {})",
-                    self.comm_delay_steps
-                ),
-            ));
-        }
-        if !(0.0..1.0).contains(&self.comm_drop_prob) {
-            return Err(invalid(
-                "comm_drop_prob",
-                format!("must be in [0, 1) (got {})", self.comm_drop_prob),
-            ));
-        }
-        validate_channel("controller.velocity", &self.controller.velocity)?;
-        validate_channel("controller.attitude", &self.controller.attitude)?;
-        let tp = &self.controller.trigger;
-        check_fields(
-            "controller.trigger",
-            &[
-                ("sigma1", tp.sigma1),
-                ("sigma2", tp.sigma2),
-                ("varpi", tp.varpi),
-                ("m1_velocity", tp.m1_velocity),
-                ("m1_omega", tp.m1_omega),
-            ],
-            positive_finite,
-        )?;
-        check_fields(
-            "controller.trigger",
-            &[
-                ("sigma3", tp.sigma3),
-                ("sigma4", tp.sigma4),
-                ("zeta0", tp.zeta0),
-                ("c_omega_d", tp.c_omega_d),
-            ],
-            non_negative,
-        )?;
-        // §7.6: the robust widths divide (2l²); the couplings, feedbacks and leaks may be
-        // switched off for experiments, never reversed.
-        let g = &self.controller.gains;
-        check_fields(
-            "controller.gains",
-            &[
-                ("l_v1", g.l_v1),
-                ("l_v2", g.l_v2),
-                ("l_omega1", g.l_omega1),
-                ("l_omega2", g.l_omega2),
-            ],
-            positive_finite,
-        )?;
-        check_fields(
-            "controller.gains",
-            &[
-                ("lambda_v", g.lambda_v),
-                ("k_v", g.k_v),
-                ("o_v", g.o_v),
-                ("lambda_omega", g.lambda_omega),
-                ("k1", g.k1),
-                ("k2", g.k2),
-                ("o_omega", g.o_omega),
-            ],
-            non_negative,
-        )?;
-        let fz = &self.controller.fuzzy;
-        if !(fz.sigma_lower > 0.0 && fz.sigma_upper >= fz.sigma_lower && fz.sigma_upper.is_finite()) {
-            return Err(invalid("controller.fuzzy", "needs 0 < sigma_lower ≤ sigma_upper"));
-        }
-        let af = &self.airframe;
-        check_fields(
-            "airframe",
-            &[
-                ("mass_kg", af.mass_kg),
-                ("span_m", af.span_m),
-                ("wing_area_m2", af.wing_area_m2),
-                ("chord_m", af.chord_m),
-                ("rho_kgpm3", af.rho_kgpm3),
-                ("j_xx", af.j_xx),
-                ("j_yy", af.j_yy),
-                ("j_zz", af.j_zz),
-            ],
-            positive_finite,
-        )?;
-        if af.j_xx * af.j_zz <= af.j_xz * af.j_xz {
-            return Err(invalid(
-                "airframe.j_xz",
-                "inertia matrix must be positive definite (j_xx·j_zz > j_xz²)",
-            ));
-        }
-        for (i, d) in self.disturbances.iter().enumerate() {
-            if d.uav < 1 || d.uav as usize > n {
-                return Err(invalid(
-                    format!("disturbances[{i}].uav"),
-                    format!(
-                        "must name a UAV in 1..={n} (got {}){}",
-                        d.uav,
-                        // The one a user meets first: `--agents 1` on the paper scenario.
-                        if *d == Disturbance::paper() {
-                            "; the paper scenario disturbs UAV 2 — fly 2 or more, or set `disturbances = []` in a scenario file"
-                        } else {
-                            ""
-                        }
-                    ),
-                ));
-            }
-            if !(d.start_s.is_finite() && d.end_s.is_finite() && d.start_s <= d.end_s) {
-                return Err(invalid(format!("disturbances[{i}]"), "needs finite start_s ≤ end_s"));
-            }
-            if !d.amplitude.iter().chain(d.freq_radps.iter()).all(|x| x.is_finite()) || !d.scale.is_finite() {
-                return Err(invalid(
-                    format!("disturbances[{i}]"),
-                    "amplitude, freq_radps and scale must be finite",
-                ));
-            }
-        }
-        check_fields(
-            "metrics",
-            &[
-                ("window_s", self.metrics.window_s),
-                ("settle_band", self.metrics.settle_band),
-            ],
-            positive_finite,
-        )?;
-        let mechanism = self.mechanism_in(registry)?;
-        let graph = self.topology.build(n, self.seed)?;
-        let initial_states = match &self.initial {
-            Some(list) => {
-                if list.len() != n {
-                    return Err(invalid(
-                        "initial",
-                        format!("has {} entries but agents = {n}", list.len()),
-                    ));
-                }
-                list.iter()
-                    .enumerate()
-                    .map(|(i, ic)| ic.validate(i).map(|_| ic.state()))
-                    .collect::<Result<Vec<_>, _>>()?
-            }
-            None if n == 3 => InitialCondition::paper().iter().map(InitialCondition::state).collect(),
-            None => InitialCondition::generate(n, self.seed)
-                .iter()
-                .map(InitialCondition::state)
-                .collect(),
-        };
-        Ok(Resolved {
-            scenario: self.clone(),
-            graph,
-            initial_states,
-            steps: steps as u64,
-            mechanism,
-        })
-    }
-}
-
-fn positive_finite(field: &str, v: f64) -> Result<(), ScenarioError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(field, format!("must be > 0 and finite (got {v})")))
-    }
-}
-
-fn non_negative(field: &str, v: f64) -> Result<(), ScenarioError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(field, format!("must be ≥ 0 and finite (got {v})")))
-    }
-}
-
-/// `check` on every `(name, value)` of the table `prefix`, each reported as `prefix.name`.
-fn check_fields(
-    prefix: &str,
-    fields: &[(&str, f64)],
-    check: fn(&str, f64) -> Result<(), ScenarioError>,
-) -> Result<(), ScenarioError> {
-    fields.iter().try_for_each(|&(f, v)| check(&format!("{prefix}.{f}"), v))
-}
-
-fn validate_channel(prefix: &str, c: &ChannelParams) -> Result<(), ScenarioError> {
-    for (f, v) in [("p1", c.p1), ("p2", c.p2)] {
-        if !(v > 0.0 && v < 1.0) {
-            return Err(invalid(format!("{prefix}.{f}"), format!("must be in (0, 1) (got {v})")));
-        }
-    }
-    positive_finite(&format!("{prefix}.t_f"), c.t_f)?;
-    positive_finite(&format!("{prefix}.t_s"), c.t_s)?;
-    positive_finite(&format!("{prefix}.eta_inf"), c.eta_inf)?;
-    if !(c.eta0.is_finite() && c.eta0 > c.eta_inf) {
-        return Err(invalid(
-            format!("{prefix}.eta0"),
-            format!("must exceed eta_inf = {} (got {})", c.eta_inf, c.eta0),
-        ));
-    }
-    check_fields(
-        prefix,
-        &[
-            ("q1", c.q1),
-            ("q2", c.q2),
-            ("c_relax", c.c_relax),
-            ("c_open", c.c_open),
-            ("delta", c.delta),
-        ],
-        non_negative,
-    )?;
-    positive_finite(&format!("{prefix}.s_exp"), c.s_exp)
 }
 
 #[cfg(test)]

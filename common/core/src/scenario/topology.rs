@@ -101,26 +101,8 @@ impl Topology {
     /// only the links (a later link of the same pair replaces the earlier weight), so a ring
     /// of 10 000 UAVs does not allocate a 10 000 × 10 000 matrix.
     pub fn build(&self, n: usize, seed: u64) -> Result<Graph, ScenarioError> {
-        let pairs = n as f64 * (n as f64 - 1.0) / 2.0;
-        let edges = match self.kind {
-            TopologyKind::Complete => pairs,
-            TopologyKind::Random => (n as f64 - 1.0) + (self.extra_degree.max(0.0) * n as f64 / 2.0).min(pairs),
-            _ => 0.0,
-        };
-        if edges > MAX_EDGES as f64 {
-            return Err(invalid(
-                "topology",
-                format!(
-                    "a {} graph of {n} UAVs has about {edges:.3e} edges; at most {MAX_EDGES} are supported",
-                    format!("{:?}", self.kind).to_lowercase()
-                ),
-            ));
-        }
+        self.check_size(n)?;
         let mut w: Vec<Row> = vec![Row::new(); n];
-        let link = |w: &mut Vec<Row>, i: usize, j: usize, a: f64| {
-            w[i].insert(j, a);
-            w[j].insert(i, a);
-        };
         match self.kind {
             TopologyKind::Star => (1..n).for_each(|j| link(&mut w, 0, j, 1.0)),
             TopologyKind::Line => (1..n).for_each(|j| link(&mut w, j - 1, j, 1.0)),
@@ -131,102 +113,9 @@ impl Topology {
                 }
             }
             TopologyKind::Complete => (0..n).for_each(|i| (i + 1..n).for_each(|j| link(&mut w, i, j, 1.0))),
-            TopologyKind::Random => {
-                if !(self.extra_degree.is_finite() && self.extra_degree >= 0.0) {
-                    return Err(invalid(
-                        "topology.extra_degree",
-                        format!("must be ≥ 0 and finite (got {})", self.extra_degree),
-                    ));
-                }
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                for j in 1..n {
-                    let i = rng.gen_range(0..j);
-                    link(&mut w, i, j, 1.0);
-                }
-                let p = if n > 1 {
-                    (self.extra_degree / (n as f64 - 1.0)).min(1.0)
-                } else {
-                    0.0
-                };
-                for i in 0..n {
-                    for j in i + 1..n {
-                        if rng.gen::<f64>() < p {
-                            link(&mut w, i, j, 1.0);
-                        }
-                    }
-                }
-            }
-            TopologyKind::Edges => {
-                if self.edges.is_empty() && n > 1 {
-                    return Err(invalid(
-                        "topology.edges",
-                        "kind = \"edges\" needs a non-empty edge list",
-                    ));
-                }
-                for (k, &Edge(a, b, weight)) in self.edges.iter().enumerate() {
-                    let field = format!("topology.edges[{k}]");
-                    if a < 1 || b < 1 || a as usize > n || b as usize > n || a == b {
-                        return Err(invalid(
-                            field,
-                            format!("({a}, {b}) must join two different UAVs in 1..={n}"),
-                        ));
-                    }
-                    if !(weight.is_finite() && weight > 0.0) {
-                        return Err(invalid(field, format!("weight must be > 0 and finite (got {weight})")));
-                    }
-                    let (i, j) = (a as usize - 1, b as usize - 1);
-                    if w[i].contains_key(&j) {
-                        // Which weight would win is not the user's intent to guess.
-                        return Err(invalid(field, format!("({a}, {b}) repeats an earlier edge")));
-                    }
-                    link(&mut w, i, j, weight);
-                }
-            }
-            #[allow(clippy::needless_range_loop)] // a[i][j] against a[j][i]
-            TopologyKind::Matrix => {
-                let Some(m) = &self.matrix else {
-                    return Err(invalid("topology.matrix", "kind = \"matrix\" needs a matrix"));
-                };
-                if m.len() != n || m.iter().any(|r| r.len() != n) {
-                    return Err(invalid("topology.matrix", format!("must be {n}×{n}")));
-                }
-                for i in 0..n {
-                    for j in 0..n {
-                        let (a, b) = (m[i][j], m[j][i]);
-                        if !(a.is_finite() && a >= 0.0) {
-                            return Err(invalid(
-                                "topology.matrix",
-                                format!("weight a[{}][{}] must be ≥ 0 and finite (got {a})", i + 1, j + 1),
-                            ));
-                        }
-                        if a != b {
-                            return Err(invalid(
-                                "topology.matrix",
-                                format!(
-                                    "must be symmetric (a[{}][{}] = {a} ≠ a[{}][{}] = {b})",
-                                    i + 1,
-                                    j + 1,
-                                    j + 1,
-                                    i + 1
-                                ),
-                            ));
-                        }
-                    }
-                    if m[i][i] != 0.0 {
-                        return Err(invalid(
-                            "topology.matrix",
-                            format!("diagonal a[{0}][{0}] must be 0", i + 1),
-                        ));
-                    }
-                }
-                for (i, row) in m.iter().enumerate() {
-                    for (j, &a) in row.iter().enumerate() {
-                        if a > 0.0 {
-                            w[i].insert(j, a);
-                        }
-                    }
-                }
-            }
+            TopologyKind::Random => self.random_links(&mut w, seed)?,
+            TopologyKind::Edges => self.edge_links(&mut w)?,
+            TopologyKind::Matrix => self.matrix_links(&mut w)?,
         }
         if !connected(&w) {
             return Err(invalid(
@@ -247,6 +136,142 @@ impl Topology {
             },
         })
     }
+
+    /// Refuses a generated graph of more than [`MAX_EDGES`] edges (expected, for `random`)
+    /// before any of it is built.
+    fn check_size(&self, n: usize) -> Result<(), ScenarioError> {
+        let pairs = n as f64 * (n as f64 - 1.0) / 2.0;
+        let edges = match self.kind {
+            TopologyKind::Complete => pairs,
+            TopologyKind::Random => (n as f64 - 1.0) + (self.extra_degree.max(0.0) * n as f64 / 2.0).min(pairs),
+            _ => 0.0,
+        };
+        if edges > MAX_EDGES as f64 {
+            return Err(invalid(
+                "topology",
+                format!(
+                    "a {} graph of {n} UAVs has about {edges:.3e} edges; at most {MAX_EDGES} are supported",
+                    format!("{:?}", self.kind).to_lowercase()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `random`: a seeded random spanning tree, then every other pair with the probability
+    /// that gives `extra_degree` extra edges per UAV on average.
+    fn random_links(&self, w: &mut [Row], seed: u64) -> Result<(), ScenarioError> {
+        let n = w.len();
+        if !(self.extra_degree.is_finite() && self.extra_degree >= 0.0) {
+            return Err(invalid(
+                "topology.extra_degree",
+                format!("must be ≥ 0 and finite (got {})", self.extra_degree),
+            ));
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for j in 1..n {
+            let i = rng.gen_range(0..j);
+            link(w, i, j, 1.0);
+        }
+        let p = if n > 1 {
+            (self.extra_degree / (n as f64 - 1.0)).min(1.0)
+        } else {
+            0.0
+        };
+        for i in 0..n {
+            for j in i + 1..n {
+                if rng.gen::<f64>() < p {
+                    link(w, i, j, 1.0);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `edges`: each edge joins two different UAVs with a positive weight, once.
+    fn edge_links(&self, w: &mut [Row]) -> Result<(), ScenarioError> {
+        let n = w.len();
+        if self.edges.is_empty() && n > 1 {
+            return Err(invalid(
+                "topology.edges",
+                "kind = \"edges\" needs a non-empty edge list",
+            ));
+        }
+        for (k, &Edge(a, b, weight)) in self.edges.iter().enumerate() {
+            let field = format!("topology.edges[{k}]");
+            if a < 1 || b < 1 || a as usize > n || b as usize > n || a == b {
+                return Err(invalid(
+                    field,
+                    format!("({a}, {b}) must join two different UAVs in 1..={n}"),
+                ));
+            }
+            if !(weight.is_finite() && weight > 0.0) {
+                return Err(invalid(field, format!("weight must be > 0 and finite (got {weight})")));
+            }
+            let (i, j) = (a as usize - 1, b as usize - 1);
+            if w[i].contains_key(&j) {
+                // Which weight would win is not the user's intent to guess.
+                return Err(invalid(field, format!("({a}, {b}) repeats an earlier edge")));
+            }
+            link(w, i, j, weight);
+        }
+        Ok(())
+    }
+
+    /// `matrix`: an N×N symmetric matrix of finite non-negative weights with a zero diagonal.
+    #[allow(clippy::needless_range_loop)] // a[i][j] against a[j][i]
+    fn matrix_links(&self, w: &mut [Row]) -> Result<(), ScenarioError> {
+        let n = w.len();
+        let Some(m) = &self.matrix else {
+            return Err(invalid("topology.matrix", "kind = \"matrix\" needs a matrix"));
+        };
+        if m.len() != n || m.iter().any(|r| r.len() != n) {
+            return Err(invalid("topology.matrix", format!("must be {n}×{n}")));
+        }
+        for i in 0..n {
+            for j in 0..n {
+                let (a, b) = (m[i][j], m[j][i]);
+                if !(a.is_finite() && a >= 0.0) {
+                    return Err(invalid(
+                        "topology.matrix",
+                        format!("weight a[{}][{}] must be ≥ 0 and finite (got {a})", i + 1, j + 1),
+                    ));
+                }
+                if a != b {
+                    return Err(invalid(
+                        "topology.matrix",
+                        format!(
+                            "must be symmetric (a[{}][{}] = {a} ≠ a[{}][{}] = {b})",
+                            i + 1,
+                            j + 1,
+                            j + 1,
+                            i + 1
+                        ),
+                    ));
+                }
+            }
+            if m[i][i] != 0.0 {
+                return Err(invalid(
+                    "topology.matrix",
+                    format!("diagonal a[{0}][{0}] must be 0", i + 1),
+                ));
+            }
+        }
+        for (i, row) in m.iter().enumerate() {
+            for (j, &a) in row.iter().enumerate() {
+                if a > 0.0 {
+                    w[i].insert(j, a);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Links UAVs `i` and `j` (0-based) with weight `a` both ways.
+fn link(w: &mut [Row], i: usize, j: usize, a: f64) {
+    w[i].insert(j, a);
+    w[j].insert(i, a);
 }
 
 fn connected(w: &[Row]) -> bool {
