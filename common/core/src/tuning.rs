@@ -19,8 +19,8 @@ pub const BISECTIONS: usize = 6;
 /// reference; channels whose reference ITAE is 0 are skipped).
 pub fn accuracy_ratio(m: &[&ChannelMetrics; 4], reference: &[&ChannelMetrics; 4]) -> f64 {
     let ratios: Vec<f64> = (0..4)
-        .filter(|&c| reference[c].itae > 0.0)
-        .map(|c| m[c].itae / reference[c].itae)
+        .filter(|&c| reference[c].tracking.itae > 0.0)
+        .map(|c| m[c].tracking.itae / reference[c].tracking.itae)
         .collect();
     if ratios.is_empty() {
         1.0
@@ -157,10 +157,14 @@ fn round_3(x: f64, toward: fn(f64) -> f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::metrics::table2::Table2Row;
 
     fn metrics(itae: [f64; 4], rmse: [f64; 4]) -> [ChannelMetrics; 4] {
         std::array::from_fn(|c| ChannelMetrics {
-            itae: itae[c],
+            tracking: Table2Row {
+                itae: itae[c],
+                ..Table2Row::default()
+            },
             rmse: rmse[c],
             ..ChannelMetrics::default()
         })

@@ -127,12 +127,17 @@ fn lands_near_the_spec_reference() {
             rmse[c]
         );
         assert!(
-            (x.ise / ise[c] - 1.0).abs() <= 0.02,
+            (x.tracking.ise / ise[c] - 1.0).abs() <= 0.02,
             "{ch}: ISE {} vs {}",
-            x.ise,
+            x.tracking.ise,
             ise[c]
         );
-        assert!((x.mp - mp[c]).abs() < 1e-6, "{ch}: Mp {} vs |e(0)| = {}", x.mp, mp[c]);
+        assert!(
+            (x.tracking.mp - mp[c]).abs() < 1e-6,
+            "{ch}: Mp {} vs |e(0)| = {}",
+            x.tracking.mp,
+            mp[c]
+        );
         assert!(
             x.min_interval_s.unwrap() >= 0.14 - 1e-9,
             "{ch}: min interval {:?}",
@@ -174,12 +179,12 @@ fn zero_delivery_delay_changes_little() {
         for c in 0..4 {
             let (a, b) = (&one[i][c], &zero[i][c]);
             assert!(
-                (a.itae / b.itae - 1.0).abs() < 2e-3,
+                (a.tracking.itae / b.tracking.itae - 1.0).abs() < 2e-3,
                 "UAV {} {}: ITAE {} vs {}",
                 i + 1,
                 CHANNELS[c],
-                a.itae,
-                b.itae
+                a.tracking.itae,
+                b.tracking.itae
             );
             assert!((a.rmse / b.rmse - 1.0).abs() < 1e-3);
             assert!(a.triggers.abs_diff(b.triggers) <= 2);

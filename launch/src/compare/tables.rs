@@ -297,7 +297,7 @@ pub fn run_row(r: &RunResult, focus: usize, reference: Option<&RunResult>) -> Ru
         constraints_held: s.constraints_held,
         min_margin: s.min_margin,
         table2: PerChannel::from_fn(|c| T2 {
-            ours: Table2Row::from(m[c]),
+            ours: m[c].tracking,
             paper: p2.map(|p| p[c]),
         }),
         table3: PerChannel::from_fn(|c| T3 {
@@ -404,8 +404,8 @@ mod tests {
         let d = result("dstcm", "dstcm", false);
         let row = run_row(&d, 1, Some(&d));
         let u2 = &d.summary.uavs[1].channels;
-        assert_eq!(row.table2.yaw.ours.itae, u2.yaw.itae);
-        assert_eq!(row.table2.roll.ours.ise, u2.roll.ise);
+        assert_eq!(row.table2.yaw.ours.itae, u2.yaw.tracking.itae);
+        assert_eq!(row.table2.roll.ours.ise, u2.roll.tracking.ise);
         assert_eq!(row.table3.pitch.monitoring, u2.pitch.monitoring_window);
         assert_eq!(row.table3.velocity.triggers, u2.velocity.triggers_window);
         assert_eq!(row.table3.velocity.avg_interval_s, u2.velocity.avg_interval_paper_s);

@@ -162,8 +162,8 @@ pub fn metrics<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, s: &RunSet) ->
     )?;
     type Get = fn(&dstc_core::metrics::ChannelMetrics) -> f64;
     let panels: [(&str, Get); 4] = [
-        ("ISE (unit² · s)", |m| m.ise),
-        ("ITAE (unit · s²)", |m| m.itae),
+        ("ISE (unit² · s)", |m| m.tracking.ise),
+        ("ITAE (unit · s²)", |m| m.tracking.itae),
         ("RMSE (m/s or deg)", |m| m.rmse),
         ("broadcasts in the window", |m| m.triggers_window as f64),
     ];

@@ -8,6 +8,7 @@ pub mod table2;
 use serde::{Deserialize, Serialize};
 
 use crate::control::Telemetry;
+use table2::Table2Row;
 
 /// Running sums for one channel of one UAV. Errors in m/s (velocity) or degrees (attitude).
 #[derive(Clone, Debug, Default)]
@@ -50,14 +51,10 @@ pub struct ChannelMetrics {
     pub avg_interval_paper_s: Option<f64>,
     /// Reduction of monitoring against every-step monitoring over the window (%, §11.2).
     pub reduction_pct: f64,
-    pub ise: f64,
-    pub itse: f64,
-    pub iae: f64,
-    pub itae: f64,
-    /// `max |e_k|`.
-    pub mp: f64,
-    /// `(k* + 1)Δt`, k* the last index outside the settling band (s).
-    pub ts: f64,
+    /// ISE, ITSE, IAE, ITAE, Mp and Ts: the columns of Table 2, flattened into this object
+    /// (`"ise"`, `"itse"`, … beside `"reduction_pct"`).
+    #[serde(flatten)]
+    pub tracking: Table2Row,
     /// `√(ISE / T)`.
     pub rmse: f64,
     /// Steps with `Π ∉ (0,1)`, and the smallest `min(Π, 1−Π)` seen.
@@ -162,12 +159,14 @@ impl ChannelAccumulator {
             } else {
                 0.0
             },
-            ise: self.ise,
-            itse: self.itse,
-            iae: self.iae,
-            itae: self.itae,
-            mp: self.mp,
-            ts: self.last_outside.map_or(0.0, |k| (k + 1) as f64 * dt),
+            tracking: Table2Row {
+                ise: self.ise,
+                itse: self.itse,
+                iae: self.iae,
+                itae: self.itae,
+                mp: self.mp,
+                ts: self.last_outside.map_or(0.0, |k| (k + 1) as f64 * dt),
+            },
             rmse: if horizon > 0.0 {
                 (self.ise / horizon).sqrt()
             } else {
@@ -269,8 +268,9 @@ mod tests {
             a.add(&x, dt, 0.02);
         }
         let m = a.finish(dt, 2.0, 200);
-        assert!((m.ise - 1.0).abs() < 1e-12 && (m.iae - 1.0).abs() < 1e-12);
-        assert!((m.ts - 1.0).abs() < 1e-12 && m.mp == 1.0);
+        let t = &m.tracking;
+        assert!((t.ise - 1.0).abs() < 1e-12 && (t.iae - 1.0).abs() < 1e-12);
+        assert!((t.ts - 1.0).abs() < 1e-12 && t.mp == 1.0);
         assert!((m.rmse - (0.5f64).sqrt()).abs() < 1e-12);
         assert_eq!((m.triggers, m.monitoring), (4, 4));
         assert_eq!(m.min_interval_s, Some(0.5));
@@ -278,6 +278,45 @@ mod tests {
         assert_eq!(m.violations, 0);
         assert_eq!(m.min_margin, 0.5);
         assert_eq!(m.reduction_pct, 98.0);
+    }
+
+    /// `summary.json`'s `channels.<name>` object keeps its keys, in their order, with the
+    /// Table-2 columns flat between `reduction_pct` and `rmse`; and it reads back bit for bit
+    /// (a flattened struct goes through serde's buffer on the way in).
+    #[test]
+    fn a_channel_serializes_flat_and_reads_back_exactly() {
+        let m = ChannelMetrics {
+            triggers: 3,
+            monitoring: 40,
+            triggers_window: 2,
+            monitoring_window: 30,
+            min_interval_s: Some(0.5),
+            avg_interval_s: None,
+            avg_interval_paper_s: Some(1.0 / 3.0),
+            reduction_pct: 99.5,
+            tracking: Table2Row::new(0.1 + 0.2, 2.0, 3.0, 4.0, 5.0, 6.0),
+            rmse: 7.0,
+            violations: 1,
+            min_margin: 1e-300,
+        };
+        let json = serde_json::to_string(&m).expect("serializes");
+        assert_eq!(
+            json,
+            concat!(
+                r#"{"triggers":3,"monitoring":40,"triggers_window":2,"monitoring_window":30,"#,
+                r#""min_interval_s":0.5,"avg_interval_s":null,"avg_interval_paper_s":0.3333333333333333,"#,
+                r#""reduction_pct":99.5,"ise":0.30000000000000004,"itse":2.0,"iae":3.0,"itae":4.0,"#,
+                r#""mp":5.0,"ts":6.0,"rmse":7.0,"violations":1,"min_margin":1e-300}"#
+            )
+        );
+        let back: ChannelMetrics = serde_json::from_str(&json).expect("reads back");
+        assert_eq!(back, m);
+        assert_eq!(back.tracking.ise.to_bits(), (0.1f64 + 0.2).to_bits());
+        // `tables.json` writes a row on its own: the same six keys.
+        assert_eq!(
+            serde_json::to_string(&m.tracking).expect("serializes"),
+            r#"{"ise":0.30000000000000004,"itse":2.0,"iae":3.0,"itae":4.0,"mp":5.0,"ts":6.0}"#
+        );
     }
 
     #[test]
