@@ -166,7 +166,7 @@ impl<F: Flavor> Subscriber<F> {
     }
 }
 
-/// Wakes every [`Waiter`] of one event service.
+/// Wakes every [`Waiter`](super::Waiter) of one event service.
 pub struct Notifier<F: Flavor = Futex> {
     service: String,
     port: IoxNotifier<F>,

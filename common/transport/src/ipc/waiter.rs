@@ -14,7 +14,7 @@ use crate::{PortCounts, WaitCounts, WaitOutcome, WaitPolicy};
 const SIGNAL_CHECK_PERIOD: Duration = Duration::from_millis(50);
 
 /// Waits for notifications of one event service, with an accurate deadline (with [`Futex`], a
-/// futex wait: see [`crate::futex`]; with [`crate::Socket`], iceoryx2's own listener wait).
+/// futex wait: see the `futex` module; with [`crate::Socket`], iceoryx2's own listener wait).
 pub struct Waiter<F: Flavor = Futex> {
     service: String,
     factory: EventFactory<F>,
