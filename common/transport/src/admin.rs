@@ -62,7 +62,7 @@ fn scan<F: Flavor>(run_id: &str, mode: Mode) -> Result<Vec<String>, TransportErr
     })
     .map_err(|e| TransportError::NodeList {
         run_id: run_id.to_string(),
-        detail: format!("{e:?}"),
+        source: e.into(),
     })?;
     names.sort();
     Ok(names)

@@ -1,8 +1,12 @@
-//! The one error type of the transport seam. It carries no iceoryx2 types: the underlying
-//! iceoryx2 error is kept as its `Debug` text in `detail`, so a later transport (Zenoh) can fill
-//! the same variants.
+//! The one error type of the transport seam. It names no iceoryx2 type: the underlying error is
+//! kept as its `source` behind a [`Cause`], so a later transport (Zenoh) can fill the same
+//! variants with its own errors.
 
 use std::error::Error as StdError;
+
+/// The underlying error of a [`TransportError`] (an iceoryx2 error, or a description where the
+/// library gave none).
+pub type Cause = Box<dyn StdError + Send + Sync + 'static>;
 
 /// Everything that can fail in this crate. Each message names the service (or node,
 /// or run) and the operation that failed.
@@ -17,13 +21,21 @@ pub enum TransportError {
     InvalidConfig { run_id: String, reason: String },
 
     /// Creating the per-process node failed.
-    #[error("creating node {node:?} failed: {detail}")]
-    NodeCreate { node: String, detail: String },
+    #[error("creating node {node:?} failed")]
+    NodeCreate {
+        node: String,
+        #[source]
+        source: Cause,
+    },
 
     /// Opening (or creating) a service failed — typically because another process opened it
     /// with different limits, i.e. with a different `TransportConfig`.
-    #[error("opening service {service:?} failed: {detail}")]
-    ServiceOpen { service: String, detail: String },
+    #[error("opening service {service:?} failed")]
+    ServiceOpen {
+        service: String,
+        #[source]
+        source: Cause,
+    },
 
     /// SIGINT/SIGTERM arrived (with `TransportConfig::handle_signals`) before the node or
     /// service `opening` was opened: the process is asked to stop.
@@ -31,11 +43,12 @@ pub enum TransportError {
     Interrupted { opening: String },
 
     /// Creating a port (publisher, subscriber, notifier, listener) failed.
-    #[error("creating {port} on service {service:?} failed: {detail}")]
+    #[error("creating {port} on service {service:?} failed")]
     PortCreate {
         service: String,
         port: &'static str,
-        detail: String,
+        #[source]
+        source: Cause,
     },
 
     /// A message is longer than the service's maximum (`len` bytes asked, `max` allowed).
@@ -43,19 +56,20 @@ pub enum TransportError {
     MessageTooLong { service: String, len: usize, max: usize },
 
     /// Loaning a sample from the publisher's shared memory failed.
-    #[error("loaning a {len}-byte sample on service {service:?} failed: {detail}")]
+    #[error("loaning a {len}-byte sample on service {service:?} failed")]
     Loan {
         service: String,
         len: usize,
-        detail: String,
+        #[source]
+        source: Cause,
     },
 
     /// The caller's encoder failed while writing into the loaned sample.
-    #[error("encoding a message for service {service:?} failed: {source}")]
+    #[error("encoding a message for service {service:?} failed")]
     Encode {
         service: String,
         #[source]
-        source: Box<dyn StdError + Send + Sync + 'static>,
+        source: Cause,
     },
 
     /// The caller's encoder reported more bytes written than the buffer it was given.
@@ -69,22 +83,42 @@ pub enum TransportError {
     /// Delivering a sample failed. With the sizing of this module this means a subscriber lagged
     /// by more than the configured slack for longer than `send_timeout` (it is stuck or dead);
     /// the other subscribers did receive the sample.
-    #[error("sending on service {service:?} failed: {detail}")]
-    Send { service: String, detail: String },
+    #[error("sending on service {service:?} failed")]
+    Send {
+        service: String,
+        #[source]
+        source: Cause,
+    },
 
     /// Receiving a sample failed.
-    #[error("receiving on service {service:?} failed: {detail}")]
-    Receive { service: String, detail: String },
+    #[error("receiving on service {service:?} failed")]
+    Receive {
+        service: String,
+        #[source]
+        source: Cause,
+    },
 
     /// Sending a notification failed.
-    #[error("notifying on event service {service:?} failed: {detail}")]
-    Notify { service: String, detail: String },
+    #[error("notifying on event service {service:?} failed")]
+    Notify {
+        service: String,
+        #[source]
+        source: Cause,
+    },
 
     /// Waiting for a notification failed.
-    #[error("waiting on event service {service:?} failed: {detail}")]
-    Wait { service: String, detail: String },
+    #[error("waiting on event service {service:?} failed")]
+    Wait {
+        service: String,
+        #[source]
+        source: Cause,
+    },
 
     /// Listing the nodes of the machine failed.
-    #[error("listing the nodes of run {run_id:?} failed: {detail}")]
-    NodeList { run_id: String, detail: String },
+    #[error("listing the nodes of run {run_id:?} failed")]
+    NodeList {
+        run_id: String,
+        #[source]
+        source: Cause,
+    },
 }

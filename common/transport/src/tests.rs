@@ -103,6 +103,10 @@ fn too_long_and_failing_encoders_are_errors() {
     assert!(err.to_string().contains("/broadcast"), "{err}");
     let err = publ.send_with(16, |_| Err::<usize, _>("boom")).unwrap_err();
     assert!(matches!(err, TransportError::Encode { .. }), "{err}");
+    // The encoder's error is kept as the source, not folded into the message.
+    let source = std::error::Error::source(&err).map(|s| s.to_string());
+    assert_eq!(source.as_deref(), Some("boom"), "{err}");
+    assert!(!err.to_string().contains("boom"), "{err}");
     let err = publ
         .send_with(16, |_| Ok::<_, std::convert::Infallible>(17))
         .unwrap_err();

@@ -74,11 +74,14 @@ fn shm_root() -> Option<iceoryx2::prelude::Path> {
 }
 
 /// How a failed port creation on `service` reads: which port, and iceoryx2's error.
-fn port_error<'a, E: std::fmt::Debug>(service: &'a str, port: &'static str) -> impl FnOnce(E) -> TransportError + 'a {
+fn port_error<'a, E: std::error::Error + Send + Sync + 'static>(
+    service: &'a str,
+    port: &'static str,
+) -> impl FnOnce(E) -> TransportError + 'a {
     move |e| TransportError::PortCreate {
         service: service.to_string(),
         port,
-        detail: format!("{e:?}"),
+        source: e.into(),
     }
 }
 
@@ -151,7 +154,7 @@ impl<F: Flavor> Endpoint<F> {
         }
         let name = NodeName::new(&node_name).map_err(|e| TransportError::NodeCreate {
             node: node_name.clone(),
-            detail: format!("invalid node name: {e:?}"),
+            source: e.into(),
         })?;
         let node = NodeBuilder::new()
             .name(&name)
@@ -160,7 +163,7 @@ impl<F: Flavor> Endpoint<F> {
             .create::<Svc<F>>()
             .map_err(|e| TransportError::NodeCreate {
                 node: node_name.clone(),
-                detail: format!("{e:?}"),
+                source: e.into(),
             })?;
         Ok(Self {
             cfg: cfg.clone(),
@@ -203,7 +206,7 @@ impl<F: Flavor> Endpoint<F> {
     fn service_name(&self, name: &str) -> Result<ServiceName, TransportError> {
         ServiceName::new(name).map_err(|e| TransportError::ServiceOpen {
             service: name.to_string(),
-            detail: format!("invalid service name: {e:?}"),
+            source: e.into(),
         })
     }
 
@@ -270,12 +273,12 @@ impl<F: Flavor> Endpoint<F> {
                 {
                     std::thread::sleep(Duration::from_millis(2));
                 }
-                Err(detail) => {
+                Err(why) => {
                     // A signal during the attempt fails it with iceoryx2's `Interrupt`: say why.
                     self.check_interrupted(name)?;
                     return Err(TransportError::ServiceOpen {
                         service: name.to_string(),
-                        detail,
+                        source: why.into(),
                     });
                 }
             }

@@ -96,13 +96,13 @@ fn loan_and_send<F: Flavor>(port: &IoxPublisher<F>, service: &str, bytes: &[u8])
     let sample = port.loan_slice_uninit(bytes.len()).map_err(|e| TransportError::Loan {
         service: service.to_string(),
         len: bytes.len(),
-        detail: format!("{e:?}"),
+        source: e.into(),
     })?;
     let mut sample = sample.write_from_slice(bytes);
     *sample.user_header_mut() = bytes.len() as u64;
     sample.send().map_err(|e| TransportError::Send {
         service: service.to_string(),
-        detail: format!("{e:?}"),
+        source: e.into(),
     })
 }
 
@@ -158,7 +158,7 @@ impl<F: Flavor> Subscriber<F> {
                 Err(e) => {
                     return Err(TransportError::Receive {
                         service: self.service.clone(),
-                        detail: format!("{e:?}"),
+                        source: e.into(),
                     })
                 }
             }
@@ -205,7 +205,7 @@ impl<F: Flavor> Notifier<F> {
     pub fn notify(&self) -> Result<usize, TransportError> {
         let reached = self.port.notify().map_err(|e| TransportError::Notify {
             service: self.service.clone(),
-            detail: format!("{e:?}"),
+            source: e.into(),
         })?;
         self.sent.set(self.sent.get() + 1);
         Ok(reached)

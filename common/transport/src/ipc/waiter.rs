@@ -66,10 +66,10 @@ impl<F: Flavor> Waiter<F> {
         self.policy = policy;
     }
 
-    fn wait_error(&self, what: &str, e: impl std::fmt::Debug) -> TransportError {
+    fn wait_error(&self, what: &str, e: impl std::error::Error + Send + Sync + 'static) -> TransportError {
         TransportError::Wait {
             service: self.service.clone(),
-            detail: format!("{what}: {e:?}"),
+            source: format!("{what}: {e}").into(),
         }
     }
 

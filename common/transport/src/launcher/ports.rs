@@ -60,11 +60,11 @@ pub(super) const LAUNCHER_END: Ends = Ends {
     listen: "wake/launcher",
 };
 
-fn port_error(service: &str, port: &'static str, e: impl std::fmt::Debug) -> TransportError {
+fn port_error(service: &str, port: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> TransportError {
     TransportError::PortCreate {
         service: service.to_string(),
         port,
-        detail: format!("{e:?}"),
+        source: e.into(),
     }
 }
 
@@ -180,17 +180,17 @@ impl<F: Flavor> Ports<F> {
             .map_err(|e| TransportError::Loan {
                 service: self.out_service.clone(),
                 len: bytes.len(),
-                detail: format!("{e:?}"),
+                source: e.into(),
             })?;
         let mut sample = sample.write_from_slice(bytes);
         *sample.user_header_mut() = bytes.len() as u64;
         let reached = sample.send().map_err(|e| TransportError::Send {
             service: self.out_service.clone(),
-            detail: format!("{e:?}"),
+            source: e.into(),
         })?;
         self.notify.notify().map_err(|e| TransportError::Notify {
             service: self.out_service.clone(),
-            detail: format!("{e:?}"),
+            source: e.into(),
         })?;
         Ok(reached)
     }
@@ -200,7 +200,7 @@ impl<F: Flavor> Ports<F> {
         loop {
             let sample = self.recv.receive().map_err(|e| TransportError::Receive {
                 service: self.in_service.clone(),
-                detail: format!("{e:?}"),
+                source: e.into(),
             })?;
             let Some(sample) = sample else { return Ok(()) };
             let payload = sample.payload();
@@ -220,7 +220,7 @@ impl<F: Flavor> Ports<F> {
             Err(e) => {
                 return Err(TransportError::Wait {
                     service: self.in_service.clone(),
-                    detail: format!("timed_wait: {e:?}"),
+                    source: e.into(),
                 })
             }
         };
