@@ -2,116 +2,13 @@
 //! two runs side by side, a large swarm, and Ctrl-C.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use swarm_tests::*;
 
-/// Everything seen of a run's children while it ran.
-#[derive(Default)]
-struct Census {
-    /// Every child ever seen, by (pid, start time).
-    seen: BTreeMap<(i32, u64), ProcStat>,
-    /// Per role (comm), the largest number seen alive at one instant.
-    max_per_role: BTreeMap<String, usize>,
-    /// Whether one snapshot held exactly the expected set.
-    full_snapshot: bool,
-    /// `--run-id` of every child.
-    run_ids: BTreeSet<String>,
-    /// `--spin-us` of every child.
-    spin_us: BTreeSet<String>,
-    /// iceoryx2 files the children had open or mapped.
-    iox2_files: BTreeSet<PathBuf>,
-    /// The most iceoryx2 entries attributable to the run's pids seen at once.
-    max_owned_iox2: usize,
-    snapshots: usize,
-}
-
-impl Census {
-    /// Takes one snapshot of the children of `pid`. A child whose comm is still `swarm` has been
-    /// forked but not yet exec'd; it is recorded but not counted in the snapshot.
-    fn snapshot(&mut self, pid: i32, expect: &BTreeMap<String, usize>) {
-        let kids = children_of(pid);
-        let mut per_role: BTreeMap<String, usize> = BTreeMap::new();
-        for k in &kids {
-            // The latest comm wins, so a child seen before its exec ends up under its role.
-            self.seen.insert((k.pid, k.starttime), k.clone());
-            if k.comm == "swarm" {
-                continue;
-            }
-            *per_role.entry(k.comm.clone()).or_insert(0) += 1;
-            self.run_ids.extend(run_id_of(k.pid));
-            self.spin_us.extend(flag_of(k.pid, "--spin-us"));
-            self.iox2_files.extend(iox2_files_of(k.pid));
-        }
-        for (role, n) in &per_role {
-            let m = self.max_per_role.entry(role.clone()).or_insert(0);
-            *m = (*m).max(*n);
-        }
-        if &per_role == expect {
-            self.full_snapshot = true;
-        }
-        if self.snapshots % 10 == 5 {
-            let owned = iox2_entries_of_pids(&self.pids(pid)).len();
-            self.max_owned_iox2 = self.max_owned_iox2.max(owned);
-        }
-        self.snapshots += 1;
-    }
-
-    /// Asserts that nothing the `what` (launched by `launcher`) created in iceoryx2's
-    /// directories exists any more: no entry named after one of its pids, and no service record
-    /// of its run ids. Service records carry no pid: a service whose creator was killed half-way
-    /// (a signal before iceoryx2's handler was installed) left its record behind, found by its
-    /// name.
-    fn assert_nothing_left_in_iceoryx2(&self, launcher: i32, what: &str, ctx: &str) {
-        let leaked = iox2_entries_of_pids(&self.pids(launcher));
-        assert!(
-            leaked.is_empty(),
-            "{} iceoryx2 entries created by the {what}'s processes (up to {} seen while it ran) still exist: {:?}{ctx}",
-            leaked.len(),
-            self.max_owned_iox2,
-            &leaked[..leaked.len().min(10)]
-        );
-        for run_id in &self.run_ids {
-            let records = iox2_service_records_of_run(run_id);
-            assert!(
-                records.is_empty(),
-                "{} iceoryx2 service records of the {what} {run_id} still exist: {:?}{ctx}",
-                records.len(),
-                &records[..records.len().min(10)]
-            );
-        }
-    }
-
-    /// The launcher and every child seen so far.
-    fn pids(&self, launcher: i32) -> BTreeSet<u32> {
-        self.seen
-            .keys()
-            .map(|(p, _)| *p as u32)
-            .chain([launcher as u32])
-            .collect()
-    }
-}
-
-/// Waits up to `grace` for every process in `procs` to stop running; returns those that still run.
-fn wait_gone(procs: &[ProcStat], grace: Duration) -> Vec<ProcStat> {
-    let end = Instant::now() + grace;
-    loop {
-        let alive: Vec<ProcStat> = procs.iter().filter(|p| still_running(p)).cloned().collect();
-        if alive.is_empty() || Instant::now() >= end {
-            return alive;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn expected_roles(agents: usize) -> BTreeMap<String, usize> {
-    BTreeMap::from([
-        ("swarm-agent".to_string(), agents),
-        ("swarm-plant".to_string(), 1),
-        ("swarm-coordinat".to_string(), 1),
-    ])
-}
+#[path = "support/census.rs"]
+mod census;
+use census::{expected_roles, wait_gone, Census};
 
 #[test]
 fn census_of_a_paced_ten_uav_run() {
@@ -132,43 +29,11 @@ fn census_of_a_paced_ten_uav_run() {
     let mut p = spawn_run(&out, &args);
     let pid = p.pid();
     let expect = expected_roles(10);
-    let mut census = Census::default();
-    let status = loop {
-        census.snapshot(pid, &expect);
-        if let Some(s) = p.try_wait() {
-            break s;
-        }
-        if start.elapsed() > Duration::from_secs(120) {
-            p.kill_tree();
-            panic!(
-                "paced run did not finish within 120 s:{}",
-                describe(&out, &full_args(&out, &args), None)
-            );
-        }
-        std::thread::sleep(Duration::from_millis(25));
-    };
+    let (census, status) = watch_until_done(&mut p, &expect, &out, &args, start);
     let elapsed = start.elapsed();
     let run = finish_run(&out, &args, status);
     let ctx = run.context();
-
-    assert!(
-        census.full_snapshot,
-        "never saw exactly 10 swarm-agent + 1 swarm-plant + 1 swarm-coordinat alive at once \
-         (max per role {:?}, {} snapshots){ctx}",
-        census.max_per_role, census.snapshots
-    );
-    assert_eq!(
-        census.max_per_role, expect,
-        "children of swarm (max alive at once per role){ctx}"
-    );
-    let roles_seen: BTreeMap<String, usize> = census.seen.values().fold(BTreeMap::new(), |mut m, s| {
-        *m.entry(s.comm.clone()).or_insert(0) += 1;
-        m
-    });
-    assert_eq!(
-        roles_seen, expect,
-        "every child process ever seen, per role (a restarted child would show here){ctx}"
-    );
+    assert_roles(&census, &expect, &ctx);
 
     // One run id, of the launcher's form, shared by all children.
     assert_eq!(
@@ -202,6 +67,54 @@ fn census_of_a_paced_ten_uav_run() {
     assert_eq!(u64_field(&run.summary, "agents"), 10, "{ctx}");
 
     assert_a_clean_exit(&census, pid, &run_id, &ctx);
+}
+
+/// Takes a census of the run's children every 25 ms until the launcher exits (at most 120 s).
+fn watch_until_done(
+    p: &mut Proc,
+    expect: &BTreeMap<String, usize>,
+    out: &std::path::Path,
+    args: &[&str],
+    start: Instant,
+) -> (Census, std::process::ExitStatus) {
+    let pid = p.pid();
+    let mut census = Census::default();
+    loop {
+        census.snapshot(pid, expect);
+        if let Some(s) = p.try_wait() {
+            return (census, s);
+        }
+        if start.elapsed() > Duration::from_secs(120) {
+            p.kill_tree();
+            panic!(
+                "paced run did not finish within 120 s:{}",
+                describe(out, &full_args(out, args), None)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(25));
+    }
+}
+
+/// Every role was alive at once, at most as many as expected, and no child was ever replaced.
+fn assert_roles(census: &Census, expect: &BTreeMap<String, usize>, ctx: &str) {
+    assert!(
+        census.full_snapshot,
+        "never saw exactly 10 swarm-agent + 1 swarm-plant + 1 swarm-coordinat alive at once \
+         (max per role {:?}, {} snapshots){ctx}",
+        census.max_per_role, census.snapshots
+    );
+    assert_eq!(
+        &census.max_per_role, expect,
+        "children of swarm (max alive at once per role){ctx}"
+    );
+    let roles_seen: BTreeMap<String, usize> = census.seen.values().fold(BTreeMap::new(), |mut m, s| {
+        *m.entry(s.comm.clone()).or_insert(0) += 1;
+        m
+    });
+    assert_eq!(
+        &roles_seen, expect,
+        "every child process ever seen, per role (a restarted child would show here){ctx}"
+    );
 }
 
 /// After a run that exited 0: none of its children runs, and nothing of it is left in shared
@@ -356,28 +269,7 @@ fn interrupt_run(tag: &str, args: &[&str], agents: usize, ready: impl Fn(&Census
     let mut p = spawn_run(&out, args);
     let pid = p.pid();
     let expect = expected_roles(agents);
-    let mut census = Census::default();
-    loop {
-        census.snapshot(pid, &expect);
-        let started = log_contains(&out, "coordinator.log", STARTED);
-        if ready(&census, started, start.elapsed()) {
-            break;
-        }
-        if let Some(s) = p.try_wait() {
-            panic!(
-                "paced run exited before SIGINT with {s:?}:{}",
-                describe(&out, &full_args(&out, args), Some(s))
-            );
-        }
-        if start.elapsed() > Duration::from_secs(60) {
-            panic!(
-                "paced run never reached the point to interrupt it (max alive per role {:?}, started: {started}):{}",
-                census.max_per_role,
-                describe(&out, &full_args(&out, args), None)
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let mut census = wait_until_ready(&mut p, &expect, &out, args, start, &ready);
     census.snapshot(pid, &expect);
     let started = log_contains(&out, "coordinator.log", STARTED);
     let alive_at_sigint = children_of(pid).len();
@@ -417,13 +309,54 @@ fn interrupt_run(tag: &str, args: &[&str], agents: usize, ready: impl Fn(&Census
         left.is_empty(),
         "children still running after swarm exited on SIGINT: {left:?}{ctx}"
     );
+    assert_partial_results(&out, &ctx);
+    census.assert_nothing_left_in_iceoryx2(pid, "interrupted run", &ctx);
+}
+
+/// Takes a census every 20 ms until `ready` says the run may be interrupted (at most 60 s).
+fn wait_until_ready(
+    p: &mut Proc,
+    expect: &BTreeMap<String, usize>,
+    out: &std::path::Path,
+    args: &[&str],
+    start: Instant,
+    ready: &impl Fn(&Census, bool, Duration) -> bool,
+) -> Census {
+    let pid = p.pid();
+    let mut census = Census::default();
+    loop {
+        census.snapshot(pid, expect);
+        let started = log_contains(out, "coordinator.log", STARTED);
+        if ready(&census, started, start.elapsed()) {
+            return census;
+        }
+        if let Some(s) = p.try_wait() {
+            panic!(
+                "paced run exited before SIGINT with {s:?}:{}",
+                describe(out, &full_args(out, args), Some(s))
+            );
+        }
+        if start.elapsed() > Duration::from_secs(60) {
+            panic!(
+                "paced run never reached the point to interrupt it (max alive per role {:?}, started: {started}):{}",
+                census.max_per_role,
+                describe(out, &full_args(out, args), None)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// An interrupted run's directory: no failures reported for the stopped children, the summary
+/// says it was interrupted, and the trajectory holds the steps flown.
+fn assert_partial_results(out: &std::path::Path, ctx: &str) {
     // Every agent stops with "interrupted …" on Ctrl-C: asked for, so not reported as a failure.
     let stderr = std::fs::read_to_string(out.with_extension("launcher").with_extension("stderr")).unwrap_or_default();
     assert!(
         !stderr.contains(" exited with "),
         "the launcher reported the interrupted children as failures{ctx}"
     );
-    let summary = read_summary(&out).unwrap_or_else(|e| panic!("{e}{ctx}"));
+    let summary = read_summary(out).unwrap_or_else(|e| panic!("{e}{ctx}"));
     assert_eq!(
         summary.get("interrupted"),
         Some(&serde_json::Value::Bool(true)),
@@ -447,7 +380,6 @@ fn interrupt_run(tag: &str, args: &[&str], agents: usize, ready: impl Fn(&Census
             "trajectory.csv lines (header + summary.json's trajectory_rows){ctx}"
         );
     }
-    census.assert_nothing_left_in_iceoryx2(pid, "interrupted run", &ctx);
 }
 
 #[test]
