@@ -391,7 +391,26 @@ impl AgentController {
         };
         let phi_w_dot = e_w.dot(&upsilon_w) / (2.0 * g.l_omega1 * g.l_omega1) - g.o_omega * self.phi_hat_omega;
 
-        let telemetry = Telemetry {
+        let telemetry = self.telemetry(v_air, &e_w);
+        self.phi_hat_v += dt * phi_v_dot;
+        self.phi_hat_omega += dt * phi_w_dot;
+        self.sensed.state = None;
+        (
+            Controls {
+                thrust_n: thrust,
+                surfaces_rad: surfaces,
+            },
+            telemetry,
+        )
+    }
+
+    /// What this step's act reports: the sensed channel outputs, the rate errors, the adaptive
+    /// estimates before this step's update and the trigger outcomes.
+    #[inline]
+    fn telemetry(&self, v_air: f64, e_w: &Vector3<f64>) -> Telemetry {
+        let se = &self.sensed;
+        let ch = &se.ch;
+        Telemetry {
             airspeed_mps: v_air,
             v_ref_mps: se.cmd.v_ref_mps,
             att_ref_deg: se.cmd.att_ref_deg,
@@ -406,17 +425,7 @@ impl AgentController {
             phi_hat_omega: self.phi_hat_omega,
             monitored_mask: mask(se.outcomes.map(|o| o.monitored)),
             fired_mask: mask(se.outcomes.map(|o| o.fired)),
-        };
-        self.phi_hat_v += dt * phi_v_dot;
-        self.phi_hat_omega += dt * phi_w_dot;
-        self.sensed.state = None;
-        (
-            Controls {
-                thrust_n: thrust,
-                surfaces_rad: surfaces,
-            },
-            telemetry,
-        )
+        }
     }
 }
 
