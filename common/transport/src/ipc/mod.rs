@@ -5,6 +5,7 @@
 mod ports;
 mod waiter;
 
+pub(crate) use ports::{loan_and_send, payload};
 pub use ports::{Notifier, Publisher, Subscriber};
 pub use waiter::Waiter;
 
@@ -25,13 +26,13 @@ use crate::logging::init_logging;
 use crate::signals;
 use crate::{PortCounts, Role, Topic, WaitPolicy, Wake};
 
-type Svc<F> = <F as Flavor>::Service;
-type PubSubFactory<F> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc<F>, [u8], u64>;
-type EventFactory<F> = iceoryx2::service::port_factory::event::PortFactory<Svc<F>>;
-type IoxPublisher<F> = iceoryx2::port::publisher::Publisher<Svc<F>, [u8], u64>;
-type IoxSubscriber<F> = iceoryx2::port::subscriber::Subscriber<Svc<F>, [u8], u64>;
-type IoxNotifier<F> = iceoryx2::port::notifier::Notifier<Svc<F>>;
-type IoxListener<F> = iceoryx2::port::listener::Listener<Svc<F>>;
+pub(crate) type Svc<F> = <F as Flavor>::Service;
+pub(crate) type PubSubFactory<F> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc<F>, [u8], u64>;
+pub(crate) type EventFactory<F> = iceoryx2::service::port_factory::event::PortFactory<Svc<F>>;
+pub(crate) type IoxPublisher<F> = iceoryx2::port::publisher::Publisher<Svc<F>, [u8], u64>;
+pub(crate) type IoxSubscriber<F> = iceoryx2::port::subscriber::Subscriber<Svc<F>, [u8], u64>;
+pub(crate) type IoxNotifier<F> = iceoryx2::port::notifier::Notifier<Svc<F>>;
+pub(crate) type IoxListener<F> = iceoryx2::port::listener::Listener<Svc<F>>;
 
 /// The iceoryx2 configuration, built in code (no config file is read, so iceoryx2's
 /// "no config file found" warning never appears). It is iceoryx2's built-in default (prefix
@@ -74,7 +75,7 @@ fn shm_root() -> Option<iceoryx2::prelude::Path> {
 }
 
 /// How a failed port creation on `service` reads: which port, and iceoryx2's error.
-fn port_error<'a, E: std::error::Error + Send + Sync + 'static>(
+pub(crate) fn port_error<'a, E: std::error::Error + Send + Sync + 'static>(
     service: &'a str,
     port: &'static str,
 ) -> impl FnOnce(E) -> TransportError + 'a {
@@ -86,7 +87,7 @@ fn port_error<'a, E: std::error::Error + Send + Sync + 'static>(
 }
 
 /// The publishers and subscribers now on a publish-subscribe service.
-fn pubsub_counts<F: Flavor>(factory: &PubSubFactory<F>) -> PortCounts {
+pub(crate) fn pubsub_counts<F: Flavor>(factory: &PubSubFactory<F>) -> PortCounts {
     let d = factory.dynamic_config();
     PortCounts {
         senders: d.number_of_publishers(),

@@ -92,7 +92,11 @@ impl<F: Flavor> Publisher<F> {
 
 /// Loans `bytes.len()` bytes on `port`, copies `bytes` in and sends them (the length travels
 /// in the user header).
-fn loan_and_send<F: Flavor>(port: &IoxPublisher<F>, service: &str, bytes: &[u8]) -> Result<usize, TransportError> {
+pub(crate) fn loan_and_send<F: Flavor>(
+    port: &IoxPublisher<F>,
+    service: &str,
+    bytes: &[u8],
+) -> Result<usize, TransportError> {
     let sample = port.loan_slice_uninit(bytes.len()).map_err(|e| TransportError::Loan {
         service: service.to_string(),
         len: bytes.len(),
@@ -104,6 +108,12 @@ fn loan_and_send<F: Flavor>(port: &IoxPublisher<F>, service: &str, bytes: &[u8])
         service: service.to_string(),
         source: e.into(),
     })
+}
+
+/// The message in a sample's `payload`: its first `len` bytes (the user header), at most all.
+pub(crate) fn payload(payload: &[u8], len: u64) -> &[u8] {
+    let len = usize::try_from(len).unwrap_or(usize::MAX).min(payload.len());
+    &payload[..len]
 }
 
 /// Receives byte messages on one topic.
@@ -145,12 +155,8 @@ impl<F: Flavor> Subscriber<F> {
         loop {
             match self.port.receive() {
                 Ok(Some(sample)) => {
-                    let payload = sample.payload();
-                    let len = usize::try_from(*sample.user_header())
-                        .unwrap_or(usize::MAX)
-                        .min(payload.len());
                     count += 1;
-                    if f(&payload[..len]) {
+                    if f(payload(sample.payload(), *sample.user_header())) {
                         return Ok(count);
                     }
                 }

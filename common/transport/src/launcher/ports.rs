@@ -4,20 +4,16 @@
 use std::time::Duration;
 
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
-use iceoryx2::prelude::{AllocationStrategy, BackpressureStrategy, PortFactory as _};
+use iceoryx2::prelude::{AllocationStrategy, BackpressureStrategy};
 
 use super::Paused;
 use crate::error::TransportError;
 use crate::flavor::Flavor;
+use crate::ipc::{
+    loan_and_send, payload, port_error, pubsub_counts, EventFactory, IoxListener, IoxNotifier, IoxPublisher,
+    IoxSubscriber, PubSubFactory,
+};
 use crate::{signals, Endpoint, PortCounts};
-
-type Svc<F> = <F as Flavor>::Service;
-type IoxPublisher<F> = iceoryx2::port::publisher::Publisher<Svc<F>, [u8], u64>;
-type IoxSubscriber<F> = iceoryx2::port::subscriber::Subscriber<Svc<F>, [u8], u64>;
-type IoxNotifier<F> = iceoryx2::port::notifier::Notifier<Svc<F>>;
-type IoxListener<F> = iceoryx2::port::listener::Listener<Svc<F>>;
-type PubSubFactory<F> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc<F>, [u8], u64>;
-type EventFactory<F> = iceoryx2::service::port_factory::event::PortFactory<Svc<F>>;
 
 /// The services of the pauses of one run, `<run-id>/launcher/<what>`.
 fn service(run_id: &str, what: &str) -> String {
@@ -59,14 +55,6 @@ pub(super) const LAUNCHER_END: Ends = Ends {
     notify: "wake/coordinator",
     listen: "wake/launcher",
 };
-
-fn port_error(service: &str, port: &'static str, e: impl std::error::Error + Send + Sync + 'static) -> TransportError {
-    TransportError::PortCreate {
-        service: service.to_string(),
-        port,
-        source: e.into(),
-    }
-}
 
 /// Opens (creates) the pub-sub service `name` of the pauses: one sender and one reader (plus
 /// the spare), `slack_steps` samples of buffer, no history, no overflow.
@@ -128,7 +116,7 @@ fn publisher<F: Flavor>(
             }
         })
         .create()
-        .map_err(|e| port_error(service, "publisher", e))
+        .map_err(port_error(service, "publisher"))
 }
 
 impl<F: Flavor> Ports<F> {
@@ -148,15 +136,15 @@ impl<F: Flavor> Ports<F> {
             .subscriber_builder()
             .buffer_size(cfg.slack_steps.max(1))
             .create()
-            .map_err(|e| port_error(&in_service, "subscriber", e))?;
+            .map_err(port_error(&in_service, "subscriber"))?;
         let notify = open_event(ep, &notify_service)?
             .notifier_builder()
             .create()
-            .map_err(|e| port_error(&notify_service, "notifier", e))?;
+            .map_err(port_error(&notify_service, "notifier"))?;
         let listen = open_event(ep, &listen_service)?
             .listener_builder()
             .create()
-            .map_err(|e| port_error(&listen_service, "listener", e))?;
+            .map_err(port_error(&listen_service, "listener"))?;
         let mut ports = Self {
             out_service,
             send,
@@ -174,20 +162,7 @@ impl<F: Flavor> Ports<F> {
 
     /// Publishes `bytes` and wakes the other end; returns how many readers it reached.
     pub(super) fn send(&mut self, bytes: &[u8]) -> Result<usize, TransportError> {
-        let sample = self
-            .send
-            .loan_slice_uninit(bytes.len())
-            .map_err(|e| TransportError::Loan {
-                service: self.out_service.clone(),
-                len: bytes.len(),
-                source: e.into(),
-            })?;
-        let mut sample = sample.write_from_slice(bytes);
-        *sample.user_header_mut() = bytes.len() as u64;
-        let reached = sample.send().map_err(|e| TransportError::Send {
-            service: self.out_service.clone(),
-            source: e.into(),
-        })?;
+        let reached = loan_and_send::<F>(&self.send, &self.out_service, bytes)?;
         self.notify.notify().map_err(|e| TransportError::Notify {
             service: self.out_service.clone(),
             source: e.into(),
@@ -203,11 +178,7 @@ impl<F: Flavor> Ports<F> {
                 source: e.into(),
             })?;
             let Some(sample) = sample else { return Ok(()) };
-            let payload = sample.payload();
-            let len = usize::try_from(*sample.user_header())
-                .unwrap_or(usize::MAX)
-                .min(payload.len());
-            f(&payload[..len]);
+            f(payload(sample.payload(), *sample.user_header()));
         }
     }
 
@@ -229,11 +200,7 @@ impl<F: Flavor> Ports<F> {
 
     /// The ports on the incoming topic: no sender once the other end dropped its own.
     pub(super) fn incoming(&self) -> PortCounts {
-        let d = self.recv_factory.dynamic_config();
-        PortCounts {
-            senders: d.number_of_publishers(),
-            receivers: d.number_of_subscribers(),
-        }
+        pubsub_counts::<F>(&self.recv_factory)
     }
 
     pub(super) fn interrupted(&self) -> bool {
