@@ -90,6 +90,12 @@ impl From<dstc_core::scenario::ScenarioError> for Failure {
     }
 }
 
+/// `e` and its sources on one line, outermost first (as a [`Failure`] prints), for errors that
+/// are reported rather than returned.
+pub fn one_line(e: impl std::error::Error + Send + Sync + 'static) -> String {
+    format!("{:#}", anyhow::Error::new(e))
+}
+
 /// Classifies a fallible result's error, keeping it as the source, optionally with context.
 pub trait ResultExt<T> {
     /// The error is bad input.
@@ -138,6 +144,15 @@ mod tests {
             .unwrap_err();
         assert_eq!(f.to_string(), "reading runs/x/summary.json: no such file");
         assert_eq!(f.kind.exit_code(), 2);
+    }
+
+    #[test]
+    fn one_line_keeps_the_source() {
+        let e = dstc_transport::TransportError::Send {
+            service: "run/states".into(),
+            source: "buffer full".into(),
+        };
+        assert_eq!(one_line(e), "sending on service \"run/states\" failed: buffer full");
     }
 
     #[test]

@@ -213,7 +213,7 @@ impl Launch {
             node::FlavorArg::Socket => dstc_transport::cleanup_run_as::<dstc_transport::Socket>(&self.run_id),
         };
         if let Err(e) = cleaned {
-            tracing::warn!("cleaning the run's iceoryx2 resources: {e}");
+            tracing::warn!("cleaning the run's iceoryx2 resources: {}", crate::error::one_line(e));
         }
         // Every child is reaped: whatever their nodes left behind can go.
         let pids: Vec<u32> = procs.iter().map(|p| p.child.pid()).collect();

@@ -12,6 +12,7 @@ use std::time::Duration;
 use dstc_transport::{Endpoint, LauncherLink, Role, TransportConfig, TransportError};
 
 use super::supervise::Event;
+use crate::error::one_line;
 use crate::{Failure, ResultExt};
 
 /// Longest wait of the thread for a pause before it looks whether the loop is still there.
@@ -88,7 +89,7 @@ fn serve(mut link: LauncherLink, events: &Sender<Event>, go: &Receiver<u64>) {
             Ok(Some(p)) => p,
             Ok(None) => continue,
             Err(e) => {
-                let _ = events.send(Event::PauseFailed(e.to_string()));
+                let _ = events.send(Event::PauseFailed(one_line(e)));
                 return;
             }
         };
@@ -99,7 +100,7 @@ fn serve(mut link: LauncherLink, events: &Sender<Event>, go: &Receiver<u64>) {
         match go.recv_timeout(GO_TIMEOUT) {
             Ok(s) => {
                 if let Err(e) = link.go(s) {
-                    let _ = events.send(Event::PauseFailed(format!("go at step {step}: {e}")));
+                    let _ = events.send(Event::PauseFailed(format!("go at step {step}: {}", one_line(e))));
                     return;
                 }
             }
