@@ -32,8 +32,8 @@ pub const RUN_DEADLINE: Duration = Duration::from_secs(300);
 /// The four triggered channels of every UAV.
 pub const CHANNELS: [&str; 4] = ["velocity", "roll", "pitch", "yaw"];
 
-/// The directory holding the release binaries: the test executable lives in
-/// `target/release/deps/`, the binaries in `target/release/`.
+/// The directory holding the binaries: the test executable lives in `target/<profile>/deps/`,
+/// the binaries in `target/<profile>/`.
 pub fn bin_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("current_exe");
     exe.parent()
@@ -47,8 +47,9 @@ pub fn bin(name: &str) -> PathBuf {
     let p = bin_dir().join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
     assert!(
         p.is_file(),
-        "binary `{name}` not found at {} — build with `cargo build --release --workspace` \
-         (the end-to-end tests run the real binaries from the same target directory)",
+        "binary `{name}` not found at {} — run the tests with `cargo test --workspace` (it builds \
+         them), or build them with the tests' profile (the end-to-end tests run the real \
+         binaries from the same target directory)",
         p.display()
     );
     p

@@ -372,3 +372,11 @@ fn actuator_faults_multi_process_equal_in_process() {
         3,
     );
 }
+
+/// The command known to UAV 1 only: the estimates travel in the broadcasts and every follower
+/// tracks its own; both ways give the same flight.
+#[test]
+fn leader_command_multi_process_equals_in_process() {
+    let scenario = format!("{}/../scenarios/leader-command.toml", env!("CARGO_MANIFEST_DIR"));
+    check_identity("id-leader", &["--scenario", &scenario, "--t-end", "12"], 8);
+}

@@ -295,6 +295,7 @@ fn ipc_broadcast(g: &mut Group<'_>) {
             step: 1000,
             mask: 0x0f,
             values: [0.1, -0.2, 0.3, -0.4],
+            command: None,
         },
     );
     round_trip(

@@ -146,7 +146,7 @@ impl AgentHost {
             run,
             dt: r.scenario.dt,
             delay: r.scenario.comm_delay_steps,
-            commands: r.scenario.commands,
+            commands: r.scenario.commands.clone(),
             agents,
             k: first_step,
             cmd: Commands::default(),

@@ -29,6 +29,7 @@ pub fn null_broadcast(id: u32, step: u64) -> Broadcast {
         step,
         mask: 0b1111,
         values: [0.0; 4],
+        command: None,
     }
 }
 

@@ -123,7 +123,7 @@ impl PlantRole {
             steps: r.steps,
             dt: r.scenario.dt,
             failsafe: r.scenario.failsafe,
-            commands: r.scenario.commands,
+            commands: r.scenario.commands.clone(),
             k: 0,
             controls: vec![Controls::default(); n],
             applied: vec![Controls::default(); n],

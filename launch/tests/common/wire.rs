@@ -25,6 +25,7 @@ pub fn real_lens(run: u64, n: usize) -> [usize; 3] {
         step: 1000,
         mask: 0b0101,
         values: [1.5; 4],
+        command: None,
     };
     let broadcast = AgentMsg::broadcast(run, &b).encode(&mut buf).unwrap();
     let states = vec![dstc_core::model::UavState::from_array(&[1.0; 12]); n];

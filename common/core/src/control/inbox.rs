@@ -12,6 +12,9 @@ pub struct Broadcast {
     pub step: u64,
     pub mask: u8,
     pub values: [f64; 4],
+    /// The sender's command estimate `ĉ` (m/s, deg) when the scenario has a command estimator
+    /// (bit c of `mask` set ⇒ `command[c]` travels with `values[c]`); `None` otherwise.
+    pub command: Option<[f64; 4]>,
 }
 
 impl Broadcast {
@@ -39,6 +42,10 @@ pub struct NeighbourValues {
     /// The graph's `a_ij`.
     graph_weights: Vec<f64>,
     held: Vec<[f64; 4]>,
+    /// The neighbours' broadcast command estimates, and per neighbour the channels (bits)
+    /// whose estimate has been heard.
+    held_command: Vec<[f64; 4]>,
+    command_heard: Vec<u8>,
     /// Per neighbour and channel: the sample step of the held value (or the step the agent
     /// started from, before any). A value sampled earlier is out of order and not applied.
     heard: Vec<[u64; 4]>,
@@ -53,6 +60,8 @@ impl NeighbourValues {
             weights: neighbours.iter().map(|n| n.1).collect(),
             graph_weights: neighbours.iter().map(|n| n.1).collect(),
             held: vec![[0.0; 4]; neighbours.len()],
+            held_command: vec![[0.0; 4]; neighbours.len()],
+            command_heard: vec![0; neighbours.len()],
             heard: vec![[0; 4]; neighbours.len()],
             stale_after: None,
         }
@@ -99,6 +108,10 @@ impl NeighbourValues {
         for c in 0..4 {
             if b.mask & (1 << c) != 0 && b.step >= self.heard[i][c] {
                 self.held[i][c] = b.values[c];
+                if let Some(cmd) = &b.command {
+                    self.held_command[i][c] = cmd[c];
+                    self.command_heard[i] |= 1 << c;
+                }
                 self.heard[i][c] = b.step;
             }
         }
@@ -112,6 +125,8 @@ impl NeighbourValues {
             self.weights.remove(i);
             self.graph_weights.remove(i);
             self.held.remove(i);
+            self.held_command.remove(i);
+            self.command_heard.remove(i);
             self.heard.remove(i);
         }
     }
@@ -137,6 +152,8 @@ impl NeighbourValues {
         self.weights.insert(at, graph[g].1);
         self.graph_weights.insert(at, graph[g].1);
         self.held.insert(at, [0.0; 4]);
+        self.held_command.insert(at, [0.0; 4]);
+        self.command_heard.insert(at, 0);
         self.heard.insert(at, [k; 4]);
     }
 
@@ -148,6 +165,18 @@ impl NeighbourValues {
     /// The weights `a_ij` and the held values, neighbour by neighbour.
     pub(crate) fn weights_and_held(&self) -> (&[f64], &[[f64; 4]]) {
         (&self.weights, &self.held)
+    }
+
+    /// The weights in use with each neighbour's held command estimates and the channels
+    /// (bit c) on which one has been heard.
+    pub fn weighted_commands(&self) -> impl Iterator<Item = (f64, &[f64; 4], u8)> {
+        let heard = self.command_heard.iter().copied();
+        self.weights
+            .iter()
+            .copied()
+            .zip(self.held_command.iter())
+            .zip(heard)
+            .map(|((w, c), h)| (w, c, h))
     }
 
     /// Consensus terms `Σ_j a_ij (own_c − x̂_j,c)` for the four channels (§6.3, §7.2).
@@ -222,6 +251,7 @@ mod tests {
             step: 0,
             mask: 0b1111,
             values: [1.0; 4],
+            command: None,
         });
         nb.remove(3);
         nb.remove(1);
@@ -242,6 +272,7 @@ mod tests {
             step,
             mask,
             values: [v; 4],
+            command: None,
         }
     }
 

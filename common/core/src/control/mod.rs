@@ -4,10 +4,12 @@
 //! adaptive laws — step 4). Both read the neighbour values held at their phase.
 
 mod commands;
+mod estimator;
 mod inbox;
 mod params;
 
 pub use commands::{CommandProfile, Commands};
+pub use estimator::{CommandEstimator, CommandEstimatorParams};
 pub use inbox::{Broadcast, Inbox, NeighbourValues};
 pub use params::{ConsensusOwn, ControllerParams, Gains, SingularTerm};
 
@@ -67,11 +69,16 @@ struct Sensed {
     sigma_v: f64,
     s_omega: [f64; 3],
     cmd: Commands,
+    /// The command given (with an estimator, `cmd` is the estimate).
+    truth: Commands,
     outcomes: [TriggerOutcome; 4],
     qbar_ok: bool,
     moment: Vector3<f64>,
     control_matrix: nalgebra::Matrix3<f64>,
     omega_d: Vector3<f64>,
+    /// With a command estimator: the estimate tracked minus the true command, per channel
+    /// (what turns the controller's own error into the error against the command).
+    ref_offset: Option<[f64; 4]>,
 }
 
 /// The controller of one UAV with all its internal state (transforms, adaptive estimates,
@@ -96,6 +103,8 @@ pub struct AgentController {
     omega_d_prev: Option<Vector3<f64>>,
     sensed: Sensed,
     origin_t: f64,
+    /// The command estimate when only leaders know the command (§15.1).
+    estimator: Option<CommandEstimator>,
 }
 
 /// What the four triggers of one step see: this step's sensed values, and what their
@@ -194,7 +203,14 @@ impl AgentController {
             omega_d_prev: None,
             sensed: Sensed::default(),
             origin_t: 0.0,
+            estimator: None,
         }
+    }
+
+    /// This controller tracks its command estimate (§15.1) instead of the command it is given.
+    pub fn with_estimator(mut self, estimator: CommandEstimator) -> Self {
+        self.estimator = Some(estimator);
+        self
     }
 
     pub fn id(&self) -> u32 {
@@ -218,6 +234,15 @@ impl AgentController {
         cmd: &Commands,
         nb: &NeighbourValues,
     ) -> Result<Broadcast, Violation> {
+        let truth = cmd;
+        let estimated;
+        let cmd = match self.estimator.as_mut() {
+            None => truth,
+            Some(est) => {
+                estimated = est.step(truth, nb);
+                &estimated
+            }
+        };
         let dt = self.dt;
         let aero = Aerodynamics::of(&self.airframe, s);
         let v_air = aero.air.airspeed_mps;
@@ -263,6 +288,7 @@ impl AgentController {
             step: k,
             mask: 0,
             values: [0.0; 4],
+            command: self.estimator.as_ref().map(CommandEstimator::used),
         };
         let values = [ch[0].upsilon, e_omega[0], e_omega[1], e_omega[2]];
         for c in 0..4 {
@@ -284,6 +310,15 @@ impl AgentController {
         se.moment = aero.moment_body_nm;
         se.control_matrix = aero.control_effectiveness;
         se.omega_d = omega_d;
+        se.ref_offset = self.estimator.is_some().then(|| {
+            [
+                cmd.v_ref_mps - truth.v_ref_mps,
+                cmd.att_ref_deg[0] - truth.att_ref_deg[0],
+                cmd.att_ref_deg[1] - truth.att_ref_deg[1],
+                cmd.att_ref_deg[2] - truth.att_ref_deg[2],
+            ]
+        });
+        se.truth = *truth;
         Ok(b)
     }
 
@@ -405,16 +440,22 @@ impl AgentController {
     }
 
     /// What this step's act reports: the sensed channel outputs, the rate errors, the adaptive
-    /// estimates before this step's update and the trigger outcomes.
+    /// estimates before this step's update and the trigger outcomes. With a command estimator
+    /// the commands and raw errors `e` are against the true command (what tracking is judged
+    /// by); `E`, `L`, `U`, `υ` stay the controller's, against its estimate.
     #[inline]
     fn telemetry(&self, v_air: f64, e_w: &Vector3<f64>) -> Telemetry {
         let se = &self.sensed;
         let ch = &se.ch;
+        let e = match se.ref_offset {
+            None => ch.map(|o| o.e),
+            Some(off) => [0, 1, 2, 3].map(|c| ch[c].e + off[c]),
+        };
         Telemetry {
             airspeed_mps: v_air,
-            v_ref_mps: se.cmd.v_ref_mps,
-            att_ref_deg: se.cmd.att_ref_deg,
-            e: ch.map(|o| o.e),
+            v_ref_mps: se.truth.v_ref_mps,
+            att_ref_deg: se.truth.att_ref_deg,
+            e,
             big_e: ch.map(|o| o.big_e),
             lower: ch.map(|o| o.lower),
             upper: ch.map(|o| o.upper),

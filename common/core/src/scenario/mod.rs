@@ -38,7 +38,7 @@ pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 /// The longest delivery delay of a broadcast, in steps (50 s at the paper's dt).
 pub const MAX_DELAY_STEPS: u64 = 10_000;
 
-use crate::control::{CommandProfile, ControllerParams};
+use crate::control::{CommandEstimatorParams, CommandProfile, ControllerParams};
 use crate::model::{Disturbance, FixedWingParams};
 use crate::trigger::{Dstcm, MechanismError, MechanismName, TriggerMechanism};
 
@@ -130,6 +130,10 @@ pub struct Scenario {
     pub airframe: FixedWingParams,
     pub controller: ControllerParams,
     pub commands: CommandProfile,
+    /// Present: only `leaders` know the commands; the others estimate them from their
+    /// neighbours' broadcasts (model.md §15.1). Absent: every UAV knows them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub command_estimator: Option<CommandEstimatorParams>,
     /// Per-UAV initial conditions; omitted ⇒ the paper's for N = 3, generated otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub initial: Option<Vec<InitialCondition>>,
@@ -160,6 +164,7 @@ impl Default for Scenario {
             airframe: FixedWingParams::default(),
             controller: ControllerParams::default(),
             commands: CommandProfile::Paper,
+            command_estimator: None,
             initial: None,
             disturbances: vec![Disturbance::paper()],
             metrics: MetricsParams::default(),
@@ -269,6 +274,43 @@ mod tests {
             Ok(_) => panic!("accepted: {toml}"),
             Err(e) => e.to_string(),
         }
+    }
+
+    #[test]
+    fn scripts_and_estimators_are_checked_by_field() {
+        let script = |v: &str| {
+            format!("[commands]\nkind = \"script\"\nv_mps = {v}\nroll_deg = [[0.0, 0.0]]\npitch_deg = [[0.0, 5.0]]\nyaw_deg = [[0.0, 5.0]]")
+        };
+        for (toml, needle) in [
+            (script("[]"), "invalid commands.v_mps: needs at least one"),
+            (
+                script("[[0.0, 45.0], [2.0, 50.0], [2.0, 55.0]]"),
+                "invalid commands.v_mps[2]: times must increase",
+            ),
+            (script("[[0.0, 45.0, 9.0]]"), "invalid length 3, expected 2 elements"),
+            (
+                "[command_estimator]\nleaders = []".into(),
+                "invalid command_estimator.leaders: needs at least one",
+            ),
+            (
+                "[command_estimator]\nleaders = [1, 4]".into(),
+                "invalid command_estimator.leaders[1]: must name a UAV in 1..=3 (got 4)",
+            ),
+            (
+                "[command_estimator]\nleaders = [2, 2]".into(),
+                "command_estimator.leaders[1]: UAV 2 is listed twice",
+            ),
+            (
+                "[command_estimator]\ngain_per_s = 0.0".into(),
+                "invalid command_estimator.gain_per_s: must be > 0",
+            ),
+            ("[command_estimator]\nleader = [1]".into(), "unknown field `leader`"),
+        ] {
+            let e = err_of(&toml);
+            assert!(e.contains(needle), "{toml:?} → {e:?}");
+        }
+        let ok = Scenario::from_toml(&script("[[0.0, 45.0], [2.0, 50.0]]"), "f.toml").and_then(|s| s.resolve());
+        assert!(ok.is_ok(), "{ok:?}");
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! every error names the offending field.
 
 use super::{invalid, Scenario, ScenarioError, MAX_AGENTS, MAX_DELAY_STEPS};
-use crate::control::ControllerParams;
+use crate::control::{CommandProfile, ControllerParams};
 use crate::model::{Disturbance, FixedWingParams};
 use crate::perf::ChannelParams;
 
@@ -14,6 +14,7 @@ impl Scenario {
         validate_controller(&self.controller)?;
         validate_airframe(&self.airframe)?;
         self.validate_disturbances()?;
+        self.validate_commands()?;
         check_fields(
             "metrics",
             &[
@@ -93,6 +94,66 @@ impl Scenario {
                 return Err(invalid(
                     format!("disturbances[{i}]"),
                     "amplitude, freq_radps and scale must be finite",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Scenario {
+    /// A script's series are non-empty with strictly increasing times; an estimator's leaders
+    /// are distinct UAVs of the swarm and its gain positive.
+    fn validate_commands(&self) -> Result<(), ScenarioError> {
+        if let CommandProfile::Script {
+            v_mps,
+            roll_deg,
+            pitch_deg,
+            yaw_deg,
+        } = &self.commands
+        {
+            let series = [
+                ("v_mps", v_mps),
+                ("roll_deg", roll_deg),
+                ("pitch_deg", pitch_deg),
+                ("yaw_deg", yaw_deg),
+            ];
+            for (name, points) in series {
+                let field = format!("commands.{name}");
+                if points.is_empty() {
+                    return Err(invalid(field, "needs at least one [t_s, value] point"));
+                }
+                if let Some(i) = (1..points.len()).find(|&i| points[i][0] <= points[i - 1][0]) {
+                    return Err(invalid(
+                        format!("{field}[{i}]"),
+                        format!(
+                            "times must increase strictly (t = {} after {})",
+                            points[i][0],
+                            points[i - 1][0]
+                        ),
+                    ));
+                }
+            }
+        }
+        let Some(est) = &self.command_estimator else {
+            return Ok(());
+        };
+        positive_finite("command_estimator.gain_per_s", est.gain_per_s)?;
+        let n = self.agents;
+        if est.leaders.is_empty() {
+            return Err(invalid("command_estimator.leaders", "needs at least one UAV id"));
+        }
+        for (i, &id) in est.leaders.iter().enumerate() {
+            if id < 1 || id as usize > n {
+                return Err(invalid(
+                    format!("command_estimator.leaders[{i}]"),
+                    format!("must name a UAV in 1..={n} (got {id})"),
+                ));
+            }
+            if est.leaders[..i].contains(&id) {
+                return Err(invalid(
+                    format!("command_estimator.leaders[{i}]"),
+                    format!("UAV {id} is listed twice"),
                 ));
             }
         }

@@ -24,7 +24,7 @@ pub use slow::Slow;
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::{AgentController, Inbox, NeighbourValues};
+use crate::control::{AgentController, CommandEstimator, Inbox, NeighbourValues};
 use crate::scenario::Resolved;
 use crate::CHANNELS;
 
@@ -55,8 +55,12 @@ impl AgentSlot {
         let nb = &r.graph.neighbours[id as usize - 1];
         let mut neighbours = NeighbourValues::new(nb);
         neighbours.set_stale_after(s.stale_after_steps());
+        let mut controller = AgentController::new(id, s.controller, s.airframe, &r.mechanism, s.dt, r.graph.lambda_max);
+        if let Some(p) = &s.command_estimator {
+            controller = controller.with_estimator(CommandEstimator::new(p, id, s.dt, &s.commands.at(0.0)));
+        }
         Self {
-            controller: AgentController::new(id, s.controller, s.airframe, &r.mechanism, s.dt, r.graph.lambda_max),
+            controller,
             neighbours,
             inbox: Inbox::new(
                 s.comm_delay_steps,

@@ -9,12 +9,14 @@ use dstc_core::model::Controls;
 use super::{decode, encode, Expect, Header, MsgError};
 
 /// Agent → neighbours and coordinator (its `broadcast/<id>` topic): the channels
-/// that fired at `header.step` (bit c of `mask` ⇒ `values[c]`), sent only on a trigger.
+/// that fired at `header.step` (bit c of `mask` ⇒ `values[c]`, and `command[c]` with a command
+/// estimator), sent only on a trigger.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentMsg {
     pub header: Header,
     pub mask: u8,
     pub values: [f64; 4],
+    pub command: Option<[f64; 4]>,
 }
 
 impl AgentMsg {
@@ -27,6 +29,7 @@ impl AgentMsg {
             },
             mask: b.mask,
             values: b.values,
+            command: b.command,
         }
     }
     pub fn encode(&self, buf: &mut [u8]) -> Result<usize, MsgError> {
@@ -38,7 +41,9 @@ impl AgentMsg {
         if m.mask == 0 || m.mask > 0x0f {
             return Err(MsgError::Decode(format!("channel mask {:#x}", m.mask)));
         }
-        if (0..4).any(|c| m.mask & (1 << c) != 0 && !m.values[c].is_finite()) {
+        let carried = |c: usize| m.mask & (1 << c) != 0;
+        let finite = |c: usize| m.values[c].is_finite() && m.command.is_none_or(|cmd| cmd[c].is_finite());
+        if (0..4).any(|c| carried(c) && !finite(c)) {
             return Err(MsgError::NonFinite);
         }
         Ok(m)
@@ -50,6 +55,7 @@ impl AgentMsg {
             step: self.header.step,
             mask: self.mask,
             values: self.values,
+            command: self.command,
         }
     }
 }

@@ -27,6 +27,7 @@ fn round_trips() {
         step: 9,
         mask: 0b1010,
         values: [0.0, 1.5, 0.0, -2.0],
+        command: None,
     };
     let n = AgentMsg::broadcast(7, &b).encode(&mut buf).unwrap();
     assert_eq!(AgentMsg::decode(&buf[..n], &EX).unwrap().as_broadcast(), b);
@@ -182,6 +183,7 @@ fn foreign_and_broken_samples_are_rejected() {
         step: 1,
         mask: 1,
         values: [1.0; 4],
+        command: None,
     };
     let n = AgentMsg::broadcast(7, &b).encode(&mut buf).unwrap();
     assert_eq!(AgentMsg::decode(&buf[..n], &EX), Err(MsgError::WrongSender(4)));
@@ -190,6 +192,7 @@ fn foreign_and_broken_samples_are_rejected() {
         step: 1,
         mask: 1,
         values: [f64::NAN; 4],
+        command: None,
     };
     let n = AgentMsg::broadcast(7, &b).encode(&mut buf).unwrap();
     assert_eq!(AgentMsg::decode(&buf[..n], &EX), Err(MsgError::NonFinite));
