@@ -74,25 +74,52 @@ fn a_scripted_manoeuvre_at_a_leader_only_needs_the_messages() {
     check("leader-manoeuvre.toml");
 }
 
-/// Every UAV a leader: each tracks the true command, so the flight is the one without an
-/// estimator, bit for bit (the estimates travel but nobody uses them).
+/// Every UAV a leader: each tracks the true command. Under `periodic` (every channel sent at
+/// every step anyway) and `none` (nothing ever sent) the estimates' own triggers add no message,
+/// so the flight is the one without an estimator, bit for bit.
 #[test]
-fn an_estimator_whose_uavs_all_lead_changes_nothing() {
+fn an_estimator_whose_uavs_all_lead_changes_nothing_when_the_messages_stay() {
     let s = shipped("leader-command.toml");
     let mut all = s.clone();
     if let Some(e) = all.command_estimator.as_mut() {
         e.leaders = (1..=s.agents as u32).collect();
     }
-    let none = Scenario {
+    let without = Scenario {
         command_estimator: None,
         ..s
     };
-    let (a, b) = (run(&with(all, "dstcm")), run(&with(none, "dstcm")));
-    assert_eq!(a.rows.len(), b.rows.len());
-    for (x, y) in a.rows.iter().zip(&b.rows) {
-        assert_eq!((x.0, x.1, x.2), (y.0, y.1, y.2));
-        assert_eq!(x.3.e, y.3.e);
+    for mech in ["periodic", "none"] {
+        let (a, b) = (run(&with(all.clone(), mech)), run(&with(without.clone(), mech)));
+        assert_eq!(a.rows.len(), b.rows.len());
+        for (x, y) in a.rows.iter().zip(&b.rows) {
+            assert_eq!((x.0, x.1, x.2), (y.0, y.1, y.2), "{mech}");
+            assert_eq!(x.3.e, y.3.e, "{mech}");
+        }
+        assert_eq!(a.broadcasts.len(), b.broadcasts.len(), "{mech}");
+        assert!(a.broadcasts.iter().all(|b| b.command.is_some()));
+        assert!(b.broadcasts.iter().all(|b| b.command.is_none()));
     }
-    assert!(a.broadcasts.iter().all(|b| b.command.is_some()));
-    assert!(b.broadcasts.iter().all(|b| b.command.is_none()));
+}
+
+/// The estimates are triggered signals of their own: under an event-triggered rule a follower
+/// relays a change of command although its own tracking error hardly moves, so the command
+/// reaches the end of the line.
+#[test]
+fn the_estimates_trigger_their_own_broadcasts() {
+    let mut s = shipped("leader-command.toml");
+    s.controller.trigger.sigma1 = 1e4;
+    let r = with(s, "detcm");
+    let trace = run(&r);
+    let last = r.scenario.agents as u32;
+    // After the speed command's change at 7 s, the last UAV of the line broadcasts again.
+    let late = trace
+        .broadcasts
+        .iter()
+        .filter(|b| b.uav == last && b.step as f64 * r.scenario.dt > 8.0)
+        .count();
+    assert!(late > 0, "UAV {last} never relayed the new command");
+    let (rmse, uav) = worst_follower_rmse(&r, &trace);
+    let none = with(r.scenario.clone(), "none");
+    let (silent, _) = worst_follower_rmse(&none, &run(&none));
+    assert!(rmse < 0.5 * silent, "UAV {uav}: {rmse} m/s against none's {silent}");
 }

@@ -9,8 +9,9 @@
 //!
 //! where `ĉ_j` is the last estimate neighbour `j` broadcast on that channel (zero-order hold;
 //! a neighbour counts from its first broadcast). A leader's estimate is the command itself.
-//! The controller tracks `ĉ_i` with the rate `ĉ̇_i` in place of `c` and `ċ`. The estimates
-//! travel in the channels' broadcasts, so they are sent exactly when the mechanism sends.
+//! The controller tracks `ĉ_i` with the rate `ĉ̇_i` in place of `c` and `ċ`. Each channel's
+//! estimate is a triggered signal of its own (its deviation `ĉ_i − c(0)`, by the scenario's
+//! mechanism); it travels in that channel's broadcasts.
 
 use serde::{Deserialize, Serialize};
 
@@ -43,8 +44,11 @@ pub struct CommandEstimator {
     dt: f64,
     /// `ĉ_i` (m/s, deg), or `None` before the first step.
     estimate: Option<[f64; 4]>,
-    /// The estimate this step used (what its broadcasts carry).
+    /// The estimate this step used (what its broadcasts carry) and its rate.
     used: [f64; 4],
+    rate: [f64; 4],
+    /// `c(0)`, from which the triggered deviations are measured.
+    start: [f64; 4],
 }
 
 fn channels(c: &Commands) -> [f64; 4] {
@@ -61,6 +65,8 @@ impl CommandEstimator {
             dt,
             estimate: (!leader).then(|| channels(start)),
             used: channels(start),
+            rate: [0.0; 4],
+            start: channels(start),
         }
     }
 
@@ -73,6 +79,8 @@ impl CommandEstimator {
     pub fn step(&mut self, truth: &Commands, nb: &NeighbourValues) -> Commands {
         let Some(est) = self.estimate.as_mut() else {
             self.used = channels(truth);
+            let a = truth.att_ref_rate_dps;
+            self.rate = [truth.v_ref_rate_mps2, a[0], a[1], a[2]];
             return *truth;
         };
         let mut rate = [0.0; 4];
@@ -85,6 +93,7 @@ impl CommandEstimator {
         }
         let rate = rate.map(|r| self.gain_per_s * r);
         self.used = *est;
+        self.rate = rate;
         let cmd = Commands {
             v_ref_mps: est[0],
             v_ref_rate_mps2: rate[0],
@@ -100,6 +109,12 @@ impl CommandEstimator {
     /// The estimate the last step used, per channel: what that step's broadcasts carry.
     pub fn used(&self) -> [f64; 4] {
         self.used
+    }
+
+    /// The triggered signal of channel `c` at the last step, `ĉ_c − c_c(0)`, and the rate of
+    /// the estimate `|ĉ̇_c|` (what its derivative bound adds to the channel's constant).
+    pub fn deviation_and_rate(&self, c: usize) -> (f64, f64) {
+        (self.used[c] - self.start[c], self.rate[c].abs())
     }
 }
 

@@ -103,8 +103,9 @@ pub struct AgentController {
     omega_d_prev: Option<Vector3<f64>>,
     sensed: Sensed,
     origin_t: f64,
-    /// The command estimate when only leaders know the command (§15.1).
-    estimator: Option<CommandEstimator>,
+    /// The command estimate when only leaders know the command (§15.1), with one trigger per
+    /// channel's estimate.
+    estimator: Option<(CommandEstimator, [Trigger; 4])>,
 }
 
 /// What the four triggers of one step see: this step's sensed values, and what their
@@ -207,9 +208,11 @@ impl AgentController {
         }
     }
 
-    /// This controller tracks its command estimate (§15.1) instead of the command it is given.
-    pub fn with_estimator(mut self, estimator: CommandEstimator) -> Self {
-        self.estimator = Some(estimator);
+    /// This controller tracks its command estimate (§15.1) instead of the command it is given;
+    /// each channel's estimate is triggered by `mechanism` (the controller's own).
+    pub fn with_estimator(mut self, estimator: CommandEstimator, mechanism: &Mechanism) -> Self {
+        let triggers = std::array::from_fn(|c| mechanism.trigger(c, self.dt));
+        self.estimator = Some((estimator, triggers));
         self
     }
 
@@ -238,7 +241,7 @@ impl AgentController {
         let estimated;
         let cmd = match self.estimator.as_mut() {
             None => truth,
-            Some(est) => {
+            Some((est, _)) => {
                 estimated = est.step(truth, nb);
                 &estimated
             }
@@ -267,7 +270,7 @@ impl AgentController {
         self.omega_d_prev = Some(omega_d);
         let (sigma_v, s_omega) = bases(&self.fuzzy, s, v_air, ch, &e_omega);
 
-        let outcomes = Sensing {
+        let mut outcomes = Sensing {
             k,
             t,
             dt,
@@ -283,12 +286,23 @@ impl AgentController {
             phi_hat_omega: self.phi_hat_omega,
         }
         .communicate(&mut self.triggers);
+        if let Some((est, triggers)) = self.estimator.as_mut() {
+            let tp = &self.params.trigger;
+            for (c, o) in outcomes.iter_mut().enumerate() {
+                let (x, rate) = est.deviation_and_rate(c);
+                let m1 = if c == 0 { tp.m1_velocity } else { tp.m1_omega };
+                let bound = || m1 + rate;
+                let e = triggers[c].evaluate(Context::new(k, t, dt, c, x, &bound));
+                o.fired |= e.fired;
+                o.monitored |= e.monitored;
+            }
+        }
         let mut b = Broadcast {
             uav: self.id,
             step: k,
             mask: 0,
             values: [0.0; 4],
-            command: self.estimator.as_ref().map(CommandEstimator::used),
+            command: self.estimator.as_ref().map(|(e, _)| e.used()),
         };
         let values = [ch[0].upsilon, e_omega[0], e_omega[1], e_omega[2]];
         for c in 0..4 {

@@ -57,7 +57,8 @@ impl AgentSlot {
         neighbours.set_stale_after(s.stale_after_steps());
         let mut controller = AgentController::new(id, s.controller, s.airframe, &r.mechanism, s.dt, r.graph.lambda_max);
         if let Some(p) = &s.command_estimator {
-            controller = controller.with_estimator(CommandEstimator::new(p, id, s.dt, &s.commands.at(0.0)));
+            controller =
+                controller.with_estimator(CommandEstimator::new(p, id, s.dt, &s.commands.at(0.0)), &r.mechanism);
         }
         Self {
             controller,
