@@ -257,3 +257,40 @@ fn samples_without_the_runs_secret_are_rejected_and_counted() {
         run.context()
     );
 }
+
+/// A program that knows a live run's id opens subscribers on the run's states and on agent 1's
+/// broadcasts, reads once (which connects it) and then never again: the plant and agent 1 wait
+/// for it once, up to their send timeout, then skip it and name it in their logs; the run
+/// completes with the in-process trajectory.
+#[test]
+fn a_subscriber_that_never_reads_is_skipped_and_changes_nothing() {
+    require_binaries();
+    let dir = Scratch::new("intruders-reader");
+    let reference = reference_hash(&dir);
+    let out = dir.join("run");
+    let mut args = ARGS.to_vec();
+    args.extend(["--realtime", "1"]);
+    let mut p = spawn_run(&out, &args);
+    let procs = wait_for_processes(&mut p, 4);
+    let plant = procs
+        .iter()
+        .find(|(_, c)| c[0].ends_with("swarm-plant"))
+        .expect("a plant")
+        .1
+        .clone();
+    let cfg = transport_of(&plant);
+    let ep = Endpoint::<Futex>::open_as(&cfg, Role::Agent(1000)).expect("the intruder node");
+    let mut subs = [Topic::States, Topic::BroadcastFrom(1)].map(|t| ep.subscriber(t).expect("a subscriber"));
+    for s in &mut subs {
+        s.drain(|_| {}).expect("one read");
+    }
+    // Hold the subscribers, unread, until the run is over.
+    let run = finish_unchanged(&mut p, &out, &args, &reference);
+    drop(subs);
+    drop(ep);
+    assert!(
+        log_contains(&run.out, "plant.log", "its samples are discarded from now on"),
+        "the plant's log does not name the reader that stopped:{}",
+        run.context()
+    );
+}

@@ -80,9 +80,8 @@ pub enum TransportError {
         capacity: usize,
     },
 
-    /// Delivering a sample failed. With the sizing of this module this means a subscriber lagged
-    /// by more than the configured slack for longer than `send_timeout` (it is stuck or dead);
-    /// the other subscribers did receive the sample.
+    /// Delivering a sample failed (a subscriber that lags is skipped, not reported here; see
+    /// `docs/transport.md`); the other subscribers did receive the sample.
     #[error("sending on service {service:?} failed")]
     Send {
         service: String,

@@ -15,7 +15,8 @@
 //!   process; see `docs/transport.md` for the sizing argument. In short: subscriber buffers
 //!   hold `slack_steps` steps of traffic, overflow is disabled (a full buffer is never
 //!   overwritten silently), and a send that finds a full buffer retries for at most
-//!   `send_timeout`, then fails with [`TransportError::Send`] — it never blocks forever.
+//!   `send_timeout`, then skips that reader (outside the lockstep: dead, or a foreign
+//!   program) for good, naming it in the log — it never blocks forever.
 //! * Events wake through a futex word in shared memory, not iceoryx2's default Unix socket
 //!   (`futex::SwarmService`): a notification to a listener that is awake, and every poll, is
 //!   an atomic, not a system call. [`Waiter::wait`] sleeps on it with an accurate deadline and

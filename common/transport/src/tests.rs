@@ -312,26 +312,37 @@ fn two_run_ids_are_isolated() {
 }
 
 #[test]
-fn a_stuck_reader_makes_send_fail_instead_of_blocking_or_dropping() {
+fn a_stuck_reader_is_waited_for_once_then_skipped_and_nobody_else_loses_a_sample() {
     let mut cfg = cfg("full", 1);
-    cfg.send_timeout = Duration::from_millis(20);
+    cfg.send_timeout = Duration::from_millis(50);
     let ep = Endpoint::open(&cfg, Role::Plant).expect("ep");
     let mut stuck = ep.subscriber(Topic::States).expect("sub");
+    let mut live = ep.subscriber(Topic::States).expect("sub");
     let mut publ = ep.publisher(Topic::States).expect("pub");
     // A subscriber's side of a connection is set up by its first receive; before that iceoryx2
     // treats it as not connected and drops on overflow (see docs/transport.md).
     assert!(collect(&mut stuck).is_empty());
+    assert!(collect(&mut live).is_empty());
     for _ in 0..cfg.slack_steps {
         publ.send(b"s").expect("within slack");
     }
+    assert_eq!(collect(&mut live).len(), cfg.slack_steps);
+    // The first send past the stuck reader's buffer waits for it, once.
     let t = Instant::now();
-    let err = publ.send(b"s").unwrap_err();
-    assert!(matches!(err, TransportError::Send { .. }), "{err}");
-    assert!(t.elapsed() >= Duration::from_millis(20));
+    publ.send(b"s").expect("the stuck reader is skipped, not an error");
+    let mut got = collect(&mut live).len();
+    assert!(t.elapsed() >= Duration::from_millis(50));
     assert!(t.elapsed() < Duration::from_secs(2));
-    // nothing was overwritten: the reader still gets the first `slack_steps` samples
+    // From then on it is skipped without a wait: ten sends that each waited would take 500 ms.
+    let t = Instant::now();
+    for _ in 0..10 {
+        publ.send(b"s").expect("skipped");
+        got += collect(&mut live).len();
+    }
+    assert!(t.elapsed() < Duration::from_millis(250), "{:?}", t.elapsed());
+    assert_eq!(got, 11, "the reading subscriber got every sample");
+    // Nothing was overwritten: the stuck reader still has exactly its first samples.
     assert_eq!(collect(&mut stuck).len(), cfg.slack_steps);
-    publ.send(b"s").expect("room again");
 }
 
 #[test]

@@ -332,21 +332,7 @@ impl<F: Flavor> Endpoint<F> {
             .allocation_strategy(AllocationStrategy::Static)
             .max_loaned_samples(l.max_loaned)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(move |info: &BackpressureInfo| {
-                if info.retries == 0 {
-                    tracing::warn!(
-                        service = %warn_service,
-                        receiver = info.receiver_port_id,
-                        "subscriber buffer full; retrying for at most {timeout:?}"
-                    );
-                }
-                if info.elapsed_time < timeout {
-                    BackpressureAction::Retry
-                } else {
-                    // deliver to everybody else, then return an error from send()
-                    BackpressureAction::DiscardDataAndFail
-                }
-            })
+            .set_backpressure_handler(skip_stuck_readers(warn_service, timeout))
             .create()
             .map_err(port_error(&service, "publisher"))?;
         Ok(Publisher::new(service, l.max_slice_len, port, factory))
@@ -389,5 +375,38 @@ impl<F: Flavor> Endpoint<F> {
             self.cfg.handle_signals,
             listener,
         ))
+    }
+}
+
+/// The backpressure handler of a run's publishers. In lockstep no member of the run falls more
+/// than a step behind, and the buffers hold `slack_steps`, so a full buffer is a reader outside
+/// the lockstep: a dead node not yet cleaned up, or a program that opened a subscriber on the
+/// run's service and stopped reading (iceoryx2 0.10 cannot refuse it). Such a reader is waited
+/// for once, up to `timeout`, then skipped — its samples discarded, everybody else served —
+/// for the rest of this publisher's life, so it can neither block nor fail the run. It is named
+/// in the log once.
+fn skip_stuck_readers(service: String, timeout: Duration) -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send {
+    let stuck = std::sync::Mutex::new(Vec::<u128>::new());
+    move |info: &BackpressureInfo| {
+        let Ok(mut stuck) = stuck.lock() else {
+            return BackpressureAction::DiscardData;
+        };
+        if stuck.contains(&info.receiver_port_id) {
+            return BackpressureAction::DiscardData;
+        }
+        if info.retries == 0 {
+            tracing::debug!(%service, receiver = info.receiver_port_id, "subscriber buffer full; waiting for at most {timeout:?}");
+        }
+        if info.elapsed_time < timeout {
+            return BackpressureAction::Retry;
+        }
+        tracing::warn!(
+            %service,
+            receiver = info.receiver_port_id,
+            "a subscriber has not read for {timeout:?} with its buffer full (a dead node, or a \
+             program outside the run): its samples are discarded from now on"
+        );
+        stuck.push(info.receiver_port_id);
+        BackpressureAction::DiscardData
     }
 }
