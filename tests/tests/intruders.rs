@@ -173,6 +173,17 @@ fn copies_of_a_live_runs_processes_are_refused_and_change_nothing() {
     finish_unchanged(&mut p, &out, &args, &reference);
 }
 
+/// Waits (at most 60 s) for the coordinator of the run whose plant has command line `plant` to
+/// have counted every process's ports (`logs/.started`).
+fn wait_until_started(plant: &[String]) {
+    let started = Path::new(&flag(plant, "--dir")).join("logs/.started");
+    let end = Instant::now() + Duration::from_secs(60);
+    while !started.exists() {
+        assert!(Instant::now() < end, "{} not written within 60 s", started.display());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 /// The transport configuration of the live run whose plant has command line `plant`.
 fn transport_of(plant: &[String]) -> dstc_transport::TransportConfig {
     let scenario = PathBuf::from(flag(plant, "--scenario"));
@@ -211,12 +222,7 @@ fn samples_without_the_runs_secret_are_rejected_and_counted() {
     let run_id = flag(&plant, "--run-id");
     // Once the coordinator has counted every process's ports, the plant's subscriber exists and
     // every sample published from here on reaches it.
-    let started = Path::new(&flag(&plant, "--dir")).join("logs/.started");
-    let end = Instant::now() + Duration::from_secs(60);
-    while !started.exists() {
-        assert!(Instant::now() < end, "{} not written within 60 s", started.display());
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_until_started(&plant);
     let sent = {
         let ep = Endpoint::<Futex>::open_as(&cfg, Role::Agent(1000)).expect("the intruder node");
         let mut controls = ep
@@ -279,6 +285,9 @@ fn a_subscriber_that_never_reads_is_skipped_and_changes_nothing() {
         .1
         .clone();
     let cfg = transport_of(&plant);
+    // The publishers exist once the coordinator has counted every process's ports; a read
+    // before that would connect to none (a connection is set up by a read).
+    wait_until_started(&plant);
     let ep = Endpoint::<Futex>::open_as(&cfg, Role::Agent(1000)).expect("the intruder node");
     let mut subs = [Topic::States, Topic::BroadcastFrom(1)].map(|t| ep.subscriber(t).expect("a subscriber"));
     for s in &mut subs {

@@ -57,6 +57,10 @@ pub struct TransportConfig {
     pub handle_signals: bool,
 }
 
+/// The samples a subscriber of a run's topic may hold at once (it copies each out and lets it
+/// go before the next).
+pub(crate) const MAX_BORROWED: usize = 2;
+
 impl TransportConfig {
     /// Default settings for a run of `agents` UAVs.
     pub fn new(run_id: impl Into<String>, agents: usize) -> Self {
@@ -147,7 +151,7 @@ impl TransportConfig {
             max_nodes,
             buffer_size: (slack * per_step).max(history).max(1),
             history,
-            max_borrowed: 2,
+            max_borrowed: MAX_BORROWED,
             max_loaned: 2,
             max_slice_len,
         }

@@ -19,7 +19,7 @@ use iceoryx2::prelude::{
     AllocationStrategy, BackpressureStrategy, NodeBuilder, NodeName, PortFactory as _, ServiceName, SignalHandlingMode,
 };
 
-use crate::config::TransportConfig;
+use crate::config::{TransportConfig, MAX_BORROWED};
 use crate::error::TransportError;
 use crate::flavor::{Flavor, Futex};
 use crate::logging::init_logging;
@@ -62,6 +62,25 @@ pub(crate) fn iox_config() -> &'static Config {
         if let Some(prefix) = ns.as_deref().and_then(|t| file_name(&format!("iox2_{t}_"))) {
             c.global.prefix = prefix;
         }
+        c
+    })
+}
+
+/// The configuration of an agent's nodes: [`iox_config`] with room for `spare_ports + 1`
+/// expired connections per subscriber instead of iceoryx2's 128.
+///
+/// A subscriber preallocates one connection per possible publisher plus this many for
+/// publishers that are gone while it still holds their samples. Every service an agent reads
+/// (control, states, its neighbours' broadcasts) has at most `spare_ports + 1` publishers, so
+/// that many always suffice; with 128, each of a grouped process's thousand subscribers faulted
+/// in and copied a slot map of ≈ 133 connections, the largest cost of its start-up
+/// (docs/BENCHMARKS.md). The plant and the coordinator keep the default: they read the
+/// controls, which every agent process publishes.
+fn agent_iox_config(spare_ports: usize) -> &'static Config {
+    static CONFIG: OnceLock<Config> = OnceLock::new();
+    CONFIG.get_or_init(|| {
+        let mut c = iox_config().clone();
+        c.defaults.publish_subscribe.subscriber_expired_connection_buffer = (spare_ports + 1).max(MAX_BORROWED);
         c
     })
 }
@@ -193,7 +212,10 @@ impl<F: Flavor> Endpoint<F> {
         })?;
         let node = NodeBuilder::new()
             .name(&name)
-            .config(iox_config())
+            .config(match role {
+                Role::Agent(_) => agent_iox_config(cfg.spare_ports),
+                _ => iox_config(),
+            })
             .signal_handling_mode(signal_mode(cfg))
             .create::<Svc<F>>()
             .map_err(|e| TransportError::NodeCreate {
