@@ -14,6 +14,20 @@ pub struct Commands {
     pub att_ref_rate_dps: [f64; 3],
 }
 
+impl Commands {
+    /// The four commands in channel order (velocity, roll, pitch, yaw): m/s, deg.
+    pub fn values(&self) -> [f64; 4] {
+        let a = self.att_ref_deg;
+        [self.v_ref_mps, a[0], a[1], a[2]]
+    }
+
+    /// Their rates in channel order: m/s², deg/s.
+    pub fn rates(&self) -> [f64; 4] {
+        let a = self.att_ref_rate_dps;
+        [self.v_ref_rate_mps2, a[0], a[1], a[2]]
+    }
+}
+
 /// The command profile of a scenario.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]

@@ -39,20 +39,12 @@ impl Default for CommandEstimatorParams {
 /// The command estimate of one UAV.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CommandEstimator {
-    leader: bool,
     gain_per_s: f64,
     dt: f64,
-    /// `ĉ_i` (m/s, deg), or `None` before the first step.
+    /// A follower's `ĉ_i` (m/s, deg); `None` for a leader, which tracks the command itself.
     estimate: Option<[f64; 4]>,
-    /// The estimate this step used (what its broadcasts carry) and its rate.
-    used: [f64; 4],
-    rate: [f64; 4],
     /// `c(0)`, from which the triggered deviations are measured.
     start: [f64; 4],
-}
-
-fn channels(c: &Commands) -> [f64; 4] {
-    [c.v_ref_mps, c.att_ref_deg[0], c.att_ref_deg[1], c.att_ref_deg[2]]
 }
 
 impl CommandEstimator {
@@ -60,27 +52,27 @@ impl CommandEstimator {
     pub fn new(p: &CommandEstimatorParams, id: u32, dt: f64, start: &Commands) -> Self {
         let leader = p.leaders.contains(&id);
         Self {
-            leader,
             gain_per_s: p.gain_per_s,
             dt,
-            estimate: (!leader).then(|| channels(start)),
-            used: channels(start),
-            rate: [0.0; 4],
-            start: channels(start),
+            estimate: (!leader).then(|| start.values()),
+            start: start.values(),
         }
     }
 
     pub fn is_leader(&self) -> bool {
-        self.leader
+        self.estimate.is_none()
     }
 
-    /// The commands to track at this step from the true ones (a leader's) or from the
-    /// neighbours' held estimates in `nb` (a follower's), then one Euler step of the estimate.
+    /// `c(0)` per channel: the triggered signal of channel `c` is `ĉ_c − c_c(0)`.
+    pub fn start(&self) -> [f64; 4] {
+        self.start
+    }
+
+    /// The commands to track at this step — what its broadcasts carry — from the true ones (a
+    /// leader's) or from the neighbours' held estimates in `nb` (a follower's), then one Euler
+    /// step of the estimate.
     pub fn step(&mut self, truth: &Commands, nb: &NeighbourValues) -> Commands {
         let Some(est) = self.estimate.as_mut() else {
-            self.used = channels(truth);
-            let a = truth.att_ref_rate_dps;
-            self.rate = [truth.v_ref_rate_mps2, a[0], a[1], a[2]];
             return *truth;
         };
         let mut rate = [0.0; 4];
@@ -92,8 +84,6 @@ impl CommandEstimator {
             }
         }
         let rate = rate.map(|r| self.gain_per_s * r);
-        self.used = *est;
-        self.rate = rate;
         let cmd = Commands {
             v_ref_mps: est[0],
             v_ref_rate_mps2: rate[0],
@@ -104,17 +94,6 @@ impl CommandEstimator {
             est[c] += self.dt * rate[c];
         }
         cmd
-    }
-
-    /// The estimate the last step used, per channel: what that step's broadcasts carry.
-    pub fn used(&self) -> [f64; 4] {
-        self.used
-    }
-
-    /// The triggered signal of channel `c` at the last step, `ĉ_c − c_c(0)`, and the rate of
-    /// the estimate `|ĉ̇_c|` (what its derivative bound adds to the channel's constant).
-    pub fn deviation_and_rate(&self, c: usize) -> (f64, f64) {
-        (self.used[c] - self.start[c], self.rate[c].abs())
     }
 }
 
@@ -138,7 +117,7 @@ mod tests {
         let nb = NeighbourValues::new(&[(2, 1.0)]);
         assert!(e.is_leader());
         assert_eq!(e.step(&cmd(50.0), &nb), cmd(50.0));
-        assert_eq!(e.used()[0], 50.0);
+        assert_eq!(e.start()[0], 45.0);
     }
 
     #[test]

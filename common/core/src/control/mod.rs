@@ -76,9 +76,6 @@ struct Sensed {
     moment: Vector3<f64>,
     control_matrix: nalgebra::Matrix3<f64>,
     omega_d: Vector3<f64>,
-    /// With a command estimator: the estimate tracked minus the true command, per channel
-    /// (what turns the controller's own error into the error against the command).
-    ref_offset: Option<[f64; 4]>,
 }
 
 /// The controller of one UAV with all its internal state (transforms, adaptive estimates,
@@ -288,8 +285,9 @@ impl AgentController {
         .communicate(&mut self.triggers);
         if let Some((est, triggers)) = self.estimator.as_mut() {
             let tp = &self.params.trigger;
+            let (values, rates, start) = (cmd.values(), cmd.rates(), est.start());
             for (c, o) in outcomes.iter_mut().enumerate() {
-                let (x, rate) = est.deviation_and_rate(c);
+                let (x, rate) = (values[c] - start[c], rates[c].abs());
                 let m1 = if c == 0 { tp.m1_velocity } else { tp.m1_omega };
                 let bound = || m1 + rate;
                 let e = triggers[c].evaluate(Context::new(k, t, dt, c, x, &bound));
@@ -302,7 +300,7 @@ impl AgentController {
             step: k,
             mask: 0,
             values: [0.0; 4],
-            command: self.estimator.as_ref().map(|(e, _)| e.used()),
+            command: self.estimator.is_some().then(|| cmd.values()),
         };
         let values = [ch[0].upsilon, e_omega[0], e_omega[1], e_omega[2]];
         for c in 0..4 {
@@ -324,14 +322,6 @@ impl AgentController {
         se.moment = aero.moment_body_nm;
         se.control_matrix = aero.control_effectiveness;
         se.omega_d = omega_d;
-        se.ref_offset = self.estimator.is_some().then(|| {
-            [
-                cmd.v_ref_mps - truth.v_ref_mps,
-                cmd.att_ref_deg[0] - truth.att_ref_deg[0],
-                cmd.att_ref_deg[1] - truth.att_ref_deg[1],
-                cmd.att_ref_deg[2] - truth.att_ref_deg[2],
-            ]
-        });
         se.truth = *truth;
         Ok(b)
     }
@@ -461,9 +451,14 @@ impl AgentController {
     fn telemetry(&self, v_air: f64, e_w: &Vector3<f64>) -> Telemetry {
         let se = &self.sensed;
         let ch = &se.ch;
-        let e = match se.ref_offset {
+        // With an estimator `e` is the controller's error (against `cmd`, the estimate)
+        // moved by the estimate's offset from the true command.
+        let e = match self.estimator {
             None => ch.map(|o| o.e),
-            Some(off) => [0, 1, 2, 3].map(|c| ch[c].e + off[c]),
+            Some(_) => {
+                let (used, truth) = (se.cmd.values(), se.truth.values());
+                [0, 1, 2, 3].map(|c| ch[c].e + (used[c] - truth[c]))
+            }
         };
         Telemetry {
             airspeed_mps: v_air,
