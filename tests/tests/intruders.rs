@@ -85,25 +85,64 @@ fn flag(cmd: &[String], f: &str) -> String {
     cmd[i + 1].clone()
 }
 
-/// Waits for the run `p` of `args` into `out`: it must complete with no fault and the
-/// trajectory `reference`.
-fn finish_unchanged(p: &mut Proc, out: &Path, args: &[&str], reference: &str) -> Run {
-    let status = p.wait_or_kill(Duration::from_secs(120));
-    let run = finish_run(out, args, status);
-    let faults = field(&run.summary, "faults").as_array().map_or(0, Vec::len);
-    assert_eq!(
-        (str_field(&run.summary, "status"), faults),
-        ("completed", 0),
-        "{}",
-        run.context()
-    );
-    assert_eq!(
-        str_field(&run.summary, "trajectory_sha256"),
+/// A paced run of [`ARGS`] into `dir/run`, its processes up, with the in-process reference hash.
+struct Live {
+    p: Proc,
+    out: PathBuf,
+    args: Vec<&'static str>,
+    procs: Vec<(i32, Vec<String>)>,
+    reference: String,
+}
+
+/// The run of [`Live`] in `dir`.
+fn live_run(dir: &Scratch) -> Live {
+    require_binaries();
+    let reference = reference_hash(dir);
+    let out = dir.join("run");
+    let mut args = ARGS.to_vec();
+    args.extend(["--realtime", "1"]);
+    let mut p = spawn_run(&out, &args);
+    let procs = wait_for_processes(&mut p, 4);
+    Live {
+        p,
+        out,
+        args,
+        procs,
         reference,
-        "the trajectory moved:{}",
-        run.context()
-    );
-    run
+    }
+}
+
+impl Live {
+    /// The command line of the run's plant.
+    fn plant(&self) -> Vec<String> {
+        self.procs
+            .iter()
+            .find(|(_, c)| c[0].ends_with("swarm-plant"))
+            .expect("a plant")
+            .1
+            .clone()
+    }
+
+    /// Waits for the run to end: it must complete with no fault and the in-process
+    /// trajectory.
+    fn finish(mut self) -> Run {
+        let status = self.p.wait_or_kill(Duration::from_secs(120));
+        let run = finish_run(&self.out, &self.args, status);
+        let faults = field(&run.summary, "faults").as_array().map_or(0, Vec::len);
+        assert_eq!(
+            (str_field(&run.summary, "status"), faults),
+            ("completed", 0),
+            "{}",
+            run.context()
+        );
+        assert_eq!(
+            str_field(&run.summary, "trajectory_sha256"),
+            self.reference,
+            "the trajectory moved:{}",
+            run.context()
+        );
+        run
+    }
 }
 
 /// Copies of the coordinator, the plant and two agents of a live run, each started as `ps`
@@ -112,15 +151,10 @@ fn finish_unchanged(p: &mut Proc, out: &Path, args: &[&str], reference: &str) ->
 /// trajectory — the copies touched none of the files of the directory they were given.
 #[test]
 fn copies_of_a_live_runs_processes_are_refused_and_change_nothing() {
-    require_binaries();
     let dir = Scratch::new("intruders-copies");
-    let reference = reference_hash(&dir);
-    let out = dir.join("run");
-    let mut args = ARGS.to_vec();
-    args.extend(["--realtime", "1"]);
-    let mut p = spawn_run(&out, &args);
-    let procs = wait_for_processes(&mut p, 4);
+    let mut live = live_run(&dir);
     std::thread::sleep(Duration::from_millis(500));
+    let procs = &live.procs;
     let pick = |name: &str, id: Option<&str>| {
         procs
             .iter()
@@ -166,11 +200,11 @@ fn copies_of_a_live_runs_processes_are_refused_and_change_nothing() {
         }
     }
     assert!(
-        p.try_wait().is_none(),
+        live.p.try_wait().is_none(),
         "the run ended while its processes were copied ({:?} after they were up)",
         started.elapsed()
     );
-    finish_unchanged(&mut p, &out, &args, &reference);
+    live.finish();
 }
 
 /// Waits (at most 60 s) for the coordinator of the run whose plant has command line `plant` to
@@ -204,20 +238,9 @@ fn transport_of(plant: &[String]) -> dstc_transport::TransportConfig {
 /// and the run completes with the in-process trajectory.
 #[test]
 fn samples_without_the_runs_secret_are_rejected_and_counted() {
-    require_binaries();
     let dir = Scratch::new("intruders-samples");
-    let reference = reference_hash(&dir);
-    let out = dir.join("run");
-    let mut args = ARGS.to_vec();
-    args.extend(["--realtime", "1"]);
-    let mut p = spawn_run(&out, &args);
-    let procs = wait_for_processes(&mut p, 4);
-    let plant = procs
-        .iter()
-        .find(|(_, c)| c[0].ends_with("swarm-plant"))
-        .expect("a plant")
-        .1
-        .clone();
+    let live = live_run(&dir);
+    let plant = live.plant();
     let cfg = transport_of(&plant);
     let run_id = flag(&plant, "--run-id");
     // Once the coordinator has counted every process's ports, the plant's subscriber exists and
@@ -250,7 +273,7 @@ fn samples_without_the_runs_secret_are_rejected_and_counted() {
         std::thread::sleep(Duration::from_millis(200));
         sent
     };
-    let run = finish_unchanged(&mut p, &out, &args, &reference);
+    let run = live.finish();
     let rejected = u64_field(&run.summary, "messages/rejected");
     assert!(
         rejected >= sent,
@@ -270,20 +293,9 @@ fn samples_without_the_runs_secret_are_rejected_and_counted() {
 /// completes with the in-process trajectory.
 #[test]
 fn a_subscriber_that_never_reads_is_skipped_and_changes_nothing() {
-    require_binaries();
     let dir = Scratch::new("intruders-reader");
-    let reference = reference_hash(&dir);
-    let out = dir.join("run");
-    let mut args = ARGS.to_vec();
-    args.extend(["--realtime", "1"]);
-    let mut p = spawn_run(&out, &args);
-    let procs = wait_for_processes(&mut p, 4);
-    let plant = procs
-        .iter()
-        .find(|(_, c)| c[0].ends_with("swarm-plant"))
-        .expect("a plant")
-        .1
-        .clone();
+    let live = live_run(&dir);
+    let plant = live.plant();
     let cfg = transport_of(&plant);
     // The publishers exist once the coordinator has counted every process's ports; a read
     // before that would connect to none (a connection is set up by a read).
@@ -294,7 +306,7 @@ fn a_subscriber_that_never_reads_is_skipped_and_changes_nothing() {
         s.drain(|_| {}).expect("one read");
     }
     // Hold the subscribers, unread, until the run is over.
-    let run = finish_unchanged(&mut p, &out, &args, &reference);
+    let run = live.finish();
     drop(subs);
     drop(ep);
     assert!(
